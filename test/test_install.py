@@ -1,0 +1,80 @@
+"""The installed layout of the uw_arm package in the environment running the tests.
+
+test.sh reinstalls the package into .venv before pytest, so these check what
+`ros2 run uw_arm <exe>` and the ament index would see under sys.prefix.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+PREFIX = Path(sys.prefix)
+SHARE = PREFIX / "share" / "uw_arm"
+LIB = PREFIX / "lib" / "uw_arm"
+
+LAUNCHERS = {
+    "ocean": "uw_ocean_env.node",
+    "plant": "uw_arm_sim.node",
+    "controller": "uw_arm_controller.node",
+    "recorder": "uw_arm_sim.recorder",
+}
+
+EXEC_DEPENDS = {
+    "rclpy",
+    "std_msgs",
+    "sensor_msgs",
+    "rosgraph_msgs",
+    "rcl_interfaces",
+    "python3-numpy",
+    "python3-scipy",
+    "python3-yaml",
+    "python3-matplotlib",
+}
+
+
+def test_ament_index_marker_installed() -> None:
+    marker = PREFIX / "share" / "ament_index" / "resource_index" / "packages" / "uw_arm"
+    assert marker.is_file(), marker
+
+
+def test_package_xml_installed_and_format_3() -> None:
+    path = SHARE / "package.xml"
+    assert path.is_file(), path
+    root = ET.parse(path).getroot()
+    assert root.tag == "package"
+    assert root.get("format") == "3"
+    assert root.findtext("name") == "uw_arm"
+    assert root.findtext("version") == "0.1.0"
+    assert root.findtext("license") == "Apache-2.0"
+    assert {e.text for e in root.findall("exec_depend")} >= EXEC_DEPENDS
+    assert "python3-pytest" in {e.text for e in root.findall("test_depend")}
+    assert root.findtext("export/build_type") == "ament_python"
+
+
+def test_installed_package_xml_matches_tree() -> None:
+    tree = Path(__file__).resolve().parents[1] / "package.xml"
+    assert (SHARE / "package.xml").read_bytes() == tree.read_bytes()
+
+
+@pytest.mark.parametrize("name", sorted(LAUNCHERS))
+def test_launcher_installed_and_executable(name: str) -> None:
+    path = LIB / name
+    assert path.is_file(), path
+    assert os.access(path, os.X_OK), f"{path} is not executable"
+    text = path.read_text()
+    assert text.startswith("#!/bin/sh\n")
+    assert f"from {LAUNCHERS[name]} import main" in text
+    # the venv's interpreter, <prefix>/lib/uw_arm/../../bin/python, with python3 as fallback
+    assert '"$here/../../bin/python"' in text
+    assert (LIB / ".." / ".." / "bin" / "python").resolve() == Path(sys.executable).resolve()
+
+
+@pytest.mark.parametrize("name", [*sorted(LAUNCHERS), "uwarm"])
+def test_console_script_installed(name: str) -> None:
+    path = PREFIX / "bin" / name
+    assert path.is_file(), path
+    assert os.access(path, os.X_OK), f"{path} is not executable"

@@ -1,0 +1,70 @@
+"""The three nodes in one process equal the one-process reference (MODEL.md 6)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from numpy.testing import assert_array_equal
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from uw_arm_controller.node import ControllerNode
+from uw_arm_sim import convert, topics
+from uw_arm_sim.closed_loop import simulate
+from uw_arm_sim.node import PlantNode
+from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.scenario import RunParams, Scenario
+from uw_ocean_env.node import OceanNode
+
+STEPS = 60
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(executor, condition, deadline_s):
+    deadline = time.monotonic() + deadline_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met before the deadline"
+        executor.spin_once(timeout_sec=0.05)
+
+
+@pytest.mark.parametrize("mode", ["adaptive_robust", "baseline"])
+def test_graph_in_one_process_equals_reference(context, mode):
+    steps = Parameter("steps", value=STEPS)
+    plant = PlantNode(context=context, parameter_overrides=[steps])
+    ocean = OceanNode(context=context)
+    controller = ControllerNode(
+        context=context, parameter_overrides=[Parameter("mode", value=mode)])
+    probe = Node("probe", context=context)
+    seen: dict[str, list] = {topics.JOINT_STATES: [], topics.ESTIMATES: []}
+    probe.create_subscription(JointState, topics.JOINT_STATES,
+                              seen[topics.JOINT_STATES].append, graph_qos())
+    probe.create_subscription(Float64MultiArray, topics.ESTIMATES,
+                              seen[topics.ESTIMATES].append, graph_qos())
+    executor = SingleThreadedExecutor(context=context)
+    for node in (plant, ocean, controller, probe):
+        executor.add_node(node)
+    spin_until(executor, lambda: plant.done and len(seen[topics.ESTIMATES]) == STEPS + 1, 20.0)
+
+    ref = simulate(Scenario(run=RunParams(steps=STEPS), controller=controller.params))
+    joints = seen[topics.JOINT_STATES]
+    assert len(joints) == STEPS + 1
+    assert_array_equal(np.array([m.position for m in joints]), ref["q"])
+    assert_array_equal(np.array([m.velocity for m in joints]), ref["dq"])
+    assert_array_equal(np.array([m.effort for m in joints]), ref["effort"])
+    assert_array_equal([convert.ns_from_stamp(m.header.stamp) for m in joints],
+                       np.arange(STEPS + 1) * 1_000_000)
+    estimates = [convert.vector_from_multiarray(m, 5) for m in seen[topics.ESTIMATES]]
+    assert_array_equal(np.array(estimates), ref["a_hat"])
+    executor.shutdown()

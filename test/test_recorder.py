@@ -1,0 +1,263 @@
+"""The recorder node: every message in the bag, with sim-time log times, after a drain."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.recorder import Recorder, message_class
+
+REPO = Path(__file__).resolve().parents[1]
+RECORDED = [
+    topics.CLOCK,
+    topics.JOINT_STATES,
+    topics.HYDRO_POINTS,
+    topics.OCEAN_CURRENT,
+    topics.ESTIMATES,
+]
+STEPS = 40  # 5 topics x 40 steps = 200 messages
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(executor, condition, deadline_s: float = 20.0) -> None:
+    deadline = time.monotonic() + deadline_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met before the deadline"
+        executor.spin_once(timeout_sec=0.05)
+
+
+def t_ns(k: int) -> int:
+    return k * 1_000_000
+
+
+class StepPublisher:
+    """Publishes the RECORDED topics of step k; the stampless ones first on odd k.
+
+    Publishing a step's Float64MultiArray topics before its /clock is the
+    reordering the recorder must cope with.
+    """
+
+    def __init__(self, node: Node) -> None:
+        qos = graph_qos()
+        self.pubs = {
+            topic: node.create_publisher(message_class(topics.GRAPH_TOPICS[topic]), topic, qos)
+            for topic in RECORDED
+        }
+
+    def publish(self, k: int) -> None:
+        stamp = convert.stamp_from_ns(t_ns(k), Time)
+        joints = JointState(name=list(topics.JOINT_NAMES), position=[0.1 * k, -0.1 * k])
+        joints.header.stamp = stamp
+        plain = {
+            topics.HYDRO_POINTS: convert.multiarray_from_points(
+                np.full((2, 3), float(k)), Float64MultiArray
+            ),
+            topics.OCEAN_CURRENT: convert.multiarray_from_points(
+                np.full((2, 3), -float(k)), Float64MultiArray
+            ),
+            topics.ESTIMATES: convert.multiarray_from_vector(
+                np.arange(5.0) + k, convert.ESTIMATES_LABEL, Float64MultiArray
+            ),
+        }
+        if k % 2:
+            for topic, msg in plain.items():
+                self.pubs[topic].publish(msg)
+        self.pubs[topics.CLOCK].publish(Clock(clock=stamp))
+        self.pubs[topics.JOINT_STATES].publish(joints)
+        if not k % 2:
+            for topic, msg in plain.items():
+                self.pubs[topic].publish(msg)
+
+    def matched(self) -> bool:
+        return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
+
+
+def assert_bag_holds_steps(path: Path, steps: int) -> None:
+    messages = bagio.read_bag(path)
+    assert set(messages) == set(RECORDED)
+    for topic in RECORDED:
+        log_times = [log_time for log_time, _ in messages[topic]]
+        assert log_times == [t_ns(k) for k in range(steps)], topic
+    arrays = bagio.bag_arrays(path)
+    k = np.arange(steps, dtype=np.float64)
+    np.testing.assert_array_equal(arrays["q"][:, 0], 0.1 * k)
+    np.testing.assert_array_equal(arrays["hydro_points"][:, 0, 0], k)
+    np.testing.assert_array_equal(arrays["current"][:, 1, 2], -k)
+    np.testing.assert_array_equal(arrays["estimates"][:, 0], k)
+
+
+def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
+    source = Node("step_source", context=context)
+    publisher = StepPublisher(source)
+    # The first half goes out before the recorder exists: transient local
+    # delivers it late, all topics at once, in no particular order.
+    for k in range(STEPS // 2):
+        publisher.publish(k)
+
+    bag_path = tmp_path / "bag"
+    recorder = Recorder(
+        context=context,
+        parameter_overrides=[
+            Parameter("bag_path", value=str(bag_path)),
+            Parameter("topics", value=RECORDED),
+        ],
+    )
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(source)
+    executor.add_node(recorder)
+    try:
+        spin_until(executor, lambda: sum(recorder.bag.counts.values()) == 5 * (STEPS // 2))
+        spin_until(executor, publisher.matched)
+        for k in range(STEPS // 2, STEPS):
+            publisher.publish(k)
+        # No spinning in between: the drain itself must take what is in flight.
+        recorder.drain_and_close(executor)
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        source.destroy_node()
+
+    assert not recorder.bag.is_open
+    assert recorder.bag.counts == {topic: STEPS for topic in RECORDED}
+    assert_bag_holds_steps(bag_path, STEPS)
+    assert bagio.bag_info(bag_path)["message_count"] == 5 * STEPS
+
+
+def test_drain_and_close_work_without_an_executor_and_twice(context, tmp_path):
+    recorder = Recorder(
+        context=context,
+        parameter_overrides=[
+            Parameter("bag_path", value=str(tmp_path / "bag")),
+            Parameter("drain_quiet_s", value=0.05),
+        ],
+    )
+    try:
+        recorder.drain_and_close()
+        recorder.drain_and_close()
+    finally:
+        recorder.destroy_node()
+    info = bagio.bag_info(tmp_path / "bag")
+    assert info["message_count"] == 0
+    assert [t["name"] for t in info["topics"]] == list(topics.GRAPH_TOPICS)
+
+
+def test_stampless_messages_take_the_time_of_their_step_not_the_latest_clock(context, tmp_path):
+    from rclpy.serialization import serialize_message
+
+    recorder = Recorder(
+        context=context,
+        parameter_overrides=[
+            Parameter("bag_path", value=str(tmp_path / "bag")),
+            Parameter("topics", value=[topics.CLOCK, topics.ESTIMATES]),
+        ],
+    )
+
+    def clock(k: int) -> bytes:
+        return serialize_message(Clock(clock=convert.stamp_from_ns(t_ns(k), Time)))
+
+    def estimate(k: int) -> bytes:
+        msg = convert.multiarray_from_vector(
+            np.full(5, float(k)), convert.ESTIMATES_LABEL, Float64MultiArray
+        )
+        return serialize_message(msg)
+
+    try:
+        # Arrival order: estimate 0 before clock 0; clocks 1, 2 before estimate 1;
+        # estimate 3 whose clock never comes.
+        recorder.on_step_message(topics.ESTIMATES, estimate(0))
+        for k in range(3):
+            recorder.on_clock(clock(k))
+        for k in range(1, 4):
+            recorder.on_step_message(topics.ESTIMATES, estimate(k))
+        recorder.close()
+    finally:
+        recorder.destroy_node()
+    messages = bagio.read_bag(tmp_path / "bag")
+    assert [t for t, _ in messages[topics.CLOCK]] == [t_ns(0), t_ns(1), t_ns(2)]
+    estimates = [(t, m.data[0]) for t, m in messages[topics.ESTIMATES]]
+    # The orphan is written at the latest time known rather than dropped.
+    assert estimates == [(t_ns(0), 0.0), (t_ns(1), 1.0), (t_ns(2), 2.0), (t_ns(2), 3.0)]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        ({}, "bag_path"),
+        ({"bag_path": "x", "topics": ["/clock", "/not_in_graph"]}, "/not_in_graph"),
+    ],
+)
+def test_recorder_rejects_bad_parameters(context, tmp_path, overrides, match):
+    params = [Parameter(name, value=value) for name, value in overrides.items()]
+    with pytest.raises(ValueError, match=match):
+        Recorder(context=context, parameter_overrides=params)
+
+
+def test_recorder_keeps_an_existing_bag_unless_overwrite(context, tmp_path):
+    bag_path = tmp_path / "bag"
+    bagio.BagWriter(bag_path).open().close()
+    params = [Parameter("bag_path", value=str(bag_path)), Parameter("overwrite", value=False)]
+    with pytest.raises(FileExistsError, match=str(bag_path)):
+        Recorder(context=context, parameter_overrides=params)
+
+
+_RECORDER_MAIN = "import sys; from uw_arm_sim.recorder import main; sys.exit(main(sys.argv[1:]))"
+
+
+def recorder_command(how: str, bag_path: Path) -> list[str]:
+    if how == "node":  # what `ros2 run uw_arm recorder --ros-args ...` runs
+        args = ["--ros-args", "-p", f"bag_path:={bag_path}", "-p", f"topics:={RECORDED}"]
+        return [sys.executable, "-c", _RECORDER_MAIN, *args]
+    return [sys.executable, "-m", "uw_arm_sim.cli", "record", "--output", str(bag_path), *RECORDED]
+
+
+@pytest.mark.parametrize(
+    ("how", "signum"),
+    [("node", signal.SIGINT), ("node", signal.SIGTERM), ("uwarm", signal.SIGINT)],
+    ids=["node-SIGINT", "node-SIGTERM", "uwarm-record-SIGINT"],
+)
+def test_recorder_main_drains_and_closes_on_signal(context, tmp_path, how, signum):
+    bag_path = tmp_path / "bag"
+    pythonpath = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    child = subprocess.Popen(
+        recorder_command(how, bag_path), env={**os.environ, "PYTHONPATH": pythonpath}
+    )
+    source = Node("step_source", context=context)
+    publisher = StepPublisher(source)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(source)
+    try:
+        spin_until(executor, publisher.matched)
+        for k in range(STEPS):
+            publisher.publish(k)
+        # At once: what is still in flight must be drained, not dropped.
+        child.send_signal(signum)
+        assert child.wait(timeout=30) == 0
+    finally:
+        child.kill()
+        executor.shutdown()
+        source.destroy_node()
+    assert_bag_holds_steps(bag_path, STEPS)

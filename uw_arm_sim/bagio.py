@@ -1,0 +1,367 @@
+"""Writing and reading the graph's rosbag2 recordings (MCAP storage), ROS-free.
+
+Only rosbags, mcap-compatible output and numpy: a bag written here plays with
+``ros2 bag play`` and opens in Foxglove (ros2msg schemas, cdr encoding), and
+the analysis tools read bags without a ROS installation.
+"""
+
+from __future__ import annotations
+
+import shutil
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import (
+    Connection,
+    ConnectionExtRosbag2,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+from ruamel.yaml import YAML
+
+from uw_arm_sim import convert, topics
+
+#: The message definitions the graph uses are those of ROS 2 Jazzy.
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+# rmw's "infinite" duration, as ros2 bag record writes it into metadata.yaml.
+_INFINITE = QosTime(sec=9223372036, nsec=854775807)
+
+#: What a bag directory may hold; overwrite removes nothing else.
+_BAG_FILE_NAMES = ("metadata.yaml", "metadata.yaml.tmp")
+_BAG_FILE_SUFFIXES = (".mcap", ".db3", ".zstd")
+
+
+def contract_qos() -> Qos:
+    """The graph's QoS (topics.QOS_DEPTH, reliable, transient local) as rosbags Qos."""
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=topics.QOS_DEPTH,
+        reliability=QosReliability.RELIABLE,
+        durability=QosDurability.TRANSIENT_LOCAL,
+        deadline=_INFINITE,
+        lifespan=_INFINITE,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=_INFINITE,
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+def _remove_bag_dir(path: Path) -> None:
+    # A typo in --output must not wipe an unrelated directory: only a
+    # directory holding nothing but bag files is removed.
+    if not path.is_dir():
+        raise FileExistsError(f"bag path {path} exists and is not a directory")
+    foreign = [
+        p.name
+        for p in path.iterdir()
+        if p.is_dir() or not (p.name in _BAG_FILE_NAMES or p.suffix in _BAG_FILE_SUFFIXES)
+    ]
+    if foreign:
+        raise FileExistsError(
+            f"bag path {path} holds non-bag entries {sorted(foreign)[:5]}; not removing it"
+        )
+    shutil.rmtree(path)
+
+
+class BagWriter:
+    """A rosbag2 (version 9, MCAP) directory writer for serialized messages.
+
+    Use as a context manager. On leaving, also through an exception, the bag
+    is closed properly (footer, summary, metadata.yaml), so what was written
+    stays readable.
+
+    The MCAP chunk is closed and the file flushed at least every
+    ``flush_period_s`` (on write, or when :meth:`flush_if_due` is called), so
+    a process killed without closing loses at most that much of the recording;
+    its ``.mcap`` is then recoverable (``pymcap-cli recover``). rosbags itself
+    closes a chunk only once it exceeds 1 MiB and offers no setting for that.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        overwrite: bool = False,
+        flush_period_s: float = 1.0,
+        typestore: Typestore = TYPESTORE,
+    ) -> None:
+        self.path = Path(path)
+        self.overwrite = overwrite
+        self.flush_period_s = flush_period_s
+        self.typestore = typestore
+        self.counts: dict[str, int] = {}
+        self._writer: Writer | None = None
+        self._connections: dict[str, Connection] = {}
+        self._last_flush = time.monotonic()
+
+    def open(self) -> BagWriter:
+        if self._writer is not None:
+            raise RuntimeError(f"bag {self.path} is already open")
+        if self.path.exists() or self.path.is_symlink():
+            if not self.overwrite:
+                raise FileExistsError(f"bag path {self.path} exists (pass overwrite=True)")
+            _remove_bag_dir(self.path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._last_flush = time.monotonic()
+        return self
+
+    def __enter__(self) -> BagWriter:
+        return self.open()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        return self._writer is not None
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos | list[Qos] | None = None) -> None:
+        """Register ``topic``; ``qos`` (default :func:`contract_qos`) is the offered QoS."""
+        if self._writer is None:
+            raise RuntimeError(f"bag {self.path} is not open")
+        if topic in self._connections:
+            raise ValueError(f"topic {topic} already added to bag {self.path}")
+        profiles = [contract_qos()] if qos is None else [qos] if isinstance(qos, Qos) else qos
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.typestore, offered_qos_profiles=profiles
+        )
+        self.counts[topic] = 0
+
+    def write(self, topic: str, log_time_ns: int, cdr_bytes: bytes | memoryview) -> None:
+        """Append one CDR-serialized message of a registered topic."""
+        if self._writer is None:
+            raise RuntimeError(f"bag {self.path} is not open")
+        self._writer.write(self._connections[topic], log_time_ns, cdr_bytes)
+        self.counts[topic] += 1
+        self.flush_if_due()
+
+    def write_message(self, topic: str, log_time_ns: int, msg: Any) -> None:
+        """Serialize a typestore message object and append it."""
+        data = self.typestore.serialize_cdr(msg, self._connections[topic].msgtype)
+        self.write(topic, log_time_ns, data)
+
+    def flush_if_due(self) -> None:
+        if time.monotonic() - self._last_flush >= self.flush_period_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the pending MCAP chunk (if it holds messages) and flush the file."""
+        self._last_flush = time.monotonic()
+        storage: Any = self._writer.storage if self._writer else None
+        # rosbags exposes no chunk-size or flush setting; these are McapWriter
+        # internals (rosbags 0.11), hence the getattr guards.
+        chunk = getattr(storage, "chunk", None)
+        if chunk is not None and chunk.msgs:
+            storage.close_chunk()
+        bio = getattr(storage, "bio", None)
+        if bio is not None:
+            bio.flush()
+
+    def close(self) -> None:
+        """Finish the MCAP file and write metadata.yaml; idempotent."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.close()
+
+
+_STAMP = {True: struct.Struct("<iI"), False: struct.Struct(">iI")}
+
+
+def cdr_stamp_ns(data: bytes | memoryview) -> int:
+    """Stamp of a CDR message that starts with a builtin_interfaces/Time.
+
+    That is rosgraph_msgs/Clock and every message whose first field is a
+    std_msgs/Header (sensor_msgs/JointState): the Time sits right after the
+    4-byte encapsulation header, whose low bit of byte 1 gives the endianness.
+    """
+    if len(data) < 12:
+        raise ValueError(f"CDR message of {len(data)} bytes is too short for a stamp")
+    sec, nanosec = _STAMP[bool(data[1] & 1)].unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def read_bag(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
+    """Every message of a bag: topic -> [(log_time_ns, message)], in log-time order.
+
+    ``path`` is a bag directory or a single .mcap file. Messages are rosbags
+    dataclasses; types come from the bag's own definitions.
+    """
+    out: dict[str, list[tuple[int, Any]]] = {}
+    with AnyReader([Path(path)], default_typestore=TYPESTORE) as reader:
+        for conn in reader.connections:
+            out.setdefault(conn.topic, [])
+        for conn, log_time, raw in reader.messages():
+            out[conn.topic].append((log_time, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def _joint_columns(msg: Any, field: str) -> np.ndarray:
+    # Order by name, so a publisher listing joints in another order still fits.
+    values = np.asarray(getattr(msg, field), dtype=np.float64)
+    if values.size != len(topics.JOINT_NAMES):
+        return np.full(len(topics.JOINT_NAMES), np.nan)
+    names = list(msg.name)
+    if names and names != list(topics.JOINT_NAMES):
+        values = values[[names.index(j) for j in topics.JOINT_NAMES]]
+    return values
+
+
+def _stack(rows: list[np.ndarray], topic: str) -> np.ndarray:
+    try:
+        return np.stack(rows)
+    except ValueError as err:
+        raise ValueError(f"{topic}: messages do not share one shape ({err})") from None
+
+
+def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
+    """The contract's signals of a recorded run as numpy arrays, row k = step k.
+
+    Keys (each present when its topic is in the bag): ``t`` (s, /joint_states
+    stamps), ``q``, ``dq``, ``effort`` (N+1, 2); ``qd``, ``dqd`` (N+1, 2) and
+    ``t_desired``; ``commands`` (N+1, 2) from /arm/effort_commands;
+    ``estimates``, ``actual`` (N+1, 5) in topics.ESTIMATE_LABELS order;
+    ``hydro_points``, ``current``, ``wave`` (N+1, P, 3); ``clock`` (s).
+    A run cut short may leave topics with different lengths.
+    """
+    msgs = {topic: [m for _, m in items] for topic, items in read_bag(path).items()}
+    out: dict[str, np.ndarray] = {}
+
+    def states(topic: str, t_key: str, pos_key: str, vel_key: str) -> None:
+        items = msgs.get(topic)
+        if items is None:
+            return
+        out[t_key] = np.array([convert.ns_from_stamp(m.header.stamp) for m in items]) / 1e9
+        out[pos_key] = _stack([_joint_columns(m, "position") for m in items], topic)
+        out[vel_key] = _stack([_joint_columns(m, "velocity") for m in items], topic)
+
+    states(topics.JOINT_STATES, "t", "q", "dq")
+    if topics.JOINT_STATES in msgs:
+        out["effort"] = _stack(
+            [_joint_columns(m, "effort") for m in msgs[topics.JOINT_STATES]], topics.JOINT_STATES
+        )
+    states(topics.DESIRED_JOINT_STATES, "t_desired", "qd", "dqd")
+    if topics.CLOCK in msgs:
+        clock_ns = np.array([convert.ns_from_stamp(m.clock) for m in msgs[topics.CLOCK]])
+        out["clock"] = clock_ns / 1e9
+
+    vectors = {
+        "commands": (topics.EFFORT_COMMANDS, len(topics.JOINT_NAMES)),
+        "estimates": (topics.ESTIMATES, len(topics.ESTIMATE_LABELS)),
+        "actual": (topics.ACTUAL_PARAMETERS, len(topics.ESTIMATE_LABELS)),
+    }
+    for key, (topic, n) in vectors.items():
+        if topic in msgs:
+            rows = [convert.vector_from_multiarray(m, expected_len=n) for m in msgs[topic]]
+            out[key] = _stack(rows, topic) if rows else np.empty((0, n))
+    points = {
+        "hydro_points": topics.HYDRO_POINTS,
+        "current": topics.OCEAN_CURRENT,
+        "wave": topics.OCEAN_WAVE_VELOCITY,
+    }
+    for key, topic in points.items():
+        if topic in msgs:
+            rows = [convert.points_from_multiarray(m) for m in msgs[topic]]
+            out[key] = _stack(rows, topic) if rows else np.empty((0, 0, 3))
+    return out
+
+
+def _topic_row(conn: Connection) -> dict[str, Any]:
+    ext = conn.ext
+    assert isinstance(ext, ConnectionExtRosbag2), f"{conn.topic}: not a rosbag2 connection"
+    return {
+        "name": conn.topic,
+        "type": conn.msgtype,
+        "count": conn.msgcount,
+        "serialization_format": ext.serialization_format,
+        "offered_qos_profiles": [
+            {
+                "history": q.history.name.lower(),
+                "depth": q.depth,
+                "reliability": q.reliability.name.lower(),
+                "durability": q.durability.name.lower(),
+            }
+            for q in ext.offered_qos_profiles
+        ],
+    }
+
+
+def bag_info(path: str | Path) -> dict[str, Any]:
+    """What ``ros2 bag info`` reports, as a dict (times in ns of the bag's clock)."""
+    path = Path(path)
+    meta = {}
+    if (path / "metadata.yaml").is_file():
+        doc = YAML(typ="safe").load((path / "metadata.yaml").read_text())
+        meta = doc["rosbag2_bagfile_information"]
+    files = [path / f for f in meta.get("relative_file_paths", [])] if meta else [path]
+    with Reader(path) as reader:
+        count = reader.message_count
+        start = reader.start_time if count else 0
+        # rosbags' end_time is one past the last message.
+        end = reader.end_time - 1 if count else 0
+        topic_rows = [_topic_row(conn) for conn in reader.connections]
+    return {
+        "path": str(path),
+        "files": [f.name for f in files],
+        "size_bytes": sum(f.stat().st_size for f in files if f.exists()),
+        "storage_identifier": meta.get("storage_identifier", path.suffix.lstrip(".")),
+        "version": meta.get("version"),
+        "ros_distro": meta.get("ros_distro"),
+        "start_ns": start,
+        "end_ns": end,
+        "duration_ns": end - start,
+        "message_count": count,
+        "topics": topic_rows,
+    }
+
+
+def _size(n: float) -> str:
+    if n < 1024:
+        return f"{n} B"
+    for unit in ("KiB", "MiB", "GiB"):
+        n /= 1024
+        if n < 1024 or unit == "GiB":
+            break
+    return f"{n:.1f} {unit}"
+
+
+def format_bag_info(info: dict[str, Any]) -> str:
+    """``ros2 bag info``-style text of :func:`bag_info`'s dict."""
+
+    def secs(ns: int) -> str:
+        return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d} s"
+
+    lines = [
+        f"Files:             {', '.join(info['files'])}",
+        f"Bag size:          {_size(info['size_bytes'])}",
+        f"Storage id:        {info['storage_identifier']}",
+        f"ROS Distro:        {info['ros_distro']}",
+        f"Duration:          {secs(info['duration_ns'])}",
+        f"Start:             {secs(info['start_ns'])}",
+        f"End:               {secs(info['end_ns'])}",
+        f"Messages:          {info['message_count']}",
+    ]
+    width = max((len(t["name"]) for t in info["topics"]), default=0)
+    twidth = max((len(t["type"]) for t in info["topics"]), default=0)
+    for i, t in enumerate(info["topics"]):
+        head = "Topic information: " if i == 0 else " " * 19
+        lines.append(
+            f"{head}Topic: {t['name']:<{width}} | Type: {t['type']:<{twidth}} | "
+            f"Count: {t['count']} | Serialization Format: {t['serialization_format']}"
+        )
+    if not info["topics"]:
+        lines.append("Topic information:")
+    return "\n".join(lines)

@@ -1,0 +1,16 @@
+"""The QoS of every graph topic (msg_defs/CONTRACT.md)."""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from uw_arm_sim import topics
+
+
+def graph_qos() -> QoSProfile:
+    """Reliable, transient-local, keep-last topics.QOS_DEPTH."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=topics.QOS_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )

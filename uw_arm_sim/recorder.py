@@ -1,0 +1,245 @@
+"""The recorder node: what ``ros2 bag record`` does for the graph, in sim time.
+
+It subscribes to the contract's topics (serialized, no deserialization) and
+appends each message to a rosbag2/MCAP bag as it arrives. Log times are sim
+time: a JointState's header stamp, /clock's value, and for the stampless
+Float64MultiArray topics the time of their step: the n-th message of such a
+topic belongs to step n (CONTRACT.md), so it gets the n-th /clock value.
+Pairing by index rather than taking the latest /clock seen keeps the time
+right even when DDS delivers a step's messages out of order across topics.
+
+On SIGINT/SIGTERM (or :meth:`Recorder.drain_and_close`) it keeps taking
+messages until the graph has been quiet for ``drain_quiet_s``, then closes
+the bag, so every message the publishers sent is in it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from uw_arm_sim import topics
+from uw_arm_sim.bagio import BagWriter, cdr_stamp_ns
+from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.runtime import fast_executor
+
+#: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock).
+STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy class of 'pkg/msg/Name'."""
+    package, _, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
+
+
+def _seconds(description: str, low: float, high: float) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE,
+        description=description,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+    )
+
+
+class Recorder(Node):
+    """Records the graph topics to a bag; close with :meth:`drain_and_close`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        bag_path = self.declare_parameter(
+            "bag_path",
+            "",
+            ParameterDescriptor(description="bag directory to write (required)", read_only=True),
+        ).value
+        wanted = self.declare_parameter(
+            "topics",
+            list(topics.GRAPH_TOPICS),
+            ParameterDescriptor(description="topics to record", read_only=True),
+        ).value
+        overwrite = self.declare_parameter(
+            "overwrite",
+            True,
+            ParameterDescriptor(description="replace an existing bag", read_only=True),
+        ).value
+        flush_period = self.declare_parameter(
+            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0)
+        ).value
+        self.drain_quiet_s = self.declare_parameter(
+            "drain_quiet_s", 0.3, _seconds("quiet time that ends the drain", 0.01, 10.0)
+        ).value
+        self.drain_timeout_s = self.declare_parameter(
+            "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
+        ).value
+
+        if not bag_path:
+            raise ValueError("parameter 'bag_path' must be a non-empty path")
+        unknown = [t for t in wanted if t not in topics.GRAPH_TOPICS]
+        if unknown or not wanted:
+            raise ValueError(
+                f"parameter 'topics' must list graph topics ({', '.join(topics.GRAPH_TOPICS)}); "
+                f"got {list(wanted)}"
+            )
+        self.topics = list(dict.fromkeys(wanted))
+        self.bag = BagWriter(bag_path, overwrite=overwrite, flush_period_s=flush_period).open()
+        for topic in self.topics:
+            self.bag.add_topic(topic, topics.GRAPH_TOPICS[topic])
+
+        self.record_clock = topics.CLOCK in self.topics
+        self.clock_ns: list[int] = []  # the n-th /clock value = t of step n
+        stepped = [t for t in self.topics if t not in STAMPED_TOPICS]
+        self.step_counts: dict[str, int] = {t: 0 for t in stepped}
+        self.pending: dict[str, deque[bytes]] = {t: deque() for t in stepped}
+        self.last_rx = time.monotonic()
+        self.stop_requested = False
+        self.abort_drain = False
+
+        qos = graph_qos()
+        # /clock is always taken (it times the other topics), written if asked for.
+        self.subs = [
+            self.create_subscription(
+                message_class(topics.GRAPH_TOPICS[topic]),
+                topic,
+                self._callback(topic),
+                qos,
+                raw=True,
+            )
+            for topic in dict.fromkeys([topics.CLOCK, *self.topics])
+        ]
+        self.flush_timer = self.create_timer(self.bag.flush_period_s / 2, self.bag.flush_if_due)
+        self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        if topic == topics.CLOCK:
+            return self.on_clock
+        if topic in STAMPED_TOPICS:
+            return lambda data: self.on_stamped(topic, data)
+        return lambda data: self.on_step_message(topic, data)
+
+    def on_clock(self, data: bytes) -> None:
+        self.last_rx = time.monotonic()
+        self.clock_ns.append(cdr_stamp_ns(data))
+        if self.record_clock:
+            self.bag.write(topics.CLOCK, self.clock_ns[-1], data)
+        for topic, queue in self.pending.items():
+            while queue and self.step_counts[topic] < len(self.clock_ns):
+                self._write_step(topic, queue.popleft())
+
+    def on_stamped(self, topic: str, data: bytes) -> None:
+        self.last_rx = time.monotonic()
+        self.bag.write(topic, cdr_stamp_ns(data), data)
+
+    def on_step_message(self, topic: str, data: bytes) -> None:
+        self.last_rx = time.monotonic()
+        if self.step_counts[topic] < len(self.clock_ns) and not self.pending[topic]:
+            self._write_step(topic, data)
+        else:  # its step's /clock has not arrived yet
+            self.pending[topic].append(data)
+
+    def _write_step(self, topic: str, data: bytes) -> None:
+        self.bag.write(topic, self.clock_ns[self.step_counts[topic]], data)
+        self.step_counts[topic] += 1
+
+    def request_stop(self) -> None:
+        """Ask main()'s loop to drain and close; a second call cuts the drain short."""
+        self.abort_drain = self.stop_requested
+        self.stop_requested = True
+
+    def drain(self, executor: Executor | None = None) -> None:
+        """Spin until no message came for drain_quiet_s (or drain_timeout_s passed).
+
+        Uses ``executor``, else the one the node is in, else a private one; call
+        it from the thread that spins that executor.
+        """
+        own = None
+        if executor is None:
+            executor = self.executor
+        if executor is None:
+            executor = own = SingleThreadedExecutor(context=self.context)
+            own.add_node(self)
+        # The quiet time counts from the drain's start at the earliest: what
+        # is in flight now may not have reached the wait set yet.
+        self.last_rx = max(self.last_rx, time.monotonic())
+        deadline = self.last_rx + self.drain_timeout_s
+        try:
+            while (
+                self.context.ok()
+                and not self.abort_drain
+                and time.monotonic() - self.last_rx < self.drain_quiet_s
+                and time.monotonic() < deadline
+            ):
+                executor.spin_once(timeout_sec=self.drain_quiet_s / 10)
+            if time.monotonic() >= deadline:
+                self.get_logger().warning(
+                    f"drain cut off after {self.drain_timeout_s} s: messages still came"
+                )
+        finally:
+            if own is not None:
+                own.remove_node(self)
+                own.shutdown()
+
+    def close(self) -> None:
+        """Close the bag (idempotent) and log what it holds."""
+        if not self.bag.is_open:
+            return
+        # Messages whose /clock never came (the run was cut): latest time known.
+        orphans = 0
+        for topic, queue in self.pending.items():
+            while queue:
+                self.bag.write(topic, self.clock_ns[-1] if self.clock_ns else 0, queue.popleft())
+                orphans += 1
+        self.bag.close()
+        counts = ", ".join(f"{t} {n}" for t, n in self.bag.counts.items())
+        total = sum(self.bag.counts.values())
+        self.get_logger().info(f"closed {self.bag.path}: {total} messages ({counts})")
+        if orphans:
+            self.get_logger().warning(f"{orphans} messages had no /clock of their step")
+
+    def drain_and_close(self, executor: Executor | None = None) -> None:
+        """Take what is still in flight, then close the bag."""
+        if self.bag.is_open:
+            self.drain(executor)
+        self.close()
+
+
+def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None) -> int:
+    """Record until SIGINT/SIGTERM, then drain and close; 1 on bad parameters."""
+    # rclpy's own signal handlers would shut the context down at once, and
+    # nothing in flight could be drained: the recorder handles signals itself
+    # (a flag, checked between callbacks, so no write is cut in half).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    previous = {}
+    try:
+        try:
+            node = Recorder(parameter_overrides=parameter_overrides or [])
+        except (ValueError, FileExistsError) as err:
+            rclpy.logging.get_logger("recorder").error(str(err))
+            return 1
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, lambda *_: node.request_stop())
+        executor = fast_executor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.stop_requested:
+            executor.spin_once(timeout_sec=0.1)
+        node.drain_and_close(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

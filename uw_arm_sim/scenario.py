@@ -1,0 +1,131 @@
+"""A scenario: the ocean, the arm, the controller and the run length, from one YAML file.
+
+The file is a ROS 2 parameters file (``--ros-args --params-file``) with one section
+per node (``ocean``, ``plant``, ``controller``), so the node graph and the
+one-process reference read the very same numbers. ROS-free.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from uw_arm_controller.law import ControllerParams
+from uw_arm_sim.plant import ArmParams
+from uw_ocean_env.ocean import OceanParams
+
+T = TypeVar("T")
+
+#: Where shipped scenarios live: the source tree, else the install's share/.
+CONFIG_DIRS = (
+    Path(__file__).resolve().parent.parent / "config",
+    Path(sys.prefix) / "share" / "uw_arm" / "config",
+)
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """The plant's run settings."""
+
+    dt: float = 0.001  #: s, the RK4 step
+    steps: int = 3000  #: N: steps k = 0..N are published
+    initial_q: tuple[float, float] = (0.0, 0.0)  #: rad
+    initial_dq: tuple[float, float] = (0.0, 0.0)  #: rad/s
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and 0.0 < self.dt <= 0.1):
+            raise ValueError(f"dt must be in (0, 0.1] s, got {self.dt!r}")
+        if round(self.dt * 1e9) != self.dt * 1e9:
+            raise ValueError(f"dt must be a whole number of nanoseconds, got {self.dt!r}")
+        if self.steps < 0:
+            raise ValueError(f"steps must be >= 0, got {self.steps!r}")
+
+    @property
+    def dt_ns(self) -> int:
+        return round(self.dt * 1e9)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    ocean: OceanParams = field(default_factory=OceanParams)
+    arm: ArmParams = field(default_factory=ArmParams)
+    run: RunParams = field(default_factory=RunParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+
+
+#: node name -> the dataclasses whose fields are that node's parameters
+NODE_PARAMS: dict[str, tuple[type, ...]] = {
+    "ocean": (OceanParams,),
+    "plant": (ArmParams, RunParams),
+    "controller": (ControllerParams, RunParams),
+}
+
+
+def coerce_fields(cls: type[T], values: dict[str, Any]) -> T:
+    """Build dataclass ``cls`` from ``values`` (lists become tuples); unknown keys are ignored."""
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name not in values:
+            continue
+        value = values[f.name]
+        default = getattr(cls(), f.name)
+        if isinstance(default, tuple):
+            value = tuple(float(v) for v in value)
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ValueError(f"{f.name} must be true or false, got {value!r}")
+        elif isinstance(default, int):
+            if isinstance(value, bool) or int(value) != value:
+                raise ValueError(f"{f.name} must be an integer, got {value!r}")
+            value = int(value)
+        elif isinstance(default, float):
+            value = float(value)
+        kwargs[f.name] = value
+    return cls(**kwargs)
+
+
+def node_sections(path: Path) -> dict[str, dict[str, Any]]:
+    """The ``ros__parameters`` of each node section of a parameters file."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of node names")
+    sections: dict[str, dict[str, Any]] = {}
+    for node, body in data.items():
+        params = (body or {}).get("ros__parameters", {}) if isinstance(body, dict) else None
+        if not isinstance(params, dict):
+            raise ValueError(f"{path}: section {node!r} has no ros__parameters mapping")
+        sections[str(node).lstrip("/")] = params
+    unknown = set(sections) - set(NODE_PARAMS) - {"recorder", "**"}
+    if unknown:
+        raise ValueError(f"{path}: unknown node sections {sorted(unknown)}")
+    return sections
+
+
+def load_scenario(path: Path | str, **controller_overrides: Any) -> Scenario:
+    """The scenario of a parameters file; ``controller_overrides`` as on a command line."""
+    sections = node_sections(Path(path))
+    plant, ctrl = sections.get("plant", {}), sections.get("controller", {})
+    return Scenario(
+        ocean=coerce_fields(OceanParams, sections.get("ocean", {})),
+        arm=coerce_fields(ArmParams, plant),
+        run=coerce_fields(RunParams, plant),
+        controller=coerce_fields(ControllerParams, {**ctrl, **controller_overrides}),
+    )
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A shipped scenario by name (config/<name>.yaml), or a path to a file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") and candidate.exists():
+        return candidate
+    for config_dir in CONFIG_DIRS:
+        shipped = config_dir / f"{name_or_path}.yaml"
+        if shipped.exists():
+            return shipped
+    names = sorted({p.stem for d in CONFIG_DIRS for p in d.glob("*.yaml")})
+    raise FileNotFoundError(f"no scenario {name_or_path!r}; shipped: {', '.join(names)}")

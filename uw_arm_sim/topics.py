@@ -1,0 +1,40 @@
+"""The topic contract of the node graph (msg_defs/CONTRACT.md), as constants.
+
+Every node and tool takes topic names, types and QoS from here, so that the
+contract is written once.
+"""
+from __future__ import annotations
+
+PACKAGE = "uw_arm"
+
+CLOCK = "/clock"
+JOINT_STATES = "/joint_states"
+HYDRO_POINTS = "/plant/hydro_points"
+OCEAN_CURRENT = "/ocean/current"
+OCEAN_WAVE_VELOCITY = "/ocean/wave_velocity"
+EFFORT_COMMANDS = "/arm/effort_commands"
+ESTIMATES = "/controller/estimates"
+DESIRED_JOINT_STATES = "/controller/desired_joint_states"
+ACTUAL_PARAMETERS = "/plant/actual_parameters"
+
+#: topic -> ROS 2 message type, in the order the plant's step produces them.
+GRAPH_TOPICS: dict[str, str] = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    HYDRO_POINTS: "std_msgs/msg/Float64MultiArray",
+    ACTUAL_PARAMETERS: "std_msgs/msg/Float64MultiArray",
+    OCEAN_CURRENT: "std_msgs/msg/Float64MultiArray",
+    OCEAN_WAVE_VELOCITY: "std_msgs/msg/Float64MultiArray",
+    EFFORT_COMMANDS: "std_msgs/msg/Float64MultiArray",
+    ESTIMATES: "std_msgs/msg/Float64MultiArray",
+    DESIRED_JOINT_STATES: "sensor_msgs/msg/JointState",
+}
+
+JOINT_NAMES = ("joint1", "joint2")
+ESTIMATE_LABELS = ("a1", "a2", "a3", "b1", "b2")
+
+#: History depth of every graph topic. Reliable + transient-local + a depth
+#: longer than a paper-case run means a late-matching reader (the recorder)
+#: still gets every message, and a slow reader never has unacked samples
+#: overwritten within a run of this many steps.
+QOS_DEPTH = 10000
