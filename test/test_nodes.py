@@ -5,7 +5,6 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from numpy.testing import assert_array_equal
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -22,14 +21,6 @@ from uw_arm_sim.scenario import RunParams, Scenario
 from uw_ocean_env.node import OceanNode
 
 STEPS = 60
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor, condition, deadline_s):

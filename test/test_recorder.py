@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -33,14 +32,6 @@ RECORDED = [
     topics.ESTIMATES,
 ]
 STEPS = 40  # 5 topics x 40 steps = 200 messages
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor, condition, deadline_s: float = 20.0) -> None:
@@ -239,11 +230,11 @@ def recorder_command(how: str, bag_path: Path) -> list[str]:
     [("node", signal.SIGINT), ("node", signal.SIGTERM), ("uwarm", signal.SIGINT)],
     ids=["node-SIGINT", "node-SIGTERM", "uwarm-record-SIGINT"],
 )
-def test_recorder_main_drains_and_closes_on_signal(context, tmp_path, how, signum):
+def test_recorder_main_drains_and_closes_on_signal(context, ros_env, tmp_path, how, signum):
     bag_path = tmp_path / "bag"
     pythonpath = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
     child = subprocess.Popen(
-        recorder_command(how, bag_path), env={**os.environ, "PYTHONPATH": pythonpath}
+        recorder_command(how, bag_path), env={**ros_env, "PYTHONPATH": pythonpath}
     )
     source = Node("step_source", context=context)
     publisher = StepPublisher(source)

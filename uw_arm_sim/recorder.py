@@ -220,14 +220,20 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     previous = {}
+    # Handlers before the node exists: a signal that comes as soon as the
+    # subscriptions match must still end in a closed bag.
+    early_stop = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        previous[signum] = signal.signal(
+            signum, lambda *_: node.request_stop() if node else early_stop.append(True))
     try:
         try:
             node = Recorder(parameter_overrides=parameter_overrides or [])
         except (ValueError, FileExistsError) as err:
             rclpy.logging.get_logger("recorder").error(str(err))
             return 1
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            previous[signum] = signal.signal(signum, lambda *_: node.request_stop())
+        if early_stop:
+            node.request_stop()
         executor = fast_executor()
         executor.add_node(node)
         while rclpy.ok() and not node.stop_requested:

@@ -1,0 +1,111 @@
+"""Integration: the real executables as processes, in lockstep, recorded.
+
+No ros2 launch: each node is started from <prefix>/lib/uw_arm/ as run.sh does,
+on the test's own ROS domain.
+"""
+from __future__ import annotations
+
+import dataclasses
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from numpy.testing import assert_allclose, assert_array_equal
+
+from uw_arm_sim import bagio, topics
+from uw_arm_sim.closed_loop import simulate
+from uw_arm_sim.scenario import load_scenario
+
+pytestmark = pytest.mark.integration
+
+LIB = Path(sys.prefix) / "lib" / "uw_arm"
+PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
+STEPS = 300
+
+
+def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS) -> None:
+    """One lockstep run of the four executables; asserts every one exits 0."""
+    common = ["--ros-args", "--params-file", str(PARAMS)]
+    recorder = subprocess.Popen(
+        [LIB / "recorder", "--ros-args", "-p", f"recorder:bag_path:={bag}"], env=env)
+    peers = [
+        subprocess.Popen([LIB / "ocean", *common], env=env),
+        subprocess.Popen([LIB / "controller", *common, "-p", f"controller:mode:={mode}"],
+                         env=env),
+    ]
+    plant = subprocess.Popen(
+        [LIB / "plant", *common, "-p", f"plant:steps:={steps}",
+         "-p", "plant:min_subscriptions:=2"], env=env)
+    procs = [plant, *peers, recorder]
+    try:
+        assert plant.wait(timeout=120) == 0
+        for proc in (*peers, recorder):
+            proc.send_signal(signal.SIGINT)
+        assert [proc.wait(timeout=60) for proc in (*peers, recorder)] == [0, 0, 0]
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """The one-process runs of the same scenario, cut to STEPS."""
+    runs = {}
+    for mode in ("adaptive_robust", "baseline"):
+        sc = load_scenario(PARAMS, mode=mode)
+        runs[mode] = simulate(dataclasses.replace(
+            sc, run=dataclasses.replace(sc.run, steps=STEPS)))
+    return runs
+
+
+@pytest.mark.parametrize("mode", ["adaptive_robust", "baseline"])
+def test_process_graph_equals_the_one_process_reference(tmp_path, ros_env, reference, mode):
+    bag = tmp_path / mode
+    run_graph(bag, mode, ros_env)
+
+    info = bagio.bag_info(bag)
+    counts = {t["name"]: t["count"] for t in info["topics"]}
+    assert counts == {topic: STEPS + 1 for topic in topics.GRAPH_TOPICS}
+
+    run, ref = bagio.bag_arrays(bag), reference[mode]
+    assert_array_equal(run["t"], ref["t"])
+    for key, ref_key in (("q", "q"), ("dq", "dq"), ("effort", "effort"), ("commands", "tau"),
+                         ("estimates", "a_hat"), ("actual", "actual"), ("qd", "qd"),
+                         ("dqd", "dqd"), ("hydro_points", "points"), ("current", "current"),
+                         ("wave", "wave")):
+        assert_allclose(run[key], ref[ref_key], rtol=0, atol=1e-12, err_msg=key)
+
+
+def test_bag_reads_back_and_passes_doctor(tmp_path, ros_env):
+    bag = tmp_path / "run"
+    run_graph(bag, "adaptive_robust", ros_env, steps=50)
+    (mcap_file,) = bag.glob("*.mcap")
+    with mcap_file.open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    assert {c.topic for c in summary.channels.values()} == set(topics.GRAPH_TOPICS)
+    assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+    assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+    assert sum(summary.statistics.channel_message_counts.values()) == 51 * len(
+        topics.GRAPH_TOPICS)
+    doctor = subprocess.run([Path(sys.prefix) / "bin" / "pymcap-cli", "doctor", mcap_file],
+                            capture_output=True, text=True)
+    assert doctor.returncode == 0, doctor.stdout + doctor.stderr
+    log_times = [t for t, _ in bagio.read_bag(bag)[topics.CLOCK]]
+    assert_array_equal(np.diff(log_times), 1_000_000)
+
+
+def test_same_run_twice_gives_the_same_numbers(tmp_path, ros_env):
+    first, second = tmp_path / "first", tmp_path / "second"
+    run_graph(first, "adaptive_robust", ros_env, steps=100)
+    run_graph(second, "adaptive_robust", ros_env, steps=100)
+    a, b = bagio.bag_arrays(first), bagio.bag_arrays(second)
+    assert a.keys() == b.keys()
+    for key in a:
+        assert_array_equal(a[key], b[key], err_msg=key)
