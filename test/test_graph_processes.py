@@ -71,7 +71,8 @@ def test_process_graph_equals_the_one_process_reference(tmp_path, ros_env, refer
 
     info = bagio.bag_info(bag)
     counts = {t["name"]: t["count"] for t in info["topics"]}
-    assert counts == {topic: STEPS + 1 for topic in topics.GRAPH_TOPICS}
+    assert {t: counts[t] for t in topics.GRAPH_TOPICS} == dict.fromkeys(
+        topics.GRAPH_TOPICS, STEPS + 1)
 
     run, ref = bagio.bag_arrays(bag), reference[mode]
     assert_array_equal(run["t"], ref["t"])
@@ -89,11 +90,12 @@ def test_bag_reads_back_and_passes_doctor(tmp_path, ros_env):
     with mcap_file.open("rb") as stream:
         summary = make_reader(stream).get_summary()
     assert summary is not None
-    assert {c.topic for c in summary.channels.values()} == set(topics.GRAPH_TOPICS)
+    assert set(topics.GRAPH_TOPICS) <= {c.topic for c in summary.channels.values()}
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
     assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
-    assert sum(summary.statistics.channel_message_counts.values()) == 51 * len(
-        topics.GRAPH_TOPICS)
+    counts = {summary.channels[i].topic: n
+              for i, n in summary.statistics.channel_message_counts.items()}
+    assert {t: counts[t] for t in topics.GRAPH_TOPICS} == dict.fromkeys(topics.GRAPH_TOPICS, 51)
     doctor = subprocess.run([Path(sys.prefix) / "bin" / "pymcap-cli", "doctor", mcap_file],
                             capture_output=True, text=True)
     assert doctor.returncode == 0, doctor.stdout + doctor.stderr

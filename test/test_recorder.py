@@ -153,7 +153,8 @@ def test_drain_and_close_work_without_an_executor_and_twice(context, tmp_path):
         recorder.destroy_node()
     info = bagio.bag_info(tmp_path / "bag")
     assert info["message_count"] == 0
-    assert [t["name"] for t in info["topics"]] == list(topics.GRAPH_TOPICS)
+    # As with ros2 bag record, a topic enters the bag with its first message.
+    assert info["topics"] == []
 
 
 def test_stampless_messages_take_the_time_of_their_step_not_the_latest_clock(context, tmp_path):

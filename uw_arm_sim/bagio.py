@@ -104,6 +104,7 @@ class BagWriter:
         self.counts: dict[str, int] = {}
         self._writer: Writer | None = None
         self._connections: dict[str, Connection] = {}
+        self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self._last_flush = time.monotonic()
 
     def open(self) -> BagWriter:
@@ -130,28 +131,40 @@ class BagWriter:
         return self._writer is not None
 
     def add_topic(self, topic: str, msgtype: str, qos: Qos | list[Qos] | None = None) -> None:
-        """Register ``topic``; ``qos`` (default :func:`contract_qos`) is the offered QoS."""
+        """Register ``topic``; ``qos`` (default :func:`contract_qos`) is the offered QoS.
+
+        Its channel is made at its first message, as ``ros2 bag record`` does: a
+        channel with no message would make the MCAP statistics name a channel
+        that readers never see (``pymcap-cli doctor``: STATISTICS_UNKNOWN_CHANNEL).
+        """
         if self._writer is None:
             raise RuntimeError(f"bag {self.path} is not open")
-        if topic in self._connections:
+        if topic in self.counts:
             raise ValueError(f"topic {topic} already added to bag {self.path}")
         profiles = [contract_qos()] if qos is None else [qos] if isinstance(qos, Qos) else qos
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self.typestore, offered_qos_profiles=profiles
-        )
+        self._topics[topic] = (msgtype, profiles)
         self.counts[topic] = 0
+
+    def _connection(self, topic: str) -> Connection:
+        if topic not in self._connections:
+            assert self._writer is not None
+            msgtype, profiles = self._topics[topic]
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=self.typestore, offered_qos_profiles=profiles
+            )
+        return self._connections[topic]
 
     def write(self, topic: str, log_time_ns: int, cdr_bytes: bytes | memoryview) -> None:
         """Append one CDR-serialized message of a registered topic."""
         if self._writer is None:
             raise RuntimeError(f"bag {self.path} is not open")
-        self._writer.write(self._connections[topic], log_time_ns, cdr_bytes)
+        self._writer.write(self._connection(topic), log_time_ns, cdr_bytes)
         self.counts[topic] += 1
         self.flush_if_due()
 
     def write_message(self, topic: str, log_time_ns: int, msg: Any) -> None:
         """Serialize a typestore message object and append it."""
-        data = self.typestore.serialize_cdr(msg, self._connections[topic].msgtype)
+        data = self.typestore.serialize_cdr(msg, self._topics[topic][0])
         self.write(topic, log_time_ns, data)
 
     def flush_if_due(self) -> None:

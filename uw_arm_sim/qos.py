@@ -1,7 +1,13 @@
 """The QoS of every graph topic (msg_defs/CONTRACT.md)."""
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_parameter_events,
+)
 
 from uw_arm_sim import topics
 
@@ -14,3 +20,10 @@ def graph_qos() -> QoSProfile:
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
+
+
+def qos_for(topic: str) -> QoSProfile:
+    """The QoS a reader of ``topic`` needs: the graph's, or rclpy's for parameter events."""
+    if topic == topics.PARAMETER_EVENTS:
+        return qos_profile_parameter_events
+    return graph_qos()

@@ -31,11 +31,12 @@ from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim import topics
 from uw_arm_sim.bagio import BagWriter, cdr_stamp_ns
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.qos import qos_for
 from uw_arm_sim.runtime import fast_executor
 
 #: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock).
-STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
+STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES,
+                  topics.PARAMETER_EVENTS)
 
 
 def message_class(msgtype: str) -> type:
@@ -64,7 +65,7 @@ class Recorder(Node):
         ).value
         wanted = self.declare_parameter(
             "topics",
-            list(topics.GRAPH_TOPICS),
+            list(topics.RECORDED_TOPICS),
             ParameterDescriptor(description="topics to record", read_only=True),
         ).value
         overwrite = self.declare_parameter(
@@ -84,16 +85,17 @@ class Recorder(Node):
 
         if not bag_path:
             raise ValueError("parameter 'bag_path' must be a non-empty path")
-        unknown = [t for t in wanted if t not in topics.GRAPH_TOPICS]
+        unknown = [t for t in wanted if t not in topics.RECORDED_TOPICS]
         if unknown or not wanted:
             raise ValueError(
-                f"parameter 'topics' must list graph topics ({', '.join(topics.GRAPH_TOPICS)}); "
+                f"parameter 'topics' must list recorded topics "
+                f"({', '.join(topics.RECORDED_TOPICS)}); "
                 f"got {list(wanted)}"
             )
         self.topics = list(dict.fromkeys(wanted))
         self.bag = BagWriter(bag_path, overwrite=overwrite, flush_period_s=flush_period).open()
         for topic in self.topics:
-            self.bag.add_topic(topic, topics.GRAPH_TOPICS[topic])
+            self.bag.add_topic(topic, topics.RECORDED_TOPICS[topic])
 
         self.record_clock = topics.CLOCK in self.topics
         self.clock_ns: list[int] = []  # the n-th /clock value = t of step n
@@ -104,14 +106,13 @@ class Recorder(Node):
         self.stop_requested = False
         self.abort_drain = False
 
-        qos = graph_qos()
         # /clock is always taken (it times the other topics), written if asked for.
         self.subs = [
             self.create_subscription(
-                message_class(topics.GRAPH_TOPICS[topic]),
+                message_class(topics.RECORDED_TOPICS[topic]),
                 topic,
                 self._callback(topic),
-                qos,
+                qos_for(topic),
                 raw=True,
             )
             for topic in dict.fromkeys([topics.CLOCK, *self.topics])

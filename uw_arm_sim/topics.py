@@ -30,6 +30,15 @@ GRAPH_TOPICS: dict[str, str] = {
     DESIRED_JOINT_STATES: "sensor_msgs/msg/JointState",
 }
 
+PARAMETER_EVENTS = "/parameter_events"
+
+#: What a recording of the graph holds: the graph topics and the parameter
+#: changes made on the running graph (issued by any node, stamped in sim time).
+RECORDED_TOPICS: dict[str, str] = {
+    **GRAPH_TOPICS,
+    PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
+}
+
 JOINT_NAMES = ("joint1", "joint2")
 ESTIMATE_LABELS = ("a1", "a2", "a3", "b1", "b2")
 
