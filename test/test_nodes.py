@@ -23,11 +23,13 @@ from uw_ocean_env.node import OceanNode
 STEPS = 60
 
 
-def spin_until(executor, condition, deadline_s):
+def spin_until(executor, plant, condition, deadline_s):
+    """Spin as the plant's main() does (tick between callbacks) until condition()."""
     deadline = time.monotonic() + deadline_s
     while not condition():
         assert time.monotonic() < deadline, "condition not met before the deadline"
-        executor.spin_once(timeout_sec=0.05)
+        wait = plant.tick() if not plant.done else 0.05
+        executor.spin_once(timeout_sec=min(wait, 0.05))
 
 
 @pytest.mark.parametrize("mode", ["adaptive_robust", "baseline"])
@@ -46,7 +48,8 @@ def test_graph_in_one_process_equals_reference(context, mode):
     executor = SingleThreadedExecutor(context=context)
     for node in (plant, ocean, controller, probe):
         executor.add_node(node)
-    spin_until(executor, lambda: plant.done and len(seen[topics.ESTIMATES]) == STEPS + 1, 20.0)
+    spin_until(executor, plant,
+               lambda: plant.done and len(seen[topics.ESTIMATES]) == STEPS + 1, 20.0)
 
     ref = simulate(Scenario(run=RunParams(steps=STEPS), controller=controller.params))
     joints = seen[topics.JOINT_STATES]

@@ -1,18 +1,21 @@
-"""The plant node: owns simulated time, integrates the arm in lockstep with its peers.
+"""The plant node: owns simulated time and integrates the arm (uw_arm_sim.plant.step).
 
 Per step k it publishes /clock, /joint_states, /plant/hydro_points and
-/plant/actual_parameters, waits for /arm/effort_commands and both ocean
-topics of step k, takes one RK4 step (uw_arm_sim.plant.step) and goes on.
+/plant/actual_parameters. In ``lockstep`` timing it then waits for
+/arm/effort_commands and both ocean topics of step k before it steps; in
+``realtime`` timing it steps on a wall-clock schedule, holding the last command
+as ros2_control does. A peer that stops answering, a stale command, and a
+diverging state each end in the configured safe action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -21,24 +24,31 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim import convert, plant, topics
+from uw_arm_sim.pacing import Pacer
 from uw_arm_sim.qos import graph_qos
 from uw_arm_sim.ros_params import declare_dataclass
-from uw_arm_sim.runtime import install_sigterm, spin_until
+from uw_arm_sim.runtime import Progress, fast_executor, install_sigterm
 from uw_arm_sim.scenario import RunParams
+from uw_arm_sim.supervision import SupervisionParams, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
 
+#: Exit statuses of main().
+EXIT_DONE, EXIT_ERROR, EXIT_BAD_PARAMETER, EXIT_PEER_LOST, EXIT_DIVERGED = 0, 1, 2, 3, 4
+
 
 class PlantNode(Node):
-    """The undersea arm (MODEL.md 4), stepped once per lockstep round."""
+    """The undersea arm (MODEL.md 4), stepped once per lockstep round or per wall tick."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("plant", **kwargs)
         self.arm = declare_dataclass(self, plant.ArmParams)
         self.run = declare_dataclass(self, RunParams)
+        self.sup = declare_dataclass(self, SupervisionParams)
         # Readers each of /joint_states and /plant/hydro_points must have before
         # step 0: 1 for the peers alone, 2 with a recorder.
-        self.min_subscriptions = self.declare_parameter("min_subscriptions", 1).value
+        self.min_subscriptions = self.declare_parameter(
+            "min_subscriptions", 1, ParameterDescriptor(read_only=True)).value
         self.ack_timeout = self.declare_parameter("ack_timeout", 5.0).value
 
         qos = graph_qos()
@@ -47,66 +57,143 @@ class PlantNode(Node):
         self.pub_points = self.create_publisher(Float64MultiArray, topics.HYDRO_POINTS, qos)
         self.pub_actual = self.create_publisher(
             Float64MultiArray, topics.ACTUAL_PARAMETERS, qos)
-        self.subs = [
-            self.create_subscription(
+        self.subs = {
+            topic: self.create_subscription(
                 Float64MultiArray, topic, lambda msg, topic=topic: self.on_input(topic, msg),
                 qos)
             for topic in INPUTS
-        ]
-        # Wall time: sim time stands still until the plant's first /clock.
-        self.start_timer = self.create_timer(
-            0.01, self.try_start, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        }
 
         self.k = 0
         self.x = np.concatenate((self.run.initial_q, self.run.initial_dq)).astype(np.float64)
         self.effort = np.zeros(2)
-        self.points = np.zeros((2, 3))
+        self.points = plant.hydro_points(self.x[:2], self.arm)
         self.inputs: dict[str, np.ndarray] = {}
+        self.held = {topics.EFFORT_COMMANDS: np.zeros(2),
+                     topics.OCEAN_CURRENT: np.zeros((2, 3)),
+                     topics.OCEAN_WAVE_VELOCITY: np.zeros((2, 3))}
+        self.last_command_at = -np.inf  # monotonic s
+        self.started = False
+        self.waiting_since = 0.0  # monotonic s, when step k was published
+        self.lost: dict[str, int] = {}  # topic -> fewest publishers seen since the loss
+        self.safe_until_k = 0
+        self.pacer: Pacer | None = None
         self.done = False
+        self.exit_status = EXIT_DONE
+        self.progress = Progress(self.get_logger(), self.run.steps, self.run.dt_ns / 1e9)
+
+    # -- the schedule: main() calls tick() between callbacks -----------------------------
+
+    def tick(self) -> float:
+        """Advance what is due now; how long main() may wait for callbacks, s."""
+        if not self.started:
+            self.try_start()
+            return 0.01
+        now = time.monotonic()
+        if self.pacer is not None:  # real time, or a lockstep run under its safe action
+            if now >= self.pacer.deadline(self.k + 1):
+                self.pacer.record(self.k + 1, now)
+                self.step_paced()
+            return 0.0 if self.pacer is None else max(0.0, self.pacer.deadline(self.k + 1) - now)
+        if now - self.waiting_since > self.sup.peer_timeout:
+            self.on_peer_timeout()
+        return 0.05
 
     def try_start(self) -> None:
         """Publish step 0 once the peers (and a recorder, if asked for) have matched."""
-        outputs = (self.pub_joints, self.pub_points)
-        if min(p.get_subscription_count() for p in outputs) < self.min_subscriptions:
+        if min(p.get_subscription_count() for p in (self.pub_joints, self.pub_points)) \
+                < self.min_subscriptions:
             return
-        if min(s.get_publisher_count() for s in self.subs) < 1:
+        if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
-        self.start_timer.cancel()
+        self.started = True
         self.get_logger().info(
-            f"peers matched; running {self.run.steps} steps of {self.run.dt} s")
+            f"peers matched; running {self.run.steps} steps of {self.run.dt} s "
+            f"({self.sup.timing})")
         self.publish_step()
+        if self.sup.timing == "realtime":
+            self.pacer = Pacer(self.run.dt / self.sup.real_time_factor, time.monotonic())
+
+    # -- inputs -------------------------------------------------------------------------
 
     def on_input(self, topic: str, msg: Float64MultiArray) -> None:
         try:
-            if topic == topics.EFFORT_COMMANDS:
-                value = convert.vector_from_multiarray(msg, expected_len=2)
-            else:
-                value = convert.points_from_multiarray(msg)
-                if value.shape != self.points.shape:
-                    raise ValueError(f"expected {self.points.shape[0]} points")
-            if not np.all(np.isfinite(value)):
-                raise ValueError("non-finite values")
+            value = self.checked_input(topic, msg)
         except ValueError as err:
             self.get_logger().error(f"{topic}: dropped message: {err}")
+            return
+        if self.pacer is not None or self.lost:
+            self.held[topic] = value
+            if topic == topics.EFFORT_COMMANDS:
+                self.last_command_at = time.monotonic()
             return
         if topic in self.inputs:
             self.get_logger().error(f"{topic}: dropped a second message for step {self.k}")
             return
         self.inputs[topic] = value
         if len(self.inputs) == len(INPUTS):
-            self.advance()
+            self.step_lockstep()
 
-    def advance(self) -> None:
+    def checked_input(self, topic: str, msg: Float64MultiArray) -> np.ndarray:
+        """The input as an array; ValueError naming what is wrong with it."""
+        if topic == topics.EFFORT_COMMANDS:
+            value = convert.vector_from_multiarray(msg, expected_len=2)
+            limit, what = self.sup.max_torque, "torque"
+        else:
+            value = convert.points_from_multiarray(msg)
+            if value.shape != self.points.shape:
+                raise ValueError(f"expected {self.points.shape[0]} points, got {value.shape[0]}")
+            limit, what = self.sup.max_fluid_speed, "fluid speed"
+        if not np.all(np.isfinite(value)):
+            raise ValueError("non-finite values")
+        if np.max(np.abs(value), initial=0.0) > limit:
+            raise ValueError(f"{what} {np.max(np.abs(value)):.3g} beyond the limit {limit:g}")
+        return value
+
+    # -- stepping -----------------------------------------------------------------------
+
+    def step_lockstep(self) -> None:
         tau = self.inputs[topics.EFFORT_COMMANDS]
         u_fluid = self.inputs[topics.OCEAN_CURRENT] + self.inputs[topics.OCEAN_WAVE_VELOCITY]
+        self.held.update(self.inputs)
         self.inputs.clear()
+        self.integrate(tau, u_fluid)
+
+    def step_paced(self) -> None:
+        """A wall-clock step: the last command (or the safe action), the last fluid."""
+        u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
+        stale = time.monotonic() - self.last_command_at > self.sup.command_timeout
+        if self.lost or stale:
+            tau = safe_torque(self.x[2:], self.sup)
+        else:
+            tau = self.held[topics.EFFORT_COMMANDS]
+        self.integrate(tau, u_fluid)
+        if self.lost and not self.done:
+            self.check_peers_back()
+
+    def integrate(self, tau: np.ndarray, u_fluid: np.ndarray) -> None:
         if self.k >= self.run.steps:
-            self.done = True
+            self.finish(EXIT_DONE, f"finished at step {self.k}")
             return
-        self.x = plant.step(self.x, tau, u_fluid, self.run.dt_ns / 1e9, self.arm)
-        self.effort = tau
+        x_next = plant.step(self.x, tau, u_fluid, self.run.dt_ns / 1e9, self.arm)
+        reason = self.divergence(x_next)
+        if reason:
+            self.finish(EXIT_DIVERGED, f"diverged in the step from {self.k} to {self.k + 1}: "
+                        f"{reason}; the state of step {self.k} is the last published")
+            return
+        self.x, self.effort = x_next, tau
         self.k += 1
         self.publish_step()
+        if self.lost and self.sup.on_peer_loss == "stop" and self.k >= self.safe_until_k:
+            self.finish(EXIT_PEER_LOST, f"stopped at step {self.k} after the safe action")
+
+    def divergence(self, x: np.ndarray) -> str:
+        if not np.all(np.isfinite(x)):
+            return "the state is not finite"
+        speed = np.max(np.abs(x[2:]))
+        if speed > self.sup.max_joint_speed:
+            return f"joint speed {speed:.3g} rad/s beyond max_joint_speed"
+        return ""
 
     def publish_step(self) -> None:
         stamp = convert.stamp_from_ns(self.k * self.run.dt_ns, Time)
@@ -115,12 +202,55 @@ class PlantNode(Node):
         self.pub_clock.publish(Clock(clock=stamp))
         joints = JointState(name=list(topics.JOINT_NAMES))
         joints.header.stamp = stamp
-        joints.position, joints.velocity, joints.effort = q.tolist(), dq.tolist(), \
-            self.effort.tolist()
+        joints.position, joints.velocity = q.tolist(), dq.tolist()
+        joints.effort = self.effort.tolist()
         self.pub_joints.publish(joints)
         self.pub_points.publish(convert.multiarray_from_points(self.points, Float64MultiArray))
         self.pub_actual.publish(convert.multiarray_from_vector(
             plant.actual_parameters(q, self.arm), convert.ESTIMATES_LABEL, Float64MultiArray))
+        self.waiting_since = time.monotonic()
+        self.progress.update(self.k)
+
+    # -- faults -------------------------------------------------------------------------
+
+    def on_peer_timeout(self) -> None:
+        """No answer for step k within peer_timeout: apply the safe action."""
+        missing = [t for t in INPUTS if t not in self.inputs]
+        self.lost = {t: self.subs[t].get_publisher_count() for t in missing}
+        self.safe_until_k = self.k + round(self.sup.safe_duration / self.run.dt)
+        then = ("stopping" if self.sup.on_peer_loss == "stop"
+                else "resuming when the peers return")
+        self.get_logger().error(
+            f"no {', '.join(missing)} for step {self.k} within {self.sup.peer_timeout} s: "
+            f"applying {self.sup.safe_action} at real-time pace, then {then}")
+        self.held.update(self.inputs)
+        self.inputs.clear()
+        self.pacer = Pacer(self.run.dt, time.monotonic() - self.run.dt)
+
+    def check_peers_back(self) -> None:
+        """Back to lockstep once every lost topic has a publisher it lacked at the loss."""
+        for topic, fewest in self.lost.items():
+            count = self.subs[topic].get_publisher_count()
+            if count <= fewest:
+                self.lost[topic] = min(fewest, count)
+                return
+        if self.sup.on_peer_loss != "resume" or self.sup.timing != "lockstep":
+            return
+        self.get_logger().info(f"peers back: lockstep again from step {self.k}")
+        self.lost = {}
+        self.pacer = None
+        self.waiting_since = time.monotonic()
+
+    def finish(self, status: int, message: str) -> None:
+        self.done, self.exit_status = True, status
+        self.progress.close()
+        log = self.get_logger().info if status == EXIT_DONE else self.get_logger().error
+        log(message)
+        if self.pacer is not None and self.sup.timing == "realtime":
+            s = self.pacer.summary()
+            self.get_logger().info(
+                f"lateness p50 {s['p50_ms']:.3f} ms, p99 {s['p99_ms']:.3f} ms, "
+                f"max {s['max_ms']:.3f} ms; {s['late']} late steps ({s['late_pct']:.3f} %)")
 
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""
@@ -134,16 +264,19 @@ def main(args=None) -> int:
     node = None
     try:
         node = PlantNode()
-        spin_until(node, lambda: node.done)
-        node.get_logger().info(f"finished at step {node.k}")
-        return 0 if node.done else 1
+        executor = fast_executor(node.context)
+        executor.add_node(node)
+        while node.context.ok() and not node.done:
+            executor.spin_once(timeout_sec=node.tick())
+        return node.exit_status
     except (KeyboardInterrupt, ExternalShutdownException):
-        return 0 if node is not None and node.done else 130
+        return EXIT_DONE if node is not None and node.done else 130
     except ValueError as err:
-        print(f"plant: {err}", file=sys.stderr)
-        return 2
+        print(f"plant: bad parameter: {err}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
     finally:
         if node is not None:
+            node.progress.close()
             node.wait_for_acks()
             node.destroy_node()
         rclpy.try_shutdown()
