@@ -19,7 +19,7 @@ from std_msgs.msg import Float64MultiArray
 from uw_arm_controller import law
 from uw_arm_sim import convert, topics
 from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.ros_params import declare_dataclass
+from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
 from uw_arm_sim.runtime import install_sigterm, spin_until
 from uw_arm_sim.scenario import RunParams
 
@@ -32,6 +32,9 @@ class ControllerNode(Node):
         self.params = declare_dataclass(self, law.ControllerParams)
         self.dt = declare_dataclass(self, RunParams, exclude=(
             "steps", "initial_q", "initial_dq")).dt_ns / 1e9
+        # Gains and mode may change on the running graph, from the next step on.
+        on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
+                        self.apply_params)
 
         qos = graph_qos()
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
@@ -61,9 +64,17 @@ class ControllerNode(Node):
         self.pub_desired.publish(desired)
         self.a_hat = a_next
 
+    def apply_params(self, params: law.ControllerParams) -> None:
+        self.params = params
+        self.get_logger().info(f"controller parameters now {params}")
+
     def wait_for_acks(self, timeout: float = 5.0) -> None:
         for pub in (self.pub_effort, self.pub_estimates, self.pub_desired):
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=timeout))
+
+
+#: Beyond these a joint state is absurd, not a state of this arm (rad, rad/s).
+MAX_ANGLE, MAX_SPEED = 1e3, 1e3
 
 
 def joint_arrays(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
@@ -75,6 +86,9 @@ def joint_arrays(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"expected 2 positions and 2 velocities, got {q.size} and {dq.size}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
         raise ValueError("non-finite position or velocity")
+    if np.max(np.abs(q)) > MAX_ANGLE or np.max(np.abs(dq)) > MAX_SPEED:
+        raise ValueError(f"absurd state: |q| beyond {MAX_ANGLE:g} rad or |dq| beyond "
+                         f"{MAX_SPEED:g} rad/s")
     return q, dq
 
 

@@ -129,8 +129,8 @@ def vector_from_multiarray(
 ) -> np.ndarray:
     """The 1-D array of a vector Float64MultiArray; ValueError if malformed.
 
-    ``expected_len`` and ``label``, when given, are checked too. A layout with
-    no dims is taken as a plain vector.
+    ``expected_len`` and ``label``, when given, are checked too (an empty label
+    names nothing and passes). A layout with no dims is taken as a plain vector.
     """
     data = _data(msg)
     dims = list(msg.layout.dim)
@@ -142,7 +142,7 @@ def vector_from_multiarray(
             raise ValueError(
                 f"vector layout dim {dim.label!r}: stride {dim.stride} != size {dim.size}"
             )
-        if label is not None and dim.label != label:
+        if label is not None and dim.label not in ("", label):
             raise ValueError(f"vector layout label must be {label!r}, got {dim.label!r}")
         _check_offset_and_length(msg, data, dim.size)
     elif msg.layout.data_offset != 0:

@@ -137,7 +137,8 @@ class PlantNode(Node):
     def checked_input(self, topic: str, msg: Float64MultiArray) -> np.ndarray:
         """The input as an array; ValueError naming what is wrong with it."""
         if topic == topics.EFFORT_COMMANDS:
-            value = convert.vector_from_multiarray(msg, expected_len=2)
+            value = convert.vector_from_multiarray(msg, expected_len=2,
+                                                   label=convert.EFFORT_LABEL)
             limit, what = self.sup.max_torque, "torque"
         else:
             value = convert.points_from_multiarray(msg)

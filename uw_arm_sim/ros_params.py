@@ -23,10 +23,15 @@ def _ros_default(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
+def dataclass_names(cls: type, exclude: tuple[str, ...] = ()) -> list[str]:
+    """The field names of a parameter dataclass, less ``exclude``."""
+    return [f.name for f in dataclasses.fields(cls) if f.name not in exclude]
+
+
 def declare_dataclass(node: Node, cls: type[T], exclude: tuple[str, ...] = ()) -> T:
     """Declare every field of ``cls`` on ``node``; the instance from the values given."""
     defaults = cls()
-    names = [f.name for f in dataclasses.fields(cls) if f.name not in exclude]  # type: ignore
+    names = dataclass_names(cls, exclude)
     for name in names:
         node.declare_parameter(
             name, _ros_default(getattr(defaults, name)),

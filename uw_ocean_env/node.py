@@ -19,9 +19,12 @@ from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim import convert, topics
 from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.ros_params import declare_dataclass
+from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
 from uw_arm_sim.runtime import install_sigterm, spin_until
 from uw_ocean_env import ocean
+
+#: Beyond this a hydro point is absurd, not a point of the arm (m).
+MAX_DISTANCE = 1e4
 
 
 class OceanNode(Node):
@@ -30,6 +33,9 @@ class OceanNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("ocean", **kwargs)
         self.params = declare_dataclass(self, ocean.OceanParams)
+        # The current and the waves may change on the running graph, from the next step on.
+        on_valid_change(self, ocean.OceanParams, dataclass_names(ocean.OceanParams),
+                        self.apply_params)
 
         qos = graph_qos()
         self.pub_current = self.create_publisher(Float64MultiArray, topics.OCEAN_CURRENT, qos)
@@ -48,11 +54,19 @@ class OceanNode(Node):
     def on_points(self, msg: Float64MultiArray) -> None:
         try:
             points = convert.points_from_multiarray(msg)
+            if not np.all(np.isfinite(points)):
+                raise ValueError("non-finite point")
+            if np.max(np.abs(points), initial=0.0) > MAX_DISTANCE:
+                raise ValueError(f"absurd point: beyond {MAX_DISTANCE:g} m from the origin")
         except ValueError as err:
             self.get_logger().error(f"{topics.HYDRO_POINTS}: dropped message: {err}")
             return
         self.points.append(points)
         self.answer()
+
+    def apply_params(self, params: ocean.OceanParams) -> None:
+        self.params = params
+        self.get_logger().info(f"ocean parameters now {params}")
 
     def answer(self) -> None:
         while self.times and self.points:
