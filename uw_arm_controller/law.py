@@ -3,16 +3,35 @@
 Pure numpy. Every function broadcasts over leading batch dimensions: ``q``,
 ``dq`` are ``(..., 2)``, ``a_hat`` is ``(..., 5)`` = (a1, a2, a3, b1, b2).
 The controller knows the arm's geometry (L1, Lc1, Lc2), not its masses or drag.
+
+Parameters batch too: ``K``, ``K_D``, ``Gamma`` and ``a_hat0`` may hold arrays of
+shape ``(..., 2)`` / ``(..., 5)`` and the float fields arrays of shape ``(...)``,
+one value per arm. The equations are written once, on components (parts), as in
+:mod:`uw_arm_sim.plant`.
 """
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uw_arm_sim.plant import PAPER_ARM, ArmParams
+from uw_arm_sim.plant import (
+    PAPER_ARM,
+    ArmParams,
+    FloatField,
+    Matrix,
+    Part,
+    apply,
+    components,
+    cos,
+    matvec,
+    pack,
+    pack_matrix,
+    rmatvec,
+    sin,
+)
 from uw_ocean_env.ocean import OceanParams, fluid_speed_bound
 
 Array = NDArray[np.float64]
@@ -20,7 +39,7 @@ Array = NDArray[np.float64]
 MODES = ("adaptive_robust", "adaptive", "baseline")
 
 
-def nominal_estimates(arm: ArmParams) -> tuple[float, float, float, float, float]:
+def nominal_estimates(arm: ArmParams) -> tuple[FloatField, FloatField, FloatField, float, float]:
     """a^(0): the dry, nominal model, no added mass and no drag (MODEL.md 5)."""
     return (
         arm.m1 * arm.Lc1**2 + arm.m2 * (arm.L1**2 + arm.Lc2**2) + arm.I1 + arm.I2,
@@ -31,43 +50,48 @@ def nominal_estimates(arm: ArmParams) -> tuple[float, float, float, float, float
     )
 
 
+_PAPER_A_HAT0 = tuple(float(v) for v in nominal_estimates(PAPER_ARM))
+
+
 @dataclass(frozen=True)
 class ControllerParams:
     """Gains and settings; the defaults are the paper case."""
 
-    K: tuple[float, float] = (10.0, 10.0)  #: diagonal of K, 1/s
-    K_D: tuple[float, float] = (50.0, 50.0)  #: diagonal of K_D, N m s/rad
-    Gamma: tuple[float, float, float, float, float] = (0.9, 0.2, 0.07, 120.0, 0.5)
-    eps: float = 0.01  #: boundary layer of the robust term (28), rad/s
+    K: tuple[float, float] | Array = (10.0, 10.0)  #: diagonal of K, 1/s
+    K_D: tuple[float, float] | Array = (50.0, 50.0)  #: diagonal of K_D, N m s/rad
+    Gamma: tuple[float, float, float, float, float] | Array = (0.9, 0.2, 0.07, 120.0, 0.5)
+    eps: FloatField = 0.01  #: boundary layer of the robust term (28), rad/s
     #: V_f = |u_c| + u_wa, m/s: the largest fluid speed at the arm (28)
-    fluid_speed_bound: float = fluid_speed_bound(OceanParams(), PAPER_ARM.base[2])
-    a_hat0: tuple[float, float, float, float, float] = nominal_estimates(PAPER_ARM)
+    fluid_speed_bound: FloatField = float(fluid_speed_bound(OceanParams(), PAPER_ARM.base[2]))
+    a_hat0: tuple[float, float, float, float, float] | Array = _PAPER_A_HAT0  # type: ignore[assignment]
     mode: str = "adaptive_robust"  #: "adaptive_robust", "adaptive" or "baseline"
-    L1: float = PAPER_ARM.L1  #: m
-    Lc1: float = PAPER_ARM.Lc1  #: m
-    Lc2: float = PAPER_ARM.Lc2  #: m
+    L1: FloatField = PAPER_ARM.L1  #: m
+    Lc1: FloatField = PAPER_ARM.Lc1  #: m
+    Lc2: FloatField = PAPER_ARM.Lc2  #: m
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         for name, size in (("K", 2), ("K_D", 2), ("Gamma", 5), ("a_hat0", 5)):
-            value = getattr(self, name)
-            if len(value) != size or not all(math.isfinite(v) for v in value):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.shape[-1:] != (size,) or not np.all(np.isfinite(value)):
                 raise ValueError(f"{name} must be {size} finite numbers, got {value!r}")
         for name in ("K", "K_D", "Gamma"):
-            if not all(v > 0.0 for v in getattr(self, name)):
+            if not np.all(np.asarray(getattr(self, name), dtype=np.float64) > 0.0):
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if not (self.eps > 0.0 and math.isfinite(self.eps)):
+        eps = np.asarray(self.eps, dtype=np.float64)
+        if not np.all((eps > 0.0) & np.isfinite(eps)):
             raise ValueError(f"eps must be positive, got {self.eps!r}")
-        if not (self.fluid_speed_bound >= 0.0 and math.isfinite(self.fluid_speed_bound)):
+        v_f = np.asarray(self.fluid_speed_bound, dtype=np.float64)
+        if not np.all((v_f >= 0.0) & np.isfinite(v_f)):
             raise ValueError(f"fluid_speed_bound must be >= 0, got {self.fluid_speed_bound!r}")
 
 
 def desired_trajectory(t: ArrayLike) -> tuple[Array, Array, Array]:
     """qd, dqd, ddqd at t (s): qd = (pi/6, pi/4) (1 - cos pi t), each (..., 2)."""
     t = np.asarray(t, dtype=np.float64)[..., None]
-    amplitude = np.array([math.pi / 6.0, math.pi / 4.0])
-    w = math.pi
+    amplitude = np.array([np.pi / 6.0, np.pi / 4.0])
+    w = np.pi
     return (
         amplitude * (1.0 - np.cos(w * t)),
         amplitude * w * np.sin(w * t),
@@ -75,48 +99,63 @@ def desired_trajectory(t: ArrayLike) -> tuple[Array, Array, Array]:
     )
 
 
+def _link_speed_parts(c2: Part, dq1: Part, dq2: Part,
+                      p: ControllerParams) -> tuple[tuple[Part, Part], Part]:
+    """((v1, v2), lever): v1 = Lc1 dq1, v2 = lever dq1 + Lc2 dq2, lever = L1 c2 + Lc2."""
+    lever = p.L1 * c2 + p.Lc2
+    return (p.Lc1 * dq1, lever * dq1 + p.Lc2 * dq2), lever
+
+
 def link_speeds(q: Array, dq: Array, p: ControllerParams) -> Array:
     """Measured cross-flow speeds v1 = Lc1 dq1, v2 = (L1 c2 + Lc2) dq1 + Lc2 dq2, (..., 2)."""
-    lever = p.L1 * np.cos(q[..., 1]) + p.Lc2
-    return np.stack((p.Lc1 * dq[..., 0], lever * dq[..., 0] + p.Lc2 * dq[..., 1]), -1)
+    c2 = cos(components(q)[1])
+    dq1, dq2 = components(dq)
+    return pack(_link_speed_parts(c2, dq1, dq2, p)[0], like=c2)
+
+
+def _regressor_parts(c2: Part, s2: Part, dq: Sequence[Part], du: Sequence[Part],
+                     ddu: Sequence[Part], p: ControllerParams) -> Matrix:
+    """W(q, dq, u_r', u_r'') with W a = H u_r'' + C u_r' + D_m (eq. 22; MODEL.md 5)."""
+    (v1, v2), lever = _link_speed_parts(c2, dq[0], dq[1], p)
+    drag1, drag2 = v1 * abs(v1), v2 * abs(v2)
+    row1 = (
+        ddu[0],
+        ddu[1],
+        c2 * (2.0 * ddu[0] + ddu[1]) - s2 * (dq[1] * du[0] + (dq[0] + dq[1]) * du[1]),
+        p.Lc1 * drag1,
+        lever * drag2,
+    )
+    row2 = (None, ddu[0] + ddu[1], c2 * ddu[0] + s2 * dq[0] * du[0], None, p.Lc2 * drag2)
+    return (row1, row2)
 
 
 def regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLike,
               p: ControllerParams) -> Array:
     """W(q, dq, u_r', u_r'') with W a = H u_r'' + C u_r' + D_m (eq. 22), (..., 2, 5)."""
-    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
-    du, ddu = np.asarray(du_r, dtype=np.float64), np.asarray(ddu_r, dtype=np.float64)
-    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
-    v = link_speeds(q, dq, p)
-    drag = v * np.abs(v)
-    lever = p.L1 * c2 + p.Lc2
-    zero = np.zeros_like(c2)
-    row1 = (
-        ddu[..., 0],
-        ddu[..., 1],
-        c2 * (2.0 * ddu[..., 0] + ddu[..., 1])
-        - s2 * (dq[..., 1] * du[..., 0] + (dq[..., 0] + dq[..., 1]) * du[..., 1]),
-        p.Lc1 * drag[..., 0],
-        lever * drag[..., 1],
-    )
-    row2 = (
-        zero,
-        ddu[..., 0] + ddu[..., 1],
-        c2 * ddu[..., 0] + s2 * dq[..., 0] * du[..., 0],
-        zero,
-        p.Lc2 * drag[..., 1],
-    )
-    return np.stack((np.stack(row1, -1), np.stack(row2, -1)), -2)
+    q2 = components(q)[1]
+    c2, s2 = cos(q2), sin(q2)
+    rows = _regressor_parts(c2, s2, components(dq), components(du_r), components(ddu_r), p)
+    return pack_matrix(rows, like=c2)
+
+
+def _robust_parts(c2: Part, dq: Sequence[Part], s: Sequence[Part], b_hat: Sequence[Part],
+                  p: ControllerParams) -> list[Part]:
+    """R = -s / (||s|| + eps) rho, rho bounding ||D_wc|| (eq. 25, 28; MODEL.md 5)."""
+    v_f = p.fluid_speed_bound
+    (v1, v2), lever = _link_speed_parts(c2, dq[0], dq[1], p)
+    g = [apply(np.maximum, b_i, 0.0) * (2.0 * abs(v_i) * v_f + v_f**2)
+         for b_i, v_i in zip(b_hat, (v1, v2), strict=True)]
+    rho = apply(np.hypot, p.Lc1 * g[0] + abs(lever) * g[1], p.Lc2 * g[1])
+    norm_s = apply(np.sqrt, s[0] * s[0] + s[1] * s[1])
+    gain = rho / (norm_s + p.eps)
+    return [-s_i * gain for s_i in s]
 
 
 def robust_term(q: Array, dq: Array, s: Array, a_hat: Array, p: ControllerParams) -> Array:
     """R = -s / (||s|| + eps) rho, rho bounding ||D_wc|| (eq. 25, 28; MODEL.md 5), (..., 2)."""
-    v_f = p.fluid_speed_bound
-    g = np.maximum(a_hat[..., 3:], 0.0) * (2.0 * np.abs(link_speeds(q, dq, p)) * v_f + v_f**2)
-    lever = np.abs(p.L1 * np.cos(q[..., 1]) + p.Lc2)
-    rho = np.hypot(p.Lc1 * g[..., 0] + lever * g[..., 1], p.Lc2 * g[..., 1])
-    norm_s = np.sqrt(np.sum(s * s, axis=-1))
-    return -s * (rho / (norm_s + p.eps))[..., None]
+    c2 = cos(components(q)[1])
+    r = _robust_parts(c2, components(dq), components(s), components(a_hat)[3:], p)
+    return pack(r, like=c2)
 
 
 def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, a_hat: ArrayLike,
@@ -128,14 +167,21 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, a_hat: ArrayLike,
     q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
     a_hat = np.asarray(a_hat, dtype=np.float64)
     du_r, ddu_r, s = reference_velocities(t, q, dq, p)
-    w = regressor(q, dq, du_r, ddu_r, p)
-    tau = (w @ a_hat[..., None])[..., 0] - np.asarray(p.K_D) * s
+    q2 = components(q)[1]
+    c2, s2 = cos(q2), sin(q2)
+    dq_parts, s_parts, a_parts = components(dq), components(s), components(a_hat)
+    w = _regressor_parts(c2, s2, dq_parts, components(du_r), components(ddu_r), p)
+    tau = [wa - k_d * s_i
+           for wa, k_d, s_i in zip(matvec(w, a_parts), components(p.K_D), s_parts, strict=True)]
     if p.mode == "adaptive_robust":
-        tau = tau + robust_term(q, dq, s, a_hat, p)
+        r = _robust_parts(c2, dq_parts, s_parts, a_parts[3:], p)
+        tau = [tau_i + r_i for tau_i, r_i in zip(tau, r, strict=True)]
+    tau_out = pack(tau, like=c2)
     if p.mode == "baseline":
-        return tau, np.zeros_like(a_hat)
-    da_hat = -np.asarray(p.Gamma) * (np.swapaxes(w, -1, -2) @ s[..., None])[..., 0]
-    return tau, da_hat
+        return tau_out, np.zeros_like(a_hat)
+    da_hat = [-gamma * wts
+              for gamma, wts in zip(components(p.Gamma), rmatvec(w, s_parts), strict=True)]
+    return tau_out, pack(da_hat, like=c2)
 
 
 def step(a_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: float,

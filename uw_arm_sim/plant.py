@@ -5,99 +5,236 @@ broadcasts over leading batch dimensions: ``q`` and ``dq`` are ``(..., 2)``,
 ``x`` is ``(..., 4)``, fluid velocities are ``(..., 2, 3)`` (one row per link).
 The model is H*(q) ddq + C*(q, dq) dq + D = tau, with no gravity term since the
 joint axes are vertical.
+
+Parameters batch too: a float field of :class:`ArmParams` may hold an array of
+shape ``(...)``, one value per arm, and ``base`` one of shape ``(..., 3)``; the
+state then carries the same batch (``uw_arm_sim.scenario.stack_params``).
+
+Each equation is written once, on components: a "part" is a float or an array
+of the batch shape, a small matrix a tuple of rows of parts, ``None`` for an
+entry that is zero by construction. Components keep a single arm to cheap
+scalar arithmetic and a large batch to whole-array operations; the public
+functions pack them into arrays.
 """
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+#: A parameter: one float, or an array of one value per arm of a batch.
+FloatField = float | Array
+#: One component of a batched quantity: a float or an array of the batch shape.
+Part = Any
+#: A small matrix of parts; None marks an entry that is zero by construction.
+Matrix = Sequence[Sequence[Part | None]]
 
 
 @dataclass(frozen=True)
 class ArmParams:
     """Table 1, the base and the true added mass, inertia and drag (section 5)."""
 
-    m1: float = 8.0  #: kg
-    m2: float = 5.0  #: kg
-    I1: float = 0.172  #: kg m^2, about the centroid
-    I2: float = 0.067  #: kg m^2
-    r1: float = 0.05  #: m
-    r2: float = 0.03  #: m
-    L1: float = 0.5  #: m
-    L2: float = 0.4  #: m
-    Lc1: float = 0.25  #: m
-    Lc2: float = 0.2  #: m
-    base: tuple[float, float, float] = (0.0, 0.0, -5.0)  #: m, on the seabed
-    m_ad1: float = 2.0  #: added mass of link 1, kg
-    m_ad2: float = 1.5  #: added mass of link 2 is m_ad2 cos q2, kg
-    I_ad1: float = 0.1  #: added inertia of link 1, kg m^2
-    I_ad2: float = 0.04  #: added inertia of link 2 is I_ad2 cos q2, kg m^2
-    b1: float = 1.17  #: drag coefficient of link 1, N s^2/m^2
-    b2: float = 0.34  #: drag coefficient of link 2 is b2 |cos q2|, N s^2/m^2
+    m1: FloatField = 8.0  #: kg
+    m2: FloatField = 5.0  #: kg
+    I1: FloatField = 0.172  #: kg m^2, about the centroid
+    I2: FloatField = 0.067  #: kg m^2
+    r1: FloatField = 0.05  #: m
+    r2: FloatField = 0.03  #: m
+    L1: FloatField = 0.5  #: m
+    L2: FloatField = 0.4  #: m
+    Lc1: FloatField = 0.25  #: m
+    Lc2: FloatField = 0.2  #: m
+    base: tuple[float, float, float] | Array = (0.0, 0.0, -5.0)  #: m, on the seabed
+    m_ad1: FloatField = 2.0  #: added mass of link 1, kg
+    m_ad2: FloatField = 1.5  #: added mass of link 2 is m_ad2 cos q2, kg
+    I_ad1: FloatField = 0.1  #: added inertia of link 1, kg m^2
+    I_ad2: FloatField = 0.04  #: added inertia of link 2 is I_ad2 cos q2, kg m^2
+    b1: FloatField = 1.17  #: drag coefficient of link 1, N s^2/m^2
+    b2: FloatField = 0.34  #: drag coefficient of link 2 is b2 |cos q2|, N s^2/m^2
     #: False holds m_ad2, I_ad2, b2 constant (as if cos q2 = 1): the model the
     #: controller's regressor matches exactly.
     configuration_dependent: bool = True
 
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "L1", "L2"):
-            if not getattr(self, name) > 0.0:
+            if not np.all(np.asarray(getattr(self, name), dtype=np.float64) > 0.0):
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         for name in ("I1", "I2", "r1", "r2", "Lc1", "Lc2", "b1", "b2", "m_ad1", "I_ad1"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if not np.all(np.isfinite(value) & (value >= 0.0)):
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
-        if len(self.base) != 3 or not all(math.isfinite(b) for b in self.base):
+        base = np.asarray(self.base, dtype=np.float64)
+        if base.shape[-1:] != (3,) or not np.all(np.isfinite(base)):
             raise ValueError(f"base must be 3 finite numbers, got {self.base!r}")
-        if self.m2 - abs(self.m_ad2) <= 0.0 or self.I2 - abs(self.I_ad2) < 0.0:
+        if np.any(np.asarray(self.m2) - np.abs(self.m_ad2) <= 0.0) or np.any(
+                np.asarray(self.I2) - np.abs(self.I_ad2) < 0.0):
             raise ValueError("m2 + m_ad2 cos q2 and I2 + I_ad2 cos q2 must stay positive")
 
 
 PAPER_ARM = ArmParams()
 
 
-def actual_parameters(q: ArrayLike, arm: ArmParams) -> Array:
-    """The true (a1, a2, a3, b1, b2) at q (section 5), shape (..., 5)."""
-    return _parameters_and_slopes(np.asarray(q, dtype=np.float64), arm)[0]
+# -- small linear algebra on parts ----------------------------------------------------
 
 
-def _parameters_and_slopes(q: Array, arm: ArmParams) -> tuple[Array, Array]:
-    """(a1, a2, a3, b1, b2) at q and the q2-derivatives of a1, a2, a3."""
-    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
+def pack(parts: Sequence[Part], like: Part = 0.0) -> Array:
+    """The parts as one array (..., len(parts)), broadcast with each other and ``like``."""
+    if type(like) is float and all(type(part) is float for part in parts):
+        return np.array(parts, dtype=np.float64)  # one arm: no broadcasting to do
+    out = np.empty(np.broadcast(like, *parts).shape + (len(parts),))
+    for i, part in enumerate(parts):
+        out[..., i] = part
+    return out
+
+
+def pack_matrix(rows: Matrix, like: Part = 0.0) -> Array:
+    """A matrix of parts as one array (..., rows, columns); None entries are 0."""
+    entries = [e for row in rows for e in row if e is not None]
+    if type(like) is float and all(type(e) is float for e in entries):
+        return np.array([[0.0 if e is None else e for e in row] for row in rows],
+                        dtype=np.float64)
+    shape = np.broadcast(like, *entries).shape + (len(rows), len(rows[0]))
+    out = np.empty(shape) if len(entries) == shape[-2] * shape[-1] else np.zeros(shape)
+    for i, row in enumerate(rows):
+        for j, entry in enumerate(row):
+            if entry is not None:
+                out[..., i, j] = entry
+    return out
+
+
+def matvec(rows: Matrix, v: Sequence[Part]) -> list[Part]:
+    """M v for a matrix of parts and a vector of parts, summed left to right."""
+    out: list[Part] = []
+    for row in rows:
+        acc: Part = None
+        for m, vj in zip(row, v, strict=True):
+            if m is not None:
+                acc = m * vj if acc is None else acc + m * vj
+        out.append(0.0 if acc is None else acc)
+    return out
+
+
+def rmatvec(rows: Matrix, v: Sequence[Part]) -> list[Part]:
+    """M^T v for a matrix of parts and a vector of parts."""
+    return matvec(tuple(zip(*rows, strict=True)), v)
+
+
+def components(a: ArrayLike) -> list[Part]:
+    """The components a[..., i] of an array along its last axis (floats for a vector)."""
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        return a.tolist()  # one arm: float arithmetic, the same IEEE operations
+    return list(np.moveaxis(a, -1, 0).copy())  # a batch: contiguous rows, one copy
+
+
+def apply(f: Any, *args: Part) -> Part:
+    """f(*args) for a numpy function f; a float when no argument is an array (one arm)."""
+    out = f(*args)
+    return out if isinstance(out, np.ndarray) else float(out)
+
+
+def cos(v: Part) -> Part:
+    """np.cos, a float for a float."""
+    return apply(np.cos, v)
+
+
+def sin(v: Part) -> Part:
+    """np.sin, a float for a float."""
+    return apply(np.sin, v)
+
+
+# -- the model, on parts ---------------------------------------------------------------
+
+
+def _parameter_parts(c2: Part, s2: Part,
+                     arm: ArmParams) -> tuple[tuple[Part, ...], tuple[Part, ...]]:
+    """True (a1, a2, a3, b1, b2) at q (section 5), and the q2-derivatives of a1, a2, a3."""
     if arm.configuration_dependent:
-        shape, dshape, drag_shape = c2, -s2, np.abs(c2)
+        shape, dshape, drag_shape = c2, -s2, abs(c2)
     else:
-        one = np.ones_like(c2)
-        shape, dshape, drag_shape = one, np.zeros_like(c2), one
+        shape, dshape, drag_shape = 1.0, 0.0, 1.0
     m1s, i1s = arm.m1 + arm.m_ad1, arm.I1 + arm.I_ad1
     m2s, i2s = arm.m2 + arm.m_ad2 * shape, arm.I2 + arm.I_ad2 * shape
     dm2s, di2s = arm.m_ad2 * dshape, arm.I_ad2 * dshape
     arm2 = arm.L1**2 + arm.Lc2**2
-    a = np.stack(
-        (
-            m1s * arm.Lc1**2 + m2s * arm2 + i1s + i2s,
-            m2s * arm.Lc2**2 + i2s,
-            m2s * arm.L1 * arm.Lc2,
-            np.full_like(c2, arm.b1),
-            arm.b2 * drag_shape,
-        ),
-        axis=-1,
+    a = (
+        m1s * arm.Lc1**2 + m2s * arm2 + i1s + i2s,
+        m2s * arm.Lc2**2 + i2s,
+        m2s * arm.L1 * arm.Lc2,
+        arm.b1,
+        arm.b2 * drag_shape,
     )
-    da = np.stack((dm2s * arm2 + di2s, dm2s * arm.Lc2**2 + di2s, dm2s * arm.L1 * arm.Lc2), -1)
+    da = (dm2s * arm2 + di2s, dm2s * arm.Lc2**2 + di2s, dm2s * arm.L1 * arm.Lc2)
     return a, da
+
+
+def _inertia_parts(a1: Part, a2: Part, a3: Part, c2: Part) -> Matrix:
+    """H*(q) of (33) with h12 = a2 + a3 cos q2 (MODEL.md 4)."""
+    h12 = a2 + a3 * c2
+    return ((a1 + 2.0 * a3 * c2, h12), (h12, a2))
+
+
+def _coriolis_parts(a3: Part, da: Sequence[Part], c2: Part, s2: Part, dq1: Part,
+                    dq2: Part) -> Matrix:
+    """C*(q, dq) from the Christoffel symbols of H*(q) (MODEL.md 4); da = d(a1, a2, a3)/dq2."""
+    dh11 = da[0] + 2.0 * (da[2] * c2 - a3 * s2)
+    dh12 = da[1] + da[2] * c2 - a3 * s2
+    dh22 = da[1]
+    return ((0.5 * dh11 * dq2, 0.5 * dh11 * dq1 + dh12 * dq2),
+            (-0.5 * dh11 * dq1, 0.5 * dh22 * dq2))
+
+
+def _normal_jacobian_parts(c2: Part, arm: ArmParams) -> Matrix:
+    """Rows J1n = (Lc1, 0), J2n = (L1 cos q2 + Lc2, Lc2): n_i . dp_i = J_in . dq."""
+    return ((arm.Lc1, None), (arm.L1 * c2 + arm.Lc2, arm.Lc2))
+
+
+def _link_directions(q1: Part, c2: Part, s2: Part) -> tuple[Part, Part, Part, Part]:
+    """cos, sin of theta_1 = q1 and theta_2 = q1 + q2 (MODEL.md 1), by the sum formulas."""
+    c1, s1 = cos(q1), sin(q1)
+    return c1, s1, c1 * c2 - s1 * s2, s1 * c2 + c1 * s2
+
+
+def _normal_parts(directions: Sequence[Part]) -> Matrix:
+    """In-plane unit normals n_i = (-sin theta_i, cos theta_i, 0) of the links."""
+    c1, s1, c12, s12 = directions
+    return ((-s1, c1, None), (-s12, c12, None))
+
+
+def _drag_parts(b: Sequence[Part], jn: Matrix, normals: Matrix, dq: Sequence[Part],
+                u_fluid: Array) -> list[Part]:
+    """D = sum_i J_in^T b_i v_i |v_i|, v_i = n_i . (dp_i/dt - u_fluid_i) (eq. 10-12)."""
+    u_normal = [matvec((n_i,), components(u_fluid[..., i, :]))[0]
+                for i, n_i in enumerate(normals)]
+    v = [jv - un for jv, un in zip(matvec(jn, dq), u_normal, strict=True)]
+    force = [b_i * v_i * abs(v_i) for b_i, v_i in zip(b, v, strict=True)]
+    return rmatvec(jn, force)
+
+
+# -- the model, as arrays --------------------------------------------------------------
+
+
+def actual_parameters(q: ArrayLike, arm: ArmParams) -> Array:
+    """The true (a1, a2, a3, b1, b2) at q (section 5), shape (..., 5)."""
+    c2, s2 = _trig(q)
+    return pack(_parameter_parts(c2, s2, arm)[0], like=c2)
+
+
+def _trig(q: ArrayLike) -> tuple[Part, Part]:
+    """(cos q2, sin q2)."""
+    q2 = components(q)[1]
+    return cos(q2), sin(q2)
 
 
 def inertia_from_parameters(a: ArrayLike, q: ArrayLike) -> Array:
     """H*(q) of (33) with h12 = a2 + a3 cos q2 (MODEL.md 4), shape (..., 2, 2)."""
-    a, q = np.asarray(a, dtype=np.float64), np.asarray(q, dtype=np.float64)
-    c2 = np.cos(q[..., 1])
-    h11 = a[..., 0] + 2.0 * a[..., 2] * c2
-    h12 = a[..., 1] + a[..., 2] * c2
-    h22 = np.broadcast_to(a[..., 1], h11.shape)
-    return np.stack((np.stack((h11, h12), -1), np.stack((h12, h22), -1)), -2)
+    c2, _ = _trig(q)
+    a1, a2, a3 = components(a)[:3]
+    return pack_matrix(_inertia_parts(a1, a2, a3, c2), like=c2)
 
 
 def coriolis_from_parameters(a: ArrayLike, da: ArrayLike, q: ArrayLike, dq: ArrayLike) -> Array:
@@ -105,45 +242,37 @@ def coriolis_from_parameters(a: ArrayLike, da: ArrayLike, q: ArrayLike, dq: Arra
 
     ``da`` holds the q2-derivatives of (a1, a2, a3); zero for constant parameters.
     """
-    a, da = np.asarray(a, dtype=np.float64), np.asarray(da, dtype=np.float64)
-    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
-    c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
-    dh11 = da[..., 0] + 2.0 * (da[..., 2] * c2 - a[..., 2] * s2)
-    dh12 = da[..., 1] + da[..., 2] * c2 - a[..., 2] * s2
-    dh22 = da[..., 1]
-    dq1, dq2 = dq[..., 0], dq[..., 1]
-    row1 = np.stack((0.5 * dh11 * dq2, 0.5 * dh11 * dq1 + dh12 * dq2), -1)
-    row2 = np.stack((-0.5 * dh11 * dq1, 0.5 * dh22 * dq2), -1)
-    return np.stack((row1, row2), -2)
+    c2, s2 = _trig(q)
+    dq1, dq2 = components(dq)
+    return pack_matrix(_coriolis_parts(components(a)[2], components(da), c2, s2, dq1, dq2),
+                       like=c2)
 
 
 def inertia(q: ArrayLike, arm: ArmParams) -> Array:
     """H*(q) with the true, configuration-dependent parameters, shape (..., 2, 2)."""
-    q = np.asarray(q, dtype=np.float64)
-    return inertia_from_parameters(_parameters_and_slopes(q, arm)[0], q)
+    c2, s2 = _trig(q)
+    a = _parameter_parts(c2, s2, arm)[0]
+    return pack_matrix(_inertia_parts(a[0], a[1], a[2], c2), like=c2)
 
 
 def coriolis(q: ArrayLike, dq: ArrayLike, arm: ArmParams) -> Array:
     """C*(q, dq) with the true parameters, shape (..., 2, 2)."""
-    q = np.asarray(q, dtype=np.float64)
-    a, da = _parameters_and_slopes(q, arm)
-    return coriolis_from_parameters(a, da, q, dq)
+    c2, s2 = _trig(q)
+    a, da = _parameter_parts(c2, s2, arm)
+    dq1, dq2 = components(dq)
+    return pack_matrix(_coriolis_parts(a[2], da, c2, s2, dq1, dq2), like=c2)
 
 
 def normal_jacobian(q: ArrayLike, arm: ArmParams) -> Array:
     """Rows J1n = (Lc1, 0), J2n = (L1 cos q2 + Lc2, Lc2): n_i . dp_i = J_in . dq, (..., 2, 2)."""
-    q = np.asarray(q, dtype=np.float64)
-    c2 = np.cos(q[..., 1])
-    row1 = np.stack((np.full_like(c2, arm.Lc1), np.zeros_like(c2)), -1)
-    row2 = np.stack((arm.L1 * c2 + arm.Lc2, np.full_like(c2, arm.Lc2)), -1)
-    return np.stack((row1, row2), -2)
+    c2, _ = _trig(q)
+    return pack_matrix(_normal_jacobian_parts(c2, arm), like=c2)
 
 
 def link_normals(q: ArrayLike) -> Array:
     """In-plane unit normals n_i = (-sin theta_i, cos theta_i, 0) of the links, (..., 2, 3)."""
-    q = np.asarray(q, dtype=np.float64)
-    theta = np.stack((q[..., 0], q[..., 0] + q[..., 1]), -1)
-    return np.stack((-np.sin(theta), np.cos(theta), np.zeros_like(theta)), -1)
+    q1, q2 = components(q)
+    return pack_matrix(_normal_parts(_link_directions(q1, cos(q2), sin(q2))), like=q1)
 
 
 def drag_from_parameters(
@@ -154,36 +283,34 @@ def drag_from_parameters(
     v_i = n_i . (dp_i/dt - u_fluid_i) is the cross-flow relative velocity (eq. 10)
     at the centroid of link i; ``b`` is (b1, b2) in N s^2/m^2.
     """
-    b = np.asarray(b, dtype=np.float64)
-    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
-    jn = normal_jacobian(q, arm)
-    u_normal = np.sum(link_normals(q) * np.asarray(u_fluid, dtype=np.float64), axis=-1)
-    v = (jn @ dq[..., None])[..., 0] - u_normal
-    force = b * v * np.abs(v)
-    return (np.swapaxes(jn, -1, -2) @ force[..., None])[..., 0]
+    q1, q2 = components(q)
+    c2, s2 = cos(q2), sin(q2)
+    d = _drag_parts(components(b), _normal_jacobian_parts(c2, arm),
+                    _normal_parts(_link_directions(q1, c2, s2)),
+                    components(dq), np.asarray(u_fluid, dtype=np.float64))
+    return pack(d, like=c2)
 
 
 def drag(q: ArrayLike, dq: ArrayLike, u_fluid: ArrayLike, arm: ArmParams) -> Array:
     """D with the true drag coefficients b1, b2 |cos q2|, N m, (..., 2)."""
-    q = np.asarray(q, dtype=np.float64)
-    b = _parameters_and_slopes(q, arm)[0][..., 3:]
-    return drag_from_parameters(b, q, dq, u_fluid, arm)
+    return drag_from_parameters(actual_parameters(q, arm)[..., 3:], q, dq, u_fluid, arm)
 
 
 def joint_acceleration(
     q: ArrayLike, dq: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, arm: ArmParams
 ) -> Array:
     """ddq solving H* ddq = tau - C* dq - D (eq. 32), rad/s^2, (..., 2)."""
-    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
-    a, da = _parameters_and_slopes(q, arm)
-    h = inertia_from_parameters(a, q)
-    c = coriolis_from_parameters(a, da, q, dq)
-    rhs = (
-        np.asarray(tau, dtype=np.float64)
-        - (c @ dq[..., None])[..., 0]
-        - drag_from_parameters(a[..., 3:], q, dq, u_fluid, arm)
-    )
-    return np.linalg.solve(h, rhs[..., None])[..., 0]
+    q1, q2 = components(q)
+    dq_parts = components(dq)
+    c2, s2 = cos(q2), sin(q2)
+    a, da = _parameter_parts(c2, s2, arm)
+    c_dq = matvec(_coriolis_parts(a[2], da, c2, s2, *dq_parts), dq_parts)
+    d = _drag_parts(a[3:], _normal_jacobian_parts(c2, arm),
+                    _normal_parts(_link_directions(q1, c2, s2)), dq_parts,
+                    np.asarray(u_fluid, dtype=np.float64))
+    rhs = [tau_i - c_i - d_i for tau_i, c_i, d_i in zip(components(tau), c_dq, d, strict=True)]
+    h = pack_matrix(_inertia_parts(a[0], a[1], a[2], c2), like=c2)
+    return cast(Array, np.linalg.solve(h, pack(rhs, like=c2)[..., None])[..., 0])
 
 
 def state_derivative(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, arm: ArmParams) -> Array:
@@ -219,16 +346,15 @@ def end_effector(q: ArrayLike, arm: ArmParams) -> Array:
     return _points_along_links(q, arm, arm.L1, arm.L2)[..., 1, :]
 
 
-def _points_along_links(q: ArrayLike, arm: ArmParams, d1: float, d2: float) -> Array:
+def _points_along_links(q: ArrayLike, arm: ArmParams, d1: Part, d2: Part) -> Array:
     """Points at distance d1 along link 1 and d2 along link 2, (..., 2, 3)."""
-    q = np.asarray(q, dtype=np.float64)
-    t1, t12 = q[..., 0], q[..., 0] + q[..., 1]
-    base = np.asarray(arm.base, dtype=np.float64)
-    z = np.zeros_like(t1)
-    elbow = np.stack((arm.L1 * np.cos(t1), arm.L1 * np.sin(t1), z), -1)
-    p1 = np.stack((d1 * np.cos(t1), d1 * np.sin(t1), z), -1)
-    p2 = elbow + np.stack((d2 * np.cos(t12), d2 * np.sin(t12), z), -1)
-    return base + np.stack((p1, p2), -2)
+    q1, q2 = components(q)
+    c1, s1, c12, s12 = _link_directions(q1, cos(q2), sin(q2))
+    bx, by, bz = components(arm.base)
+    return pack_matrix(
+        ((bx + d1 * c1, by + d1 * s1, bz), (bx + (arm.L1 * c1 + d2 * c12),
+                                            by + (arm.L1 * s1 + d2 * s12), bz)),
+        like=q1)
 
 
 def hydro_points(q: ArrayLike, arm: ArmParams) -> Array:

@@ -9,10 +9,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 import yaml
 
 from uw_arm_controller.law import ControllerParams
@@ -48,6 +50,10 @@ class RunParams:
     @property
     def dt_ns(self) -> int:
         return round(self.dt * 1e9)
+
+
+#: Run settings that one batch must share (the batch steps in lockstep).
+SHARED_RUN_FIELDS = ("dt", "steps")
 
 
 @dataclass(frozen=True)
@@ -129,3 +135,90 @@ def scenario_path(name_or_path: str) -> Path:
             return shipped
     names = sorted({p.stem for d in CONFIG_DIRS for p in d.glob("*.yaml")})
     raise FileNotFoundError(f"no scenario {name_or_path!r}; shipped: {', '.join(names)}")
+
+
+# -- batches: one parameter object for N arms --------------------------------------------
+
+
+_VECTOR_FIELDS: dict[type, frozenset[str]] = {}
+
+
+def _vector_fields(cls: type) -> frozenset[str]:
+    """The fields of ``cls`` that hold a vector (tuple defaults): their last axis is not batch."""
+    if cls not in _VECTOR_FIELDS:
+        defaults = cls()
+        _VECTOR_FIELDS[cls] = frozenset(f.name for f in dataclasses.fields(defaults)
+                                        if isinstance(getattr(defaults, f.name), tuple))
+    return _VECTOR_FIELDS[cls]
+
+
+def params_batch_shape(params: Any) -> tuple[int, ...]:
+    """The batch shape of a parameter dataclass: () unless some field holds an array."""
+    vectors = _vector_fields(type(params))
+    shapes = []
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if isinstance(value, np.ndarray):
+            shapes.append(value.shape[:-1] if f.name in vectors else value.shape)
+    return np.broadcast_shapes(*shapes) if shapes else ()
+
+
+def batch_shape(sc: Scenario) -> tuple[int, ...]:
+    """The batch shape that the scenario's parameters give a run."""
+    return np.broadcast_shapes(*(params_batch_shape(p)
+                                 for p in (sc.ocean, sc.arm, sc.run, sc.controller)))
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return bool(np.array_equal(a, b))
+    return bool(a == b)
+
+
+def stack_params(items: Sequence[T]) -> T:
+    """One parameter dataclass for a batch of N arms, from N unbatched ones.
+
+    A field whose value differs between the items becomes an array: shape (N,) for a
+    float, (N, k) for a tuple of k floats; a field equal for all keeps its value (so
+    it costs nothing to broadcast). Strings, bools and ints must agree: the batch
+    shares one mode, one dispersion rule, one step count.
+    """
+    if not items:
+        raise ValueError("an empty batch")
+    cls = type(items[0])
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        values = [getattr(item, f.name) for item in items]
+        first = values[0]
+        if all(_same(v, first) for v in values[1:]):
+            kwargs[f.name] = first
+        elif isinstance(first, str | bool | int) and not isinstance(first, float):
+            raise ValueError(f"{cls.__name__}.{f.name} must be the same for every arm of a "
+                             f"batch, got {sorted(set(values))}")
+        else:
+            kwargs[f.name] = np.array(values, dtype=np.float64)
+    return cls(**kwargs)
+
+
+def stack_scenarios(scenarios: Sequence[Scenario]) -> Scenario:
+    """One scenario that runs N arms at once (see :func:`stack_params`).
+
+    The runs must share dt and the step count. The parameters carry the batch only
+    where they differ: pass the closed loop an initial state of shape (N, 4)
+    (:func:`initial_states`) so that the batch is N even where all are equal.
+    """
+    for name in SHARED_RUN_FIELDS:
+        if len({getattr(sc.run, name) for sc in scenarios}) > 1:
+            raise ValueError(f"the runs of a batch must share run.{name}")
+    return Scenario(
+        ocean=stack_params([sc.ocean for sc in scenarios]),
+        arm=stack_params([sc.arm for sc in scenarios]),
+        run=stack_params([sc.run for sc in scenarios]),
+        controller=stack_params([sc.controller for sc in scenarios]),
+    )
+
+
+def initial_states(scenarios: Sequence[Scenario]) -> np.ndarray:
+    """x_0 = (q_0, dq_0) of each scenario, shape (N, 4)."""
+    return np.array([tuple(sc.run.initial_q) + tuple(sc.run.initial_dq) for sc in scenarios],
+                    dtype=np.float64)
