@@ -38,9 +38,10 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 # rmw's "infinite" duration, as ros2 bag record writes it into metadata.yaml.
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)
 
-#: What a bag directory may hold; overwrite removes nothing else.
+#: What a bag directory may hold; overwrite removes nothing else. (``.orig``: the
+#: cut-off file that ``uwarm repair --keep-original`` keeps beside the repaired one.)
 _BAG_FILE_NAMES = ("metadata.yaml", "metadata.yaml.tmp")
-_BAG_FILE_SUFFIXES = (".mcap", ".db3", ".zstd")
+_BAG_FILE_SUFFIXES = (".mcap", ".db3", ".zstd", ".orig")
 
 
 def contract_qos() -> Qos:
@@ -83,10 +84,14 @@ class BagWriter:
     stays readable.
 
     The MCAP chunk is closed and the file flushed at least every
-    ``flush_period_s`` (on write, or when :meth:`flush_if_due` is called), so
-    a process killed without closing loses at most that much of the recording;
-    its ``.mcap`` is then recoverable (``pymcap-cli recover``). rosbags itself
-    closes a chunk only once it exceeds 1 MiB and offers no setting for that.
+    ``flush_period_s`` of wall time (on write, or when :meth:`flush_if_due` is
+    called) and before a message whose log time is ``flush_period_s`` or more
+    past the first one of the open chunk. So a process killed without closing
+    loses at most that much of the recording, counted in wall time and in log
+    time alike (sim time in the graph's bags, which runs slower or faster than
+    the wall clock); its ``.mcap`` is then recoverable (``uwarm repair``).
+    rosbags itself closes a chunk only once it exceeds 1 MiB and offers no
+    setting for that.
     """
 
     def __init__(
@@ -106,6 +111,8 @@ class BagWriter:
         self._connections: dict[str, Connection] = {}
         self._topics: dict[str, tuple[str, list[Qos]]] = {}
         self._last_flush = time.monotonic()
+        self._period_ns = round(flush_period_s * 1e9)
+        self._chunk_start_ns: int | None = None  # first log time in the open chunk
 
     def open(self) -> BagWriter:
         if self._writer is not None:
@@ -158,7 +165,13 @@ class BagWriter:
         """Append one CDR-serialized message of a registered topic."""
         if self._writer is None:
             raise RuntimeError(f"bag {self.path} is not open")
-        self._writer.write(self._connection(topic), log_time_ns, cdr_bytes)
+        connection = self._connection(topic)
+        if self._chunk_start_ns is None:
+            self._chunk_start_ns = log_time_ns
+        elif abs(log_time_ns - self._chunk_start_ns) >= self._period_ns:
+            self.flush()  # the chunk would span flush_period_s of log time
+            self._chunk_start_ns = log_time_ns
+        self._writer.write(connection, log_time_ns, cdr_bytes)
         self.counts[topic] += 1
         self.flush_if_due()
 
@@ -174,6 +187,7 @@ class BagWriter:
     def flush(self) -> None:
         """Close the pending MCAP chunk (if it holds messages) and flush the file."""
         self._last_flush = time.monotonic()
+        self._chunk_start_ns = None
         storage: Any = self._writer.storage if self._writer else None
         # rosbags exposes no chunk-size or flush setting; these are McapWriter
         # internals (rosbags 0.11), hence the getattr guards.

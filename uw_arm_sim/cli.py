@@ -87,6 +87,24 @@ def setup_record(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def cmd_repair(args: argparse.Namespace) -> int:
+    from uw_arm_sim.repair import format_result, repair
+
+    print(format_result(repair(args.bag, keep_original=args.keep_original, force=args.force)))
+    return 0
+
+
+def setup_repair(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="bag directory (or its .mcap file)")
+    parser.add_argument(
+        "--keep-original", action="store_true",
+        help="keep the cut-off file as <name>.mcap.orig beside the repaired one",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="rewrite metadata.yaml even if the bag looks whole"
+    )
+
+
 Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 
 #: name -> (one-line help, parser setup, command)
@@ -94,6 +112,7 @@ VERBS: dict[str, Verb] = {
     "info": ("print what a bag holds, like ros2 bag info", setup_info, cmd_info),
     "plot": ("the paper's Figs. 3-8 and a summary table from bags", setup_plot, cmd_plot),
     "record": ("record the graph topics to a bag until Ctrl-C", setup_record, cmd_record),
+    "repair": ("make a bag cut off by a kill readable again", setup_repair, cmd_repair),
 }
 
 
