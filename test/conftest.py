@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import itertools
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -36,3 +39,30 @@ def context(domain_id: int):
     rclpy.init(context=ctx, domain_id=domain_id)
     yield ctx
     rclpy.try_shutdown(context=ctx)
+
+
+LIB = Path(sys.prefix) / "lib" / "uw_arm"
+PAPER_PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
+
+
+@pytest.fixture
+def launch(ros_env: dict[str, str]):
+    """Start installed executables as processes on the test's domain; all killed at the end.
+
+    ``launch("plant", "-p", "plant:steps:=10")`` runs ``lib/uw_arm/plant --ros-args
+    --params-file config/paper_case.yaml -p plant:steps:=10``.
+    """
+    procs: list[subprocess.Popen] = []
+
+    def start(executable: str, *ros_args: str, params: Path | None = PAPER_PARAMS,
+              **popen: object) -> subprocess.Popen:
+        args = ["--ros-args", *(["--params-file", str(params)] if params else []), *ros_args]
+        proc = subprocess.Popen([LIB / executable, *args], env=ros_env, **popen)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -18,7 +18,7 @@ from std_msgs.msg import Float64MultiArray
 
 from uw_arm_controller import law
 from uw_arm_sim import convert, topics
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.qos import graph_qos, peer_qos
 from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
 from uw_arm_sim.runtime import install_sigterm, spin_until
 from uw_arm_sim.scenario import RunParams
@@ -40,7 +40,8 @@ class ControllerNode(Node):
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
         self.pub_estimates = self.create_publisher(Float64MultiArray, topics.ESTIMATES, qos)
         self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states, qos)
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
+                                 peer_qos())
 
         self.a_hat = np.asarray(self.params.a_hat0, dtype=np.float64)
 

@@ -33,6 +33,9 @@ from uw_arm_sim.supervision import SupervisionParams, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
 
+#: Steps under the safe action between a lost controller's return and lockstep.
+RESUME_SETTLE_STEPS = 10
+
 #: Exit statuses of main().
 EXIT_DONE, EXIT_ERROR, EXIT_BAD_PARAMETER, EXIT_PEER_LOST, EXIT_DIVERGED = 0, 1, 2, 3, 4
 
@@ -69,14 +72,18 @@ class PlantNode(Node):
         self.effort = np.zeros(2)
         self.points = plant.hydro_points(self.x[:2], self.arm)
         self.inputs: dict[str, np.ndarray] = {}
+        self.ocean_answers = {topics.OCEAN_CURRENT: 0, topics.OCEAN_WAVE_VELOCITY: 0}
+        self.lockstep_from: int | None = None  # the step a returned controller answers first
         self.held = {topics.EFFORT_COMMANDS: np.zeros(2),
                      topics.OCEAN_CURRENT: np.zeros((2, 3)),
                      topics.OCEAN_WAVE_VELOCITY: np.zeros((2, 3))}
         self.last_command_at = -np.inf  # monotonic s
         self.started = False
         self.waiting_since = 0.0  # monotonic s, when step k was published
-        self.lost: dict[str, int] = {}  # topic -> fewest publishers seen since the loss
+        #: topic -> fewest endpoints on it since a peer was lost (empty: none lost)
+        self.lost: dict[str, int] = {}
         self.safe_until_k = 0
+        self.resumable = False
         self.pacer: Pacer | None = None
         self.done = False
         self.exit_status = EXIT_DONE
@@ -120,15 +127,26 @@ class PlantNode(Node):
         try:
             value = self.checked_input(topic, msg)
         except ValueError as err:
-            self.get_logger().error(f"{topic}: dropped message: {err}")
+            self.get_logger().error(f"{topic}: dropped message: {err}",
+                                    throttle_duration_sec=1.0)
             return
+        step = None  # the controller answers the step it was last sent
+        if topic in self.ocean_answers:  # the ocean answers every step, in order
+            step = self.ocean_answers[topic]
+            self.ocean_answers[topic] += 1
         if self.pacer is not None or self.lost:
             self.held[topic] = value
             if topic == topics.EFFORT_COMMANDS:
                 self.last_command_at = time.monotonic()
             return
+        if step is not None and step != self.k:
+            if step > self.k:  # the ocean cannot answer a step not yet published
+                self.get_logger().error(f"{topic}: dropped an answer for step {step} "
+                                        f"at step {self.k}", throttle_duration_sec=1.0)
+            return  # an answer to a step taken under the safe action
         if topic in self.inputs:
-            self.get_logger().error(f"{topic}: dropped a second message for step {self.k}")
+            self.get_logger().error(f"{topic}: dropped a second message for step {self.k}",
+                                    throttle_duration_sec=1.0)
             return
         self.inputs[topic] = value
         if len(self.inputs) == len(INPUTS):
@@ -162,6 +180,9 @@ class PlantNode(Node):
 
     def step_paced(self) -> None:
         """A wall-clock step: the last command (or the safe action), the last fluid."""
+        if self.lost and self.lockstep_from is None and self.peers_back():
+            # Answers still in flight from before are let through for a few steps.
+            self.lockstep_from = self.k + RESUME_SETTLE_STEPS
         u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
         stale = time.monotonic() - self.last_command_at > self.sup.command_timeout
         if self.lost or stale:
@@ -169,8 +190,10 @@ class PlantNode(Node):
         else:
             tau = self.held[topics.EFFORT_COMMANDS]
         self.integrate(tau, u_fluid)
-        if self.lost and not self.done:
-            self.check_peers_back()
+        if self.lockstep_from is not None and self.k >= self.lockstep_from and not self.done:
+            self.get_logger().info(f"peers back: lockstep again from step {self.k}")
+            self.lost, self.pacer, self.lockstep_from = {}, None, None
+            self.waiting_since = time.monotonic()
 
     def integrate(self, tau: np.ndarray, u_fluid: np.ndarray) -> None:
         if self.k >= self.run.steps:
@@ -185,7 +208,7 @@ class PlantNode(Node):
         self.x, self.effort = x_next, tau
         self.k += 1
         self.publish_step()
-        if self.lost and self.sup.on_peer_loss == "stop" and self.k >= self.safe_until_k:
+        if self.lost and not self.resumable and self.k >= self.safe_until_k:
             self.finish(EXIT_PEER_LOST, f"stopped at step {self.k} after the safe action")
 
     def divergence(self, x: np.ndarray) -> str:
@@ -218,29 +241,34 @@ class PlantNode(Node):
         """No answer for step k within peer_timeout: apply the safe action."""
         missing = [t for t in INPUTS if t not in self.inputs]
         self.lost = {t: self.subs[t].get_publisher_count() for t in missing}
+        self.lost[topics.JOINT_STATES] = self.pub_joints.get_subscription_count()
         self.safe_until_k = self.k + round(self.sup.safe_duration / self.run.dt)
-        then = ("stopping" if self.sup.on_peer_loss == "stop"
-                else "resuming when the peers return")
+        # A new ocean would answer the whole transient-local history, so only a
+        # lost controller can be resumed from.
+        self.resumable = self.sup.on_peer_loss == "resume" and missing == [
+            topics.EFFORT_COMMANDS]
+        then = "resuming when the peers return" if self.resumable else "stopping"
         self.get_logger().error(
             f"no {', '.join(missing)} for step {self.k} within {self.sup.peer_timeout} s: "
             f"applying {self.sup.safe_action} at real-time pace, then {then}")
         self.held.update(self.inputs)
         self.inputs.clear()
-        self.pacer = Pacer(self.run.dt, time.monotonic() - self.run.dt)
+        # Paced from now on, at real time: step k + 1 is due one dt from now.
+        self.pacer = Pacer(self.run.dt, time.monotonic() - self.k * self.run.dt)
 
-    def check_peers_back(self) -> None:
-        """Back to lockstep once every lost topic has a publisher it lacked at the loss."""
-        for topic, fewest in self.lost.items():
-            count = self.subs[topic].get_publisher_count()
-            if count <= fewest:
-                self.lost[topic] = min(fewest, count)
-                return
-        if self.sup.on_peer_loss != "resume" or self.sup.timing != "lockstep":
-            return
-        self.get_logger().info(f"peers back: lockstep again from step {self.k}")
-        self.lost = {}
-        self.pacer = None
-        self.waiting_since = time.monotonic()
+    def peers_back(self) -> bool:
+        """A lost controller is back: a writer and a reader it lacked at the loss.
+
+        Counts only ever rise for a newcomer (a killed peer's endpoints linger
+        until their lease runs out), so each is compared with its fewest since.
+        """
+        if not self.resumable:
+            return False
+        counts = {t: self.subs[t].get_publisher_count() for t in self.lost if t in self.subs}
+        counts[topics.JOINT_STATES] = self.pub_joints.get_subscription_count()
+        back = all(counts[t] > self.lost[t] for t in counts)
+        self.lost = {t: min(self.lost[t], counts[t]) for t in counts}
+        return back
 
     def finish(self, status: int, message: str) -> None:
         self.done, self.exit_status = True, status

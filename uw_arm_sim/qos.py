@@ -22,6 +22,21 @@ def graph_qos() -> QoSProfile:
     )
 
 
+def peer_qos() -> QoSProfile:
+    """What the controller reads /joint_states with: reliable, volatile, same depth.
+
+    Volatile, so that a controller started in place of a dead one answers the
+    plant's next step, not the whole history (the plant's start waits for it to
+    match, so the first step is never missed).
+    """
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=topics.QOS_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
 def qos_for(topic: str) -> QoSProfile:
     """The QoS a reader of ``topic`` needs: the graph's, or rclpy's for parameter events."""
     if topic == topics.PARAMETER_EVENTS:

@@ -22,7 +22,8 @@ class SupervisionParams:
     command_timeout: float = 0.05  #: s; an older command gets the safe action (realtime)
     safe_action: str = "brake"  #: "zero_torque" or "brake" (tau = -brake_gain dq)
     brake_gain: float = 20.0  #: N m s/rad
-    on_peer_loss: str = "stop"  #: "stop" after safe_duration, or "resume" when peers return
+    #: "stop" after safe_duration, or "resume" when a lost controller returns
+    on_peer_loss: str = "stop"
     safe_duration: float = 1.0  #: s of sim time under the safe action before a stop
     max_joint_speed: float = 20.0  #: rad/s; beyond it the run stops as diverged
     max_torque: float = 1e4  #: N m; a larger command is refused as absurd

@@ -1,0 +1,158 @@
+"""A dead peer is noticed and the arm made safe; divergence is caught (issue: faults).
+
+The real executables run as processes; a peer is SIGKILLed mid-run, while an
+in-process probe watches /clock. The recording is checked afterwards.
+"""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim.node import EXIT_DIVERGED, EXIT_DONE, EXIT_PEER_LOST
+from uw_arm_sim.qos import graph_qos
+
+pytestmark = pytest.mark.integration
+
+BRAKE_GAIN = 20.0  # SupervisionParams' default
+KILL_AT_NS = 300_000_000  # sim time at which the peer dies
+
+
+class ClockProbe:
+    def __init__(self, context):
+        self.node = Node("clock_probe", context=context)
+        self.latest_ns = -1
+        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, graph_qos())
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def on_clock(self, msg):
+        self.latest_ns = convert.ns_from_stamp(msg.clock)
+
+    def spin_until(self, condition, deadline_s=60.0):
+        deadline = time.monotonic() + deadline_s
+        while not condition():
+            assert time.monotonic() < deadline, "condition not met before the deadline"
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(context):
+    p = ClockProbe(context)
+    yield p
+    p.close()
+
+
+def stop(*procs: subprocess.Popen) -> list[int]:
+    for proc in procs:
+        proc.send_signal(signal.SIGINT)
+    return [proc.wait(timeout=60) for proc in procs]
+
+
+def doctor_ok(bag: Path) -> bool:
+    (mcap_file,) = bag.glob("*.mcap")
+    cli = Path(sys.prefix) / "bin" / "pymcap-cli"
+    return subprocess.run([cli, "doctor", mcap_file], capture_output=True).returncode == 0
+
+
+def start_graph(launch, bag: Path, *plant_args: str):
+    recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
+    ocean = launch("ocean")
+    controller = launch("controller")
+    plant = launch("plant", "-p", "plant:min_subscriptions:=2", "-p", "plant:steps:=20000",
+                   "-p", "plant:peer_timeout:=0.5", *plant_args,
+                   stderr=subprocess.PIPE, text=True)
+    return recorder, ocean, controller, plant
+
+
+def braked_steps(run: dict) -> np.ndarray:
+    """Steps k >= 1 whose effort is the brake on the velocity of step k - 1."""
+    brake = -BRAKE_GAIN * run["dq"][:-1]
+    return 1 + np.flatnonzero(np.all(np.abs(run["effort"][1:] - brake) < 1e-12, axis=1))
+
+
+@pytest.mark.parametrize("victim", ["controller", "ocean"])
+def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, victim):
+    bag = tmp_path / "bag"
+    recorder, ocean, controller, plant = start_graph(
+        launch, bag, "-p", "plant:on_peer_loss:=stop", "-p", "plant:safe_duration:=0.2")
+    probe.spin_until(lambda: probe.latest_ns >= KILL_AT_NS)
+    dead = controller if victim == "controller" else ocean
+    dead.kill()
+    _, log = plant.communicate(timeout=30)
+    assert plant.returncode == EXIT_PEER_LOST
+    missing = topics.EFFORT_COMMANDS if victim == "controller" else topics.OCEAN_CURRENT
+    assert f"no {missing}" in log or f"no {topics.OCEAN_WAVE_VELOCITY}" in log
+    assert "applying brake" in log
+    live = [p for p in (ocean, controller) if p is not dead]
+    assert stop(*live, recorder) == [0, 0]
+
+    assert doctor_ok(bag)
+    run = bagio.bag_arrays(bag)
+    n = len(run["t"])
+    braked = braked_steps(run)
+    # The last 200 steps (safe_duration 0.2 s) ran under the brake, and the run stopped.
+    assert braked.size >= 200 and braked[-1] == n - 1
+    assert np.array_equal(braked[-200:], np.arange(n - 200, n))
+    assert run["t"][n - 201] >= KILL_AT_NS / 1e9
+    speed = np.abs(run["dq"])
+    assert np.all(speed[-1] < speed[n - 201] + 1e-9)  # the brake took speed out
+
+
+def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
+    bag = tmp_path / "bag"
+    recorder, ocean, controller, plant = start_graph(
+        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", "plant:steps:=6000")
+    probe.spin_until(lambda: probe.latest_ns >= KILL_AT_NS)
+    controller.kill()
+    killed_at = probe.latest_ns
+    # Under the brake, sim time runs at wall pace: wait until it has for a while.
+    probe.spin_until(lambda: probe.latest_ns >= killed_at + 1_000_000_000)
+    replacement = launch("controller")
+    _, log = plant.communicate(timeout=60)
+    assert plant.returncode == EXIT_DONE
+    assert "peers back" in log
+    assert stop(ocean, replacement, recorder) == [0, 0, 0]
+
+    run = bagio.bag_arrays(bag)
+    assert len(run["t"]) == 6001
+    braked = braked_steps(run)
+    assert braked.size >= 500  # a second or more under the brake
+    after = np.arange(braked[-1] + 1, 6001)
+    assert after.size > 1000  # and lockstep control again afterwards
+    commanded = run["effort"][after]
+    assert not np.allclose(commanded, -BRAKE_GAIN * run["dq"][after - 1], atol=1e-9)
+    assert np.all(np.isfinite(run["q"])) and np.all(np.isfinite(run["dq"]))
+
+
+def test_divergence_stops_the_run_with_the_step_and_a_closed_bag(launch, tmp_path):
+    bag = tmp_path / "bag"
+    recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
+    ocean = launch("ocean")
+    # The paper's trajectory asks for 2.5 rad/s at joint 2: beyond a 1 rad/s limit.
+    controller = launch("controller")
+    plant = launch("plant", "-p", "plant:min_subscriptions:=2",
+                   "-p", "plant:max_joint_speed:=1.0", stderr=subprocess.PIPE, text=True)
+    _, log = plant.communicate(timeout=60)
+    assert plant.returncode == EXIT_DIVERGED
+    assert "diverged in the step from" in log and "beyond max_joint_speed" in log
+    assert stop(ocean, controller, recorder) == [0, 0, 0]
+    assert doctor_ok(bag)
+    run = bagio.bag_arrays(bag)
+    assert np.all(np.abs(run["dq"]) <= 1.0)
+    assert_allclose(run["t"], np.arange(len(run["t"])) * 1e-3, rtol=0, atol=1e-12)
+    assert len(run["t"]) < 3001
