@@ -1,0 +1,130 @@
+"""Real-time timing and live parameter changes on the running graph (issue: ROS tooling)."""
+from __future__ import annotations
+
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+
+from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim.node import EXIT_DONE
+from uw_arm_sim.qos import graph_qos
+
+pytestmark = pytest.mark.integration
+
+BRAKE_GAIN = 20.0
+
+
+class Probe:
+    """An in-process node on the test's domain: watches /clock, sets parameters."""
+
+    def __init__(self, context):
+        self.node = Node("probe", context=context)
+        self.latest_ns = -1
+        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, graph_qos())
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def on_clock(self, msg):
+        self.latest_ns = convert.ns_from_stamp(msg.clock)
+
+    def spin_until(self, condition, deadline_s=60.0):
+        deadline = time.monotonic() + deadline_s
+        while not condition():
+            assert time.monotonic() < deadline, "condition not met before the deadline"
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def set_parameters(self, node_name, params):
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(lambda: client.services_are_ready(), 20.0)
+        future = client.set_parameters(params)
+        self.spin_until(future.done, 20.0)
+        return future.result().results
+
+
+@pytest.fixture
+def probe(context):
+    p = Probe(context)
+    yield p
+    p.executor.shutdown()
+    p.node.destroy_node()
+
+
+def stop_all(*procs):
+    for proc in procs:
+        proc.send_signal(2)
+    return [proc.wait(timeout=60) for proc in procs]
+
+
+def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch, probe,
+                                                                         tmp_path):
+    bag = tmp_path / "bag"
+    recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
+    ocean, controller = launch("ocean"), launch("controller")
+    # A fifth of real time: what four Python processes on two cores keep up with
+    # (benchmarks/realtime.py measures 1 kHz); 5 ms of wall time a step.
+    plant = launch("plant", "-p", "plant:timing:=realtime", "-p", "plant:steps:=600",
+                   "-p", "plant:real_time_factor:=0.2", "-p", "plant:min_subscriptions:=2",
+                   "-p", "plant:command_timeout:=0.05", stderr=subprocess.PIPE, text=True)
+    probe.spin_until(lambda: probe.latest_ns >= 200_000_000)
+    controller.kill()
+    _, log = plant.communicate(timeout=60)
+    assert plant.returncode == EXIT_DONE
+    assert "lateness p50" in log and "late steps" in log
+    assert stop_all(ocean, recorder) == [0, 0]
+
+    run = bagio.bag_arrays(bag)
+    assert len(run["t"]) == 601
+    commands = run["commands"]
+    # Every applied torque is one the controller sent (held, ros2_control style),
+    # the zero of the start, or the brake once the commands went stale.
+    sent = {tuple(c) for c in commands}
+    brake = -BRAKE_GAIN * run["dq"][:-1]
+    applied = run["effort"][1:]
+    kinds = [tuple(e) in sent or not e.any() or np.array_equal(e, b)
+             for e, b in zip(applied, brake, strict=True)]
+    assert all(kinds)
+    braked = np.flatnonzero(np.all(applied == brake, axis=1) & np.any(brake != 0, axis=1))
+    assert braked.size > 300 and braked[-1] == len(applied) - 1  # braked to the end
+    assert run["t"][1 + braked[0]] >= 0.2  # only after the controller died
+
+
+def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, probe,
+                                                                      tmp_path):
+    bag = tmp_path / "bag"
+    recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
+    ocean, controller = launch("ocean"), launch("controller")
+    plant = launch("plant", "-p", "plant:steps:=3000", "-p", "plant:min_subscriptions:=2")
+    probe.spin_until(lambda: probe.latest_ns >= 1_000_000_000)
+    (refused,) = probe.set_parameters("ocean", [Parameter("wave_length", value=-1.0)])
+    assert not refused.successful and "wave_length" in refused.reason
+    (accepted,) = probe.set_parameters("ocean", [Parameter("current", value=[0.0, 1.0, 0.0])])
+    assert accepted.successful
+    (gains,) = probe.set_parameters("controller", [Parameter("K_D", value=[80.0, 80.0])])
+    assert gains.successful
+    assert plant.wait(timeout=120) == EXIT_DONE
+    assert stop_all(ocean, controller, recorder) == [0, 0, 0]
+
+    run = bagio.bag_arrays(bag)
+    current = run["current"][:, 0, :]
+    old, new = np.array([0.5, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    switch = int(np.argmax(np.all(current == new, axis=1)))
+    assert switch > 1000
+    assert np.all(current[:switch] == old) and np.all(current[switch:] == new)
+
+    recorded = bagio.read_bag(bag).get(topics.PARAMETER_EVENTS, [])
+    events = [msg for _, msg in recorded if msg.node == "/ocean" and msg.changed_parameters]
+    assert len(events) == 1, [(m.node, [p.name for p in m.changed_parameters]) for _, m in
+                              recorded]
+    (event,) = events
+    assert [p.name for p in event.changed_parameters] == ["current"]
+    assert list(event.changed_parameters[0].value.double_array_value) == [0.0, 1.0, 0.0]
+    # In sim time: the change is stamped within a step of where the data switches.
+    event_ns = convert.ns_from_stamp(event.stamp)
+    assert abs(event_ns - switch * 1_000_000) <= 2_000_000
