@@ -238,6 +238,8 @@ START_CASES = [
     ("unknown-mode", ControllerNode, Parameter("mode", value="psychic"), "mode"),
     ("zero-wave-length", OceanNode, Parameter("wave_length", value=0.0), "wave_length"),
     ("negative-depth", OceanNode, Parameter("depth", value=-5.0), "depth"),
+    ("breaking-wave", OceanNode, Parameter("wave_amplitude", value=2.0), "breaks"),
+    ("wave-too-high-for-depth", OceanNode, Parameter("depth", value=1.2), "breaks in depth"),
 ]
 
 
@@ -253,6 +255,7 @@ RUNTIME_CASES = [
     ("zero-eps", ControllerNode, Parameter("eps", value=0.0), "eps"),
     ("zero-wave-length", OceanNode, Parameter("wave_length", value=0.0), "wave_length"),
     ("nan-current", OceanNode, Parameter("current", value=[math.nan, 0.0, 0.0]), "current"),
+    ("breaking-wave", OceanNode, Parameter("wave_amplitude", value=0.8), "breaks"),
 ]
 
 

@@ -117,7 +117,9 @@ def test_wave_field_is_divergence_free_and_irrotational(heading: float) -> None:
 @pytest.mark.parametrize(("depth", "wave_length"), [(5.0, 10.0), (0.3, 10.0), (40.0, 7.0)])
 def test_exact_dispersion_relation(depth: float, wave_length: float) -> None:
     """dispersion='exact': omega^2 = g k tanh(k h)."""
-    p = ocean.OceanParams(depth=depth, wave_length=wave_length, dispersion="exact")
+    # A low wave: the phase speed does not depend on it, and it does not break.
+    p = ocean.OceanParams(depth=depth, wave_length=wave_length, dispersion="exact",
+                          wave_amplitude=0.1)
     k, omega = ocean.wave_number(p), ocean.angular_frequency(p)
     assert_allclose(omega**2, p.g * k * math.tanh(k * depth), rtol=1e-13)
 
@@ -133,9 +135,9 @@ def test_paper_rule_is_the_default_and_differs_from_exact() -> None:
 
 def test_shallow_rule_below_one_twentieth_of_the_wave_length() -> None:
     """h < L_w/20: v_w = sqrt(g h); h >= L_w/20: the deep rule sqrt(g L_w / 2 pi)."""
-    shallow = ocean.OceanParams(depth=0.49, wave_length=10.0)
+    shallow = ocean.OceanParams(depth=0.49, wave_length=10.0, wave_amplitude=0.1)
     assert_allclose(ocean.phase_speed(shallow), math.sqrt(9.8 * 0.49), rtol=1e-14)
-    edge = ocean.OceanParams(depth=0.5, wave_length=10.0)
+    edge = ocean.OceanParams(depth=0.5, wave_length=10.0, wave_amplitude=0.1)
     assert_allclose(ocean.phase_speed(edge), math.sqrt(9.8 * 10.0 / (2.0 * math.pi)), rtol=1e-14)
 
 
@@ -196,3 +198,12 @@ def test_invalid_parameters_raise(kwargs: dict[str, object]) -> None:
     """Non-physical ocean parameters are refused at construction."""
     with pytest.raises(ValueError):
         ocean.OceanParams(**kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("amplitude", "length", "depth"), [(0.75, 10.0, 5.0), (0.5, 10.0, 1.2)])
+def test_breaking_waves_are_refused(amplitude: float, length: float, depth: float) -> None:
+    """Height 2 xi_a beyond L_w/7 (steepness) or 0.78 h (depth) is no linear wave."""
+    with pytest.raises(ValueError, match="breaks"):
+        ocean.check_unbroken(ocean.OceanParams(wave_amplitude=amplitude, wave_length=length,
+                                               depth=depth))
+    ocean.check_unbroken(ocean.OceanParams())  # the paper's wave: 1 m high, 10 m long, 5 m deep

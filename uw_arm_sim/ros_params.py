@@ -50,14 +50,19 @@ def dataclass_from_node(node: Node, cls: type[T], names: list[str],
 
 
 def on_valid_change(node: Node, cls: type[T], names: list[str],
-                    apply: Callable[[T], None]) -> None:
-    """Validate each parameter change through ``cls``; refuse it with the reason if bad."""
+                    apply: Callable[[T], None],
+                    check: Callable[[T], None] = lambda _: None) -> None:
+    """Validate each parameter change through ``cls`` (and ``check``); refuse a bad one.
+
+    The refusal carries the reason, and the node keeps its parameters as they were.
+    """
 
     def callback(params: list[Parameter]) -> SetParametersResult:
         if not any(p.name in names for p in params):
             return SetParametersResult(successful=True)
         try:
             value = dataclass_from_node(node, cls, names, params)
+            check(value)
         except (ValueError, TypeError) as err:
             node.get_logger().error(f"refused parameter change: {err}")
             return SetParametersResult(successful=False, reason=str(err))

@@ -33,9 +33,10 @@ class OceanNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("ocean", **kwargs)
         self.params = declare_dataclass(self, ocean.OceanParams)
+        ocean.check_unbroken(self.params)
         # The current and the waves may change on the running graph, from the next step on.
         on_valid_change(self, ocean.OceanParams, dataclass_names(ocean.OceanParams),
-                        self.apply_params)
+                        self.apply_params, ocean.check_unbroken)
 
         qos = graph_qos()
         self.pub_current = self.create_publisher(Float64MultiArray, topics.OCEAN_CURRENT, qos)
