@@ -8,6 +8,13 @@
 # figures/<scenario>/ and the summary table printed. SCENARIO is a shipped name
 # (config/<name>.yaml) or a parameters file; default: paper_case.
 # Exits non-zero if any node failed.
+#
+# Ctrl-C or SIGTERM stops the run: every node is sent SIGINT and waited for, so the
+# recorder drains and closes its bag (it passes `pymcap-cli doctor`) and no node is
+# left behind; the exit status is then 130 (SIGINT) or 143 (SIGTERM). A second
+# Ctrl-C while stopping cuts the recorder's drain short; a third kills the nodes
+# (their bag is then left for `uwarm repair`). Only SIGKILL of this script itself
+# leaves the nodes running: then stop them by their process group.
 set -euo pipefail
 cd "$(dirname "$0")"
 # shellcheck source=scripts/setup_venv.sh
@@ -40,19 +47,41 @@ start() {  # start EXECUTABLE ARGS...: one node in the background; its pid in $s
     started=$!
     pids+=("$started")
 }
+wait_for() {  # wait_for PID: its exit status, however often a trapped signal cuts wait short
+    local rc
+    while :; do
+        rc=0
+        wait "$1" || rc=$?
+        kill -0 "$1" 2>/dev/null || return "$rc"
+    done
+}
 stop() {  # stop PID...: Ctrl-C each, wait for it; returns the worst exit status
     local rc=0 pid
     for pid in "$@"; do kill -INT "$pid" 2>/dev/null || true; done
-    for pid in "$@"; do wait "$pid" || rc=$?; done
+    for pid in "$@"; do wait_for "$pid" || rc=$?; done
     return "$rc"
 }
-on_signal() {
-    echo "[run] interrupted: stopping every node" >&2
-    trap - INT TERM
+interrupts=0
+on_signal() {  # on_signal INT|TERM: stop every node of the run, then exit 128 + signal
+    interrupts=$((interrupts + 1))
+    if [ "$interrupts" -gt 1 ]; then  # again, while the first call below still waits
+        if [ "$interrupts" -ge 3 ]; then
+            echo "[run] $1 again: killing the nodes" >&2
+            kill -KILL "${pids[@]}" 2>/dev/null || true
+        else
+            echo "[run] $1 again: passing it on (the recorder cuts its drain short)" >&2
+            kill -INT "${pids[@]}" 2>/dev/null || true
+        fi
+        return
+    fi
+    echo "[run] $1: stopping every node (waits for the recorder to close its bag)" >&2
     stop "${pids[@]}" || true
+    echo "[run] every node stopped" >&2
+    if [ "$1" = TERM ]; then exit 143; fi
     exit 130
 }
-trap on_signal INT TERM
+trap 'on_signal INT' INT
+trap 'on_signal TERM' TERM
 
 failed=0
 for mode in "${modes[@]}"; do
@@ -69,7 +98,7 @@ for mode in "${modes[@]}"; do
     plant=$started
 
     plant_rc=0
-    wait "$plant" || plant_rc=$?
+    wait_for "$plant" || plant_rc=$?
     peers_rc=0
     stop "$controller" "$ocean" || peers_rc=$?
     recorder_rc=0

@@ -34,6 +34,9 @@ from uw_arm_sim.bagio import BagWriter, cdr_stamp_ns
 from uw_arm_sim.qos import qos_for
 from uw_arm_sim.runtime import fast_executor
 
+#: s: stop requests this close to the first one are the same request (one Ctrl-C).
+SAME_STOP_S = 0.5
+
 #: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock).
 STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES,
                   topics.PARAMETER_EVENTS)
@@ -104,6 +107,7 @@ class Recorder(Node):
         self.pending: dict[str, deque[bytes]] = {t: deque() for t in stepped}
         self.last_rx = time.monotonic()
         self.stop_requested = False
+        self.stop_requested_at = 0.0  # monotonic s of the first request_stop
         self.abort_drain = False
 
         # /clock is always taken (it times the other topics), written if asked for.
@@ -152,9 +156,18 @@ class Recorder(Node):
         self.step_counts[topic] += 1
 
     def request_stop(self) -> None:
-        """Ask main()'s loop to drain and close; a second call cuts the drain short."""
-        self.abort_drain = self.stop_requested
-        self.stop_requested = True
+        """Ask main()'s loop to drain and close; a second call cuts the drain short.
+
+        Calls within SAME_STOP_S of the first are that same request: a terminal's
+        Ctrl-C reaches every process of its group, and the launcher (run.sh)
+        passes it on too, so one keypress often comes twice.
+        """
+        now = time.monotonic()
+        if not self.stop_requested:
+            self.stop_requested = True
+            self.stop_requested_at = now
+        elif now - self.stop_requested_at >= SAME_STOP_S:
+            self.abort_drain = True
 
     def drain(self, executor: Executor | None = None) -> None:
         """Spin until no message came for drain_quiet_s (or drain_timeout_s passed).
