@@ -105,6 +105,137 @@ def setup_repair(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def cmd_topics(args: argparse.Namespace) -> int:
+    from uw_arm_sim import introspect
+
+    with introspect.graph_node(args.ros_args) as node:
+        rows = introspect.discover_topics(node, args.wait, args.include_hidden_topics)
+    print(introspect.format_topics(rows, show_types=not args.no_types))
+    return 0
+
+
+def setup_topics(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--include-hidden-topics", action="store_true", help="also list hidden topics (_name)"
+    )
+    parser.add_argument("--no-types", action="store_true", help="names only, without [type]")
+    parser.add_argument(
+        "--wait", type=float, default=2.0, metavar="S",
+        help="longest wait for discovery, s; the list is printed once the graph has been "
+        "quiet for 0.5 s (%(default)s)",
+    )
+    parser.add_argument(
+        "--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],
+        help="ROS arguments (remaps, log level, ...)",
+    )
+
+
+def cmd_echo(args: argparse.Namespace) -> int:
+    from uw_arm_sim import introspect, msg_text
+
+    topic = introspect.full_topic_name(args.topic)
+    length = None if args.full_length else args.truncate_length
+
+    def write(msg: object) -> None:
+        if args.csv:
+            print(msg_text.to_csv(msg, truncate_length=length), flush=True)
+        else:
+            print(msg_text.to_yaml(msg, truncate_length=length), end="---\n", flush=True)
+
+    try:
+        with introspect.graph_node(args.ros_args) as node:
+            msgtype, publishers = introspect.wait_for_type(node, topic, args.wait)
+            qos = introspect.choose_qos(
+                publishers, args.qos_reliability, args.qos_durability, args.qos_depth
+            )
+            introspect.echo(node, topic, introspect.message_class(msgtype), qos, write,
+                            once=args.once, timeout_s=args.timeout)
+    except KeyboardInterrupt:
+        pass
+    except BrokenPipeError:
+        introspect.quiet_broken_pipe()
+    return 0
+
+
+def setup_echo(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("topic", help="topic to print, e.g. /joint_states (type from the graph)")
+    parser.add_argument("--once", action="store_true", help="print the first message and exit")
+    parser.add_argument(
+        "--csv", action="store_true", help="each message as one line of comma-separated fields"
+    )
+    parser.add_argument("--timeout", type=float, metavar="S", help="stop after S seconds")
+    parser.add_argument(
+        "--qos-reliability", choices=["reliable", "best_effort"],
+        help="reader reliability (default: what every publisher offers)",
+    )
+    parser.add_argument(
+        "--qos-durability", choices=["transient_local", "volatile"],
+        help="reader durability (default: what every publisher offers)",
+    )
+    parser.add_argument("--qos-depth", type=int, metavar="N", help="reader depth (default 5)")
+    parser.add_argument(
+        "--truncate-length", "-l", type=int, default=128, metavar="N",
+        help="cut arrays and strings longer than N (%(default)s)",
+    )
+    parser.add_argument("--full-length", "-f", action="store_true", help="cut nothing")
+    parser.add_argument(
+        "--wait", type=float, default=5.0, metavar="S",
+        help="longest wait for a publisher of the topic, s (%(default)s)",
+    )
+    parser.add_argument(
+        "--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],
+        help="ROS arguments (remaps, log level, ...)",
+    )
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from uw_arm_sim import player
+
+    return player.main(
+        args.bag, args.topics, rate=args.rate, loop=args.loop, clock=args.clock,
+        delay_s=args.delay, wait_for_subscribers_s=args.wait_for_subscribers,
+        ack_timeout_ms=args.wait_for_all_acked, keep_alive=args.keep_alive,
+        ros_args=args.ros_args,
+    )
+
+
+def setup_play(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="bag directory (or .mcap file)")
+    parser.add_argument(
+        "--topics", nargs="+", metavar="TOPIC", help="topics to replay (default: all)"
+    )
+    parser.add_argument(
+        "--rate", "-r", type=float, default=1.0, help="playback speed factor (%(default)s)"
+    )
+    parser.add_argument("--loop", "-l", action="store_true", help="replay until Ctrl-C")
+    parser.add_argument(
+        "--clock", action=argparse.BooleanOptionalAction, default=False,
+        help="publish /clock with the log time of each replayed step, in place of the "
+        "recorded /clock (default: no; the recorded /clock then plays as a topic)",
+    )
+    parser.add_argument(
+        "--delay", type=float, default=0.0, metavar="S", help="wait S s before playing"
+    )
+    parser.add_argument(
+        "--wait-for-subscribers", type=float, nargs="?", const=30.0, metavar="S",
+        help="play once every replayed topic has a subscriber (waiting at most S s, 30 if "
+        "not given)",
+    )
+    parser.add_argument(
+        "--wait-for-all-acked", type=int, default=10000, metavar="MS",
+        help="at the end, wait up to MS ms for readers to acknowledge everything "
+        "(0: no limit, -1: no wait; %(default)s)",
+    )
+    parser.add_argument(
+        "--keep-alive", "-k", action="store_true",
+        help="stay until Ctrl-C after the end, so late readers get the transient-local history",
+    )
+    parser.add_argument(
+        "--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],
+        help="ROS arguments for the player node (remaps, log level, ...)",
+    )
+
+
 Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 
 #: name -> (one-line help, parser setup, command)
@@ -112,6 +243,9 @@ VERBS: dict[str, Verb] = {
     "info": ("print what a bag holds, like ros2 bag info", setup_info, cmd_info),
     "plot": ("the paper's Figs. 3-8 and a summary table from bags", setup_plot, cmd_plot),
     "record": ("record the graph topics to a bag until Ctrl-C", setup_record, cmd_record),
+    "topics": ("the live graph's topics, like ros2 topic list -t", setup_topics, cmd_topics),
+    "echo": ("print a topic's messages, like ros2 topic echo", setup_echo, cmd_echo),
+    "play": ("replay a bag with its timing, like ros2 bag play", setup_play, cmd_play),
     "repair": ("make a bag cut off by a kill readable again", setup_repair, cmd_repair),
 }
 

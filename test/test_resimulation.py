@@ -1,0 +1,156 @@
+"""Re-simulation: a recording's inputs played into a fresh plant reproduce its joint states.
+
+The graph (ocean, controller, plant, recorder as processes) records a run; then the
+real ``plant`` executable, alone, gets the recorded /arm/effort_commands,
+/ocean/current and /ocean/wave_velocity from the player and must publish the
+recorded /joint_states bit for bit: the plant's step depends on nothing else.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim.playback import BagPlayback
+from uw_arm_sim.player import Player
+from uw_arm_sim.qos import graph_qos
+
+pytestmark = pytest.mark.integration
+
+LIB = Path(sys.prefix) / "lib" / "uw_arm"
+PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
+STEPS = 300
+INPUTS = [topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY]
+
+
+def stop(procs: list[subprocess.Popen]) -> list[int]:
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    return [proc.wait(timeout=60) for proc in procs]
+
+
+def record_run(bag: Path, env: dict[str, str]) -> None:
+    """One lockstep run of STEPS steps through the four executables."""
+    common = ["--ros-args", "--params-file", str(PARAMS)]
+    procs = [subprocess.Popen([LIB / "recorder", "--ros-args", "-p",
+                               f"recorder:bag_path:={bag}"], env=env),
+             subprocess.Popen([LIB / "ocean", *common], env=env),
+             subprocess.Popen([LIB / "controller", *common], env=env)]
+    plant = subprocess.Popen([LIB / "plant", *common, "-p", f"plant:steps:={STEPS}",
+                              "-p", "plant:min_subscriptions:=2"], env=env)
+    try:
+        assert plant.wait(timeout=120) == 0
+        assert stop(procs[1:]) == [0, 0]
+        assert stop(procs[:1]) == [0]
+    finally:
+        for proc in (*procs, plant):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+class Resim:
+    """A probe taking the plant's /joint_states, a player of the bag's inputs, the plant."""
+
+    def __init__(self, bag: Path, context, env: dict[str, str]) -> None:
+        self.bag, self.env = bag, env
+        self.recorded = bagio.bag_arrays(bag)
+        self.steps = len(self.recorded["commands"]) - 1  # the plant's `steps` must match
+        self.probe = Node("probe", context=context)
+        self.joints: list[JointState] = []
+        self.probe.create_subscription(JointState, topics.JOINT_STATES, self.joints.append,
+                                       graph_qos())
+        # The plant starts once its outputs have a reader and its inputs a publisher.
+        self.probe.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda m: None,
+                                       graph_qos())
+        self.playback = BagPlayback(bag, INPUTS)
+        self.player = Player(self.playback, context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.probe)
+        self.plant: subprocess.Popen | None = None
+
+    def start_plant(self) -> None:
+        self.plant = subprocess.Popen(
+            [LIB / "plant", "--ros-args", "--params-file", str(PARAMS),
+             "-p", f"plant:steps:={self.steps}"], env=self.env)
+
+    def spin_until(self, condition, deadline_s: float) -> None:
+        deadline = time.monotonic() + deadline_s
+        while not condition():
+            assert time.monotonic() < deadline, "condition not met before the deadline"
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_for_the_run(self) -> None:
+        assert self.plant is not None
+        self.spin_until(lambda: len(self.joints) >= self.steps + 1
+                        and self.plant.poll() is not None, 60.0)
+        assert self.plant.returncode == 0
+
+    def close(self) -> None:
+        if self.plant is not None and self.plant.poll() is None:
+            self.plant.kill()
+            self.plant.wait()
+        self.player.destroy_node()
+        self.playback.close()
+        self.executor.shutdown()
+
+    def assert_bit_equal(self) -> None:
+        joints, recorded = self.joints, self.recorded
+        assert len(joints) == self.steps + 1
+        assert [convert.ns_from_stamp(m.header.stamp) for m in joints] == \
+            [k * 1_000_000 for k in range(self.steps + 1)]
+        assert_array_equal(np.array([m.position for m in joints]), recorded["q"])
+        assert_array_equal(np.array([m.velocity for m in joints]), recorded["dq"])
+        assert_array_equal(np.array([m.effort for m in joints]), recorded["effort"])
+
+
+@pytest.mark.parametrize("rate", [1.0, 1000.0])
+def test_replayed_inputs_reproduce_the_recorded_joint_states(tmp_path, context, ros_env, rate):
+    record_run(tmp_path / "run", ros_env)
+    resim = Resim(tmp_path / "run", context, ros_env)
+    assert resim.steps == STEPS
+    thread = None
+    try:
+        resim.start_plant()
+        resim.player.wait_for_subscribers(30.0)
+        resim.spin_until(lambda: len(resim.joints) >= 1, 30.0)  # the plant is at step 0
+        # At rate 1000 every input is out within a few ms: far ahead of the plant.
+        thread = threading.Thread(target=resim.player.play, args=(rate,))
+        thread.start()
+        resim.wait_for_the_run()
+    finally:
+        if thread is not None:
+            thread.join()
+        resim.close()
+    resim.assert_bit_equal()
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "uw_arm_sim/node.py drops a second message of a topic before the step's other inputs "
+    "came, instead of queueing it by index; transient local hands a late plant each "
+    "topic's history as one burst, so it drops all but one message of each"))
+def test_inputs_published_before_the_plant_exists_still_reproduce_the_run(
+        tmp_path, context, ros_env):
+    record_run(tmp_path / "run", ros_env)
+    resim = Resim(tmp_path / "run", context, ros_env)
+    try:
+        assert resim.player.play(1000.0) == 3 * (STEPS + 1)  # all out, nobody listening
+        resim.start_plant()  # matches late: the history comes from transient local
+        resim.wait_for_the_run()
+    finally:
+        resim.close()
+    resim.assert_bit_equal()

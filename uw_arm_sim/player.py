@@ -1,0 +1,179 @@
+"""The player node: what ``ros2 bag play`` does for the graph's bags (``uwarm play``).
+
+It republishes a bag's CDR messages as they are (no deserialization), each topic
+with the QoS its recording offered (metadata.yaml: reliable, transient local,
+depth 10000 for the graph), on the recorded timing (uw_arm_sim.playback). With
+``clock`` it also publishes /clock, so nodes on sim time follow the replay.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rosbags.interfaces import Qos, QosTime
+from rosgraph_msgs.msg import Clock
+
+from uw_arm_sim import convert, topics
+from uw_arm_sim.introspect import message_class
+from uw_arm_sim.playback import BagPlayback, play
+
+# rmw's "infinite" duration, as metadata.yaml writes it; rclpy's default means the same.
+_INFINITE = QosTime(sec=9223372036, nsec=854775807)
+
+
+def _duration(t: QosTime) -> Duration | None:
+    if t == _INFINITE or (t.sec, t.nsec) == (0, 0):
+        return None
+    return Duration(seconds=t.sec, nanoseconds=t.nsec)
+
+
+def qos_profile(qos: Qos) -> QoSProfile:
+    """The rclpy QoSProfile of a bag's (rosbags) offered QoS."""
+    keep_all = qos.history.name == "KEEP_ALL"
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+        depth=qos.depth if qos.depth > 0 else 10,
+        reliability=ReliabilityPolicy[qos.reliability.name],
+        durability=DurabilityPolicy[qos.durability.name],
+        liveliness=LivelinessPolicy[qos.liveliness.name],
+    )
+    for name in ("deadline", "lifespan", "liveliness_lease_duration"):
+        value = _duration(getattr(qos, name))
+        if value is not None:
+            setattr(profile, name, value)
+    return profile
+
+
+class Player(Node):
+    """Publishers for a :class:`BagPlayback`'s topics (and /clock); :meth:`play` replays."""
+
+    def __init__(self, playback: BagPlayback, clock: bool = False, **kwargs: Any) -> None:
+        super().__init__("player", **kwargs)
+        self.playback = playback
+        self.pubs = {}
+        for name, topic in playback.topics.items():
+            try:
+                msg_cls = message_class(topic.msgtype)
+            except ValueError as err:
+                raise ValueError(f"{name}: {err}") from None
+            self.pubs[name] = self.create_publisher(msg_cls, name, qos_profile(topic.qos))
+        self.clock_pub = (
+            self.create_publisher(Clock, topics.CLOCK, qos_profile(playback.clock_qos))
+            if clock
+            else None
+        )
+
+    def wait_for_subscribers(self, timeout_s: float) -> None:
+        """Return once every played topic has a subscriber; TimeoutError naming those without."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            missing = [t for t, p in self.pubs.items() if p.get_subscription_count() < 1]
+            if not missing:
+                return
+            if time.monotonic() >= deadline:
+                raise TimeoutError(
+                    f"no subscriber within {timeout_s} s on {', '.join(missing)}"
+                )
+            time.sleep(0.01)
+
+    def _publish_clock(self, t_ns: int) -> None:
+        assert self.clock_pub is not None
+        self.clock_pub.publish(Clock(clock=convert.stamp_from_ns(t_ns, Time)))
+
+    def play(self, rate: float = 1.0) -> int:
+        """One pass over the bag on its timing; returns the number of messages published."""
+        return play(
+            self.playback.messages(),
+            self.playback.start_ns,
+            rate,
+            lambda topic, raw: self.pubs[topic].publish(raw),
+            self._publish_clock if self.clock_pub is not None else None,
+        )
+
+    def wait_for_acks(self, timeout_s: float) -> bool:
+        """Hold on until every matched reader has acknowledged what was published."""
+        pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub else [])]
+        timeout = Duration(seconds=timeout_s)
+        return all(p.wait_for_all_acked(timeout) for p in pubs)
+
+
+def main(
+    bag: str,
+    selection: list[str] | None = None,
+    rate: float = 1.0,
+    loop: bool = False,
+    clock: bool = False,
+    delay_s: float = 0.0,
+    wait_for_subscribers_s: float | None = None,
+    ack_timeout_ms: int = 10000,
+    keep_alive: bool = False,
+    ros_args: list[str] | None = None,
+) -> int:
+    """Replay ``bag`` (once, or until Ctrl-C with ``loop``); 0 when done.
+
+    Then waits up to ``ack_timeout_ms`` for matched readers to acknowledge (as
+    ``ros2 bag play --wait-for-all-acked``), so a reliable reader loses nothing;
+    with ``keep_alive`` (rosbag's ``--keep-alive``) it then stays until Ctrl-C.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    from uw_arm_sim.introspect import check_seconds
+    from uw_arm_sim.runtime import install_sigterm
+
+    if not 0.0 < rate < float("inf"):
+        raise ValueError(f"--rate must be a number > 0, got {rate!r}")
+    check_seconds("--delay", delay_s, allow_zero=True)
+    check_seconds("--wait-for-subscribers", wait_for_subscribers_s)
+    with BagPlayback(bag, selection, clock=clock) as playback:
+        context = rclpy.Context()
+        rclpy.init(
+            args=["uwarm-play", "--ros-args", *(ros_args or [])],
+            context=context,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
+        install_sigterm()
+        node = None
+        try:
+            node = Player(playback, clock=clock, context=context)
+            log = node.get_logger()
+            if wait_for_subscribers_s is not None:
+                node.wait_for_subscribers(wait_for_subscribers_s)
+            if delay_s > 0.0:
+                time.sleep(delay_s)
+            log.info(
+                f"playing {playback.message_count} messages on {len(playback.topics)} "
+                f"topics from {playback.path} at rate {rate}{' with /clock' if clock else ''}"
+            )
+            while True:
+                count = node.play(rate)
+                if not loop:
+                    break
+            # ros2 bag play's --wait-for-all-acked: < 0 no wait, 0 no limit, else ms.
+            if ack_timeout_ms >= 0 and not node.wait_for_acks(
+                ack_timeout_ms / 1000 if ack_timeout_ms else -1.0
+            ):
+                log.warning(f"some readers did not acknowledge within {ack_timeout_ms} ms")
+            log.info(f"played {count} messages")
+            if keep_alive:  # late readers still get the transient-local history
+                log.info("keeping the publishers alive until Ctrl-C")
+                while context.ok():
+                    time.sleep(0.1)
+            return 0
+        except KeyboardInterrupt:
+            return 0
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
