@@ -86,7 +86,7 @@ class Resim:
     def start_plant(self) -> None:
         self.plant = subprocess.Popen(
             [LIB / "plant", "--ros-args", "--params-file", str(PARAMS),
-             "-p", f"plant:steps:={self.steps}"], env=self.env)
+             "-p", f"plant:steps:={self.steps}", "-p", "plant:input_mode:=queue"], env=self.env)
 
     def spin_until(self, condition, deadline_s: float) -> None:
         deadline = time.monotonic() + deadline_s
@@ -139,10 +139,6 @@ def test_replayed_inputs_reproduce_the_recorded_joint_states(tmp_path, context, 
     resim.assert_bit_equal()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "uw_arm_sim/node.py drops a second message of a topic before the step's other inputs "
-    "came, instead of queueing it by index; transient local hands a late plant each "
-    "topic's history as one burst, so it drops all but one message of each"))
 def test_inputs_published_before_the_plant_exists_still_reproduce_the_run(
         tmp_path, context, ros_env):
     record_run(tmp_path / "run", ros_env)

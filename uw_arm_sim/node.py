@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 
 import numpy as np
 import rclpy
@@ -53,6 +54,13 @@ class PlantNode(Node):
         self.min_subscriptions = self.declare_parameter(
             "min_subscriptions", 1, ParameterDescriptor(read_only=True)).value
         self.ack_timeout = self.declare_parameter("ack_timeout", 5.0).value
+        # "answer": peers answer the step just published (a second message for a step
+        # is refused). "queue": re-simulation from a recording: the k-th message of
+        # each input topic is step k's, whenever it comes, before step 0 too.
+        self.input_mode = self.declare_parameter(
+            "input_mode", "answer", ParameterDescriptor(read_only=True)).value
+        if self.input_mode not in ("answer", "queue"):
+            raise ValueError(f"input_mode must be 'answer' or 'queue', got {self.input_mode!r}")
 
         qos = graph_qos()
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos)
@@ -72,6 +80,7 @@ class PlantNode(Node):
         self.effort = np.zeros(2)
         self.points = plant.hydro_points(self.x[:2], self.arm)
         self.inputs: dict[str, np.ndarray] = {}
+        self.queued: dict[str, deque[np.ndarray]] = {t: deque() for t in INPUTS}
         self.ocean_answers = {topics.OCEAN_CURRENT: 0, topics.OCEAN_WAVE_VELOCITY: 0}
         self.lockstep_from: int | None = None  # the step a returned controller answers first
         self.held = {topics.EFFORT_COMMANDS: np.zeros(2),
@@ -118,6 +127,7 @@ class PlantNode(Node):
             f"peers matched; running {self.run.steps} steps of {self.run.dt} s "
             f"({self.sup.timing})")
         self.publish_step()
+        self.step_queued()
         if self.sup.timing == "realtime":
             self.pacer = Pacer(self.run.dt / self.sup.real_time_factor, time.monotonic())
 
@@ -128,6 +138,14 @@ class PlantNode(Node):
             value = self.checked_input(topic, msg)
         except ValueError as err:
             self.get_logger().error(f"{topic}: dropped message: {err}",
+                                    throttle_duration_sec=1.0)
+            return
+        if self.input_mode == "queue":
+            self.queued[topic].append(value)
+            self.step_queued()
+            return
+        if not self.started:
+            self.get_logger().error(f"{topic}: dropped a message that came before step 0",
                                     throttle_duration_sec=1.0)
             return
         step = None  # the controller answers the step it was last sent
@@ -170,6 +188,12 @@ class PlantNode(Node):
         return value
 
     # -- stepping -----------------------------------------------------------------------
+
+    def step_queued(self) -> None:
+        """Re-simulation: take every step whose inputs have all come."""
+        while self.started and not self.done and all(self.queued.values()):
+            self.inputs = {t: q.popleft() for t, q in self.queued.items()}
+            self.step_lockstep()
 
     def step_lockstep(self) -> None:
         tau = self.inputs[topics.EFFORT_COMMANDS]
