@@ -167,12 +167,13 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, a_hat: ArrayLike,
     q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
     a_hat = np.asarray(a_hat, dtype=np.float64)
     du_r, ddu_r, s = reference_velocities(t, q, dq, p)
-    q2 = components(q)[1]
+    q2 = components(q, copy=False)[1]
     c2, s2 = cos(q2), sin(q2)
-    dq_parts, s_parts, a_parts = components(dq), components(s), components(a_hat)
+    dq_parts, s_parts, a_parts = components(dq), components(s), components(a_hat, copy=False)
     w = _regressor_parts(c2, s2, dq_parts, components(du_r), components(ddu_r), p)
     tau = [wa - k_d * s_i
-           for wa, k_d, s_i in zip(matvec(w, a_parts), components(p.K_D), s_parts, strict=True)]
+           for wa, k_d, s_i in zip(matvec(w, a_parts), components(p.K_D, copy=False), s_parts,
+                                   strict=True)]
     if p.mode == "adaptive_robust":
         r = _robust_parts(c2, dq_parts, s_parts, a_parts[3:], p)
         tau = [tau_i + r_i for tau_i, r_i in zip(tau, r, strict=True)]
@@ -180,7 +181,8 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, a_hat: ArrayLike,
     if p.mode == "baseline":
         return tau_out, np.zeros_like(a_hat)
     da_hat = [-gamma * wts
-              for gamma, wts in zip(components(p.Gamma), rmatvec(w, s_parts), strict=True)]
+              for gamma, wts in zip(components(p.Gamma, copy=False), rmatvec(w, s_parts),
+                                     strict=True)]
     return tau_out, pack(da_hat, like=c2)
 
 

@@ -236,6 +236,34 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from uw_arm_sim import sweep
+
+    return sweep.cmd(args)
+
+
+def setup_sweep(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--spec", metavar="YAML", help="sweep spec file (keys of SweepSpec)")
+    parser.add_argument("--grid", action="append", metavar="NAME=V1,V2,...",
+                        help="grid values of a parameter (repeatable)")
+    parser.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
+                        help="Monte Carlo range of a parameter (repeatable)")
+    parser.add_argument("--samples", type=int, help="Monte Carlo draws per grid point")
+    parser.add_argument("--seed", type=int, help="Monte Carlo seed")
+    parser.add_argument("--modes", nargs="+", metavar="MODE",
+                        help="controller modes side by side (adaptive_robust baseline)")
+    parser.add_argument("--steps", type=int, help="steps per run (default: the scenario's)")
+    parser.add_argument("--scenario", help="base scenario name or YAML (paper_case)")
+    parser.add_argument("--batch-size", type=int, help="runs stepped in one call (256)")
+    parser.add_argument("--scheduler", choices=("local", "dask"), default="local",
+                        help="who runs the batches (%(default)s)")
+    parser.add_argument("--dask", action="store_true",
+                        help="same as --scheduler dask (a dask.distributed LocalCluster)")
+    parser.add_argument("--workers", type=int, default=2, help="dask workers (%(default)s)")
+    parser.add_argument("--out", default="sweep", help="directory for table and plots")
+    parser.add_argument("--no-plots", action="store_true", help="write the table only")
+
+
 Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 
 #: name -> (one-line help, parser setup, command)
@@ -243,6 +271,7 @@ VERBS: dict[str, Verb] = {
     "info": ("print what a bag holds, like ros2 bag info", setup_info, cmd_info),
     "plot": ("the paper's Figs. 3-8 and a summary table from bags", setup_plot, cmd_plot),
     "record": ("record the graph topics to a bag until Ctrl-C", setup_record, cmd_record),
+    "sweep": ("grid or Monte Carlo sweep of the closed loop", setup_sweep, cmd_sweep),
     "topics": ("the live graph's topics, like ros2 topic list -t", setup_topics, cmd_topics),
     "echo": ("print a topic's messages, like ros2 topic echo", setup_echo, cmd_echo),
     "play": ("replay a bag with its timing, like ros2 bag play", setup_play, cmd_play),

@@ -123,12 +123,18 @@ def rmatvec(rows: Matrix, v: Sequence[Part]) -> list[Part]:
     return matvec(tuple(zip(*rows, strict=True)), v)
 
 
-def components(a: ArrayLike) -> list[Part]:
-    """The components a[..., i] of an array along its last axis (floats for a vector)."""
+def components(a: ArrayLike, copy: bool = True) -> list[Part]:
+    """The components a[..., i] of an array along its last axis (floats for a vector).
+
+    For a batch: contiguous copies (one copy for all; worth it for parts used many
+    times), or strided views with copy=False (for parts used once or twice).
+    """
     a = np.asarray(a, dtype=np.float64)
     if a.ndim == 1:
         return a.tolist()  # one arm: float arithmetic, the same IEEE operations
-    return list(np.moveaxis(a, -1, 0).copy())  # a batch: contiguous rows, one copy
+    if not copy:
+        return [a[..., i] for i in range(a.shape[-1])]
+    return list(np.moveaxis(a, -1, 0).copy())
 
 
 def apply(f: Any, *args: Part) -> Part:
@@ -154,38 +160,41 @@ def _parameter_parts(c2: Part, s2: Part,
                      arm: ArmParams) -> tuple[tuple[Part, ...], tuple[Part, ...]]:
     """True (a1, a2, a3, b1, b2) at q (section 5), and the q2-derivatives of a1, a2, a3."""
     if arm.configuration_dependent:
-        shape, dshape, drag_shape = c2, -s2, abs(c2)
+        # m2* = m2 + m_ad2 cos q2, I2* = I2 + I_ad2 cos q2, b2 |cos q2|
+        m2s, i2s = arm.m2 + arm.m_ad2 * c2, arm.I2 + arm.I_ad2 * c2
+        dm2s, di2s = -arm.m_ad2 * s2, -arm.I_ad2 * s2
+        b2 = arm.b2 * abs(c2)
     else:
-        shape, dshape, drag_shape = 1.0, 0.0, 1.0
+        m2s, i2s = arm.m2 + arm.m_ad2, arm.I2 + arm.I_ad2
+        dm2s = di2s = 0.0
+        b2 = arm.b2
     m1s, i1s = arm.m1 + arm.m_ad1, arm.I1 + arm.I_ad1
-    m2s, i2s = arm.m2 + arm.m_ad2 * shape, arm.I2 + arm.I_ad2 * shape
-    dm2s, di2s = arm.m_ad2 * dshape, arm.I_ad2 * dshape
-    arm2 = arm.L1**2 + arm.Lc2**2
-    a = (
-        m1s * arm.Lc1**2 + m2s * arm2 + i1s + i2s,
-        m2s * arm.Lc2**2 + i2s,
-        m2s * arm.L1 * arm.Lc2,
-        arm.b1,
-        arm.b2 * drag_shape,
-    )
-    da = (dm2s * arm2 + di2s, dm2s * arm.Lc2**2 + di2s, dm2s * arm.L1 * arm.Lc2)
+    arm2, lc2_2, l1_lc2 = arm.L1**2 + arm.Lc2**2, arm.Lc2**2, arm.L1 * arm.Lc2
+    a = (m2s * arm2 + (m1s * arm.Lc1**2 + i1s) + i2s, m2s * lc2_2 + i2s, m2s * l1_lc2, arm.b1, b2)
+    da = (dm2s * arm2 + di2s, dm2s * lc2_2 + di2s, dm2s * l1_lc2)
     return a, da
 
 
 def _inertia_parts(a1: Part, a2: Part, a3: Part, c2: Part) -> Matrix:
     """H*(q) of (33) with h12 = a2 + a3 cos q2 (MODEL.md 4)."""
-    h12 = a2 + a3 * c2
-    return ((a1 + 2.0 * a3 * c2, h12), (h12, a2))
+    a3_c2 = a3 * c2
+    h12 = a2 + a3_c2
+    return ((a1 + 2.0 * a3_c2, h12), (h12, a2))
 
 
 def _coriolis_parts(a3: Part, da: Sequence[Part], c2: Part, s2: Part, dq1: Part,
                     dq2: Part) -> Matrix:
-    """C*(q, dq) from the Christoffel symbols of H*(q) (MODEL.md 4); da = d(a1, a2, a3)/dq2."""
-    dh11 = da[0] + 2.0 * (da[2] * c2 - a3 * s2)
-    dh12 = da[1] + da[2] * c2 - a3 * s2
+    """C*(q, dq) from the Christoffel symbols of H*(q) (MODEL.md 4); da = d(a1, a2, a3)/dq2.
+
+    With h11', h12', h22' the q2-derivatives of H*:
+    C = [[h11'/2 dq2, h11'/2 dq1 + h12' dq2], [-h11'/2 dq1, h22'/2 dq2]].
+    """
+    da3_c2, a3_s2 = da[2] * c2, a3 * s2
+    half_dh11 = 0.5 * (da[0] + 2.0 * (da3_c2 - a3_s2))
+    dh12 = da[1] + da3_c2 - a3_s2
     dh22 = da[1]
-    return ((0.5 * dh11 * dq2, 0.5 * dh11 * dq1 + dh12 * dq2),
-            (-0.5 * dh11 * dq1, 0.5 * dh22 * dq2))
+    half_dh11_dq1 = half_dh11 * dq1
+    return ((half_dh11 * dq2, half_dh11_dq1 + dh12 * dq2), (-half_dh11_dq1, 0.5 * dh22 * dq2))
 
 
 def _normal_jacobian_parts(c2: Part, arm: ArmParams) -> Matrix:
@@ -208,7 +217,7 @@ def _normal_parts(directions: Sequence[Part]) -> Matrix:
 def _drag_parts(b: Sequence[Part], jn: Matrix, normals: Matrix, dq: Sequence[Part],
                 u_fluid: Array) -> list[Part]:
     """D = sum_i J_in^T b_i v_i |v_i|, v_i = n_i . (dp_i/dt - u_fluid_i) (eq. 10-12)."""
-    u_normal = [matvec((n_i,), components(u_fluid[..., i, :]))[0]
+    u_normal = [matvec((n_i,), components(u_fluid[..., i, :], copy=False))[0]
                 for i, n_i in enumerate(normals)]
     v = [jv - un for jv, un in zip(matvec(jn, dq), u_normal, strict=True)]
     force = [b_i * v_i * abs(v_i) for b_i, v_i in zip(b, v, strict=True)]
@@ -300,7 +309,7 @@ def joint_acceleration(
     q: ArrayLike, dq: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, arm: ArmParams
 ) -> Array:
     """ddq solving H* ddq = tau - C* dq - D (eq. 32), rad/s^2, (..., 2)."""
-    q1, q2 = components(q)
+    q1, q2 = components(q, copy=False)
     dq_parts = components(dq)
     c2, s2 = cos(q2), sin(q2)
     a, da = _parameter_parts(c2, s2, arm)
@@ -308,7 +317,8 @@ def joint_acceleration(
     d = _drag_parts(a[3:], _normal_jacobian_parts(c2, arm),
                     _normal_parts(_link_directions(q1, c2, s2)), dq_parts,
                     np.asarray(u_fluid, dtype=np.float64))
-    rhs = [tau_i - c_i - d_i for tau_i, c_i, d_i in zip(components(tau), c_dq, d, strict=True)]
+    rhs = [tau_i - c_i - d_i for tau_i, c_i, d_i in zip(components(tau, copy=False), c_dq, d,
+                                                              strict=True)]
     h = pack_matrix(_inertia_parts(a[0], a[1], a[2], c2), like=c2)
     return cast(Array, np.linalg.solve(h, pack(rhs, like=c2)[..., None])[..., 0])
 
@@ -350,7 +360,7 @@ def _points_along_links(q: ArrayLike, arm: ArmParams, d1: Part, d2: Part) -> Arr
     """Points at distance d1 along link 1 and d2 along link 2, (..., 2, 3)."""
     q1, q2 = components(q)
     c1, s1, c12, s12 = _link_directions(q1, cos(q2), sin(q2))
-    bx, by, bz = components(arm.base)
+    bx, by, bz = components(arm.base, copy=False)
     return pack_matrix(
         ((bx + d1 * c1, by + d1 * s1, bz), (bx + (arm.L1 * c1 + d2 * c12),
                                             by + (arm.L1 * s1 + d2 * s12), bz)),
