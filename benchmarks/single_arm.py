@@ -1,7 +1,8 @@
 """Benchmark: the per-call cost of the core for ONE arm (what each node pays per step).
 
-plant.step (one RK4 step), law.step (one control step), plant.hydro_points and the
-ocean at two points, in microseconds per call, for this tree and for a baseline
+plant.step (one RK4 step), law.step (one control step), plant.hydro_points, the
+ocean at two points and a whole closed-loop step of the paper case (closed_loop.simulate
+/ 3,001), in microseconds per call, for this tree and for a baseline
 revision of the same modules (default: fa0ec23, the core before the batched
 rewrite), each timed in its own process on the same inputs, in alternation,
 REPEATS times; the medians and ratios are printed. The two trees are first checked
@@ -44,6 +45,9 @@ calls = {
 }
 out = {name: min(timeit.repeat(f, number=400, repeat=5)) / 400 * 1e6
        for name, f in calls.items()}
+# the whole closed-loop step as closed_loop.simulate runs the paper case (records every step)
+out["closed-loop step (simulate)"] = min(timeit.repeat(
+    lambda: closed_loop.simulate(sc), number=1, repeat=2)) / 3001 * 1e6
 if sys.argv[1:] == ["--dump"]:
     r = closed_loop.simulate(sc)
     out = {"q": r["q"].tolist(), "a_hat": r["a_hat"].tolist()}

@@ -164,13 +164,12 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, a_hat: ArrayLike,
 
     tau = W a^ - K_D s (+ R); da^/dt = -Gamma W^T s, zero for the baseline.
     """
-    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
     a_hat = np.asarray(a_hat, dtype=np.float64)
-    du_r, ddu_r, s = reference_velocities(t, q, dq, p)
-    q2 = components(q, copy=False)[1]
-    c2, s2 = cos(q2), sin(q2)
-    dq_parts, s_parts, a_parts = components(dq), components(s), components(a_hat, copy=False)
-    w = _regressor_parts(c2, s2, dq_parts, components(du_r), components(ddu_r), p)
+    q_parts, dq_parts = components(q, copy=False), components(dq)
+    du_r, ddu_r, s_parts = _reference_parts(t, q_parts, dq_parts, p)
+    c2, s2 = cos(q_parts[1]), sin(q_parts[1])
+    a_parts = components(a_hat, copy=False)
+    w = _regressor_parts(c2, s2, dq_parts, du_r, ddu_r, p)
     tau = [wa - k_d * s_i
            for wa, k_d, s_i in zip(matvec(w, a_parts), components(p.K_D, copy=False), s_parts,
                                    strict=True)]
@@ -193,12 +192,18 @@ def step(a_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: float,
     return tau, np.asarray(a_hat, dtype=np.float64) + dt * da_hat
 
 
+def _reference_parts(t: ArrayLike, q: Sequence[Part], dq: Sequence[Part],
+                     p: ControllerParams) -> tuple[list[Part], list[Part], list[Part]]:
+    """u_r' = dqd - K e, u_r'' = ddqd - K de and s = de + K e = dq - u_r' (eq. 14)."""
+    qd, dqd, ddqd = (components(v) for v in desired_trajectory(t))
+    gain = components(p.K, copy=False)
+    du_r = [dqd[i] - gain[i] * (q[i] - qd[i]) for i in range(2)]
+    ddu_r = [ddqd[i] - gain[i] * (dq[i] - dqd[i]) for i in range(2)]
+    return du_r, ddu_r, [dq[i] - du_r[i] for i in range(2)]
+
+
 def reference_velocities(t: ArrayLike, q: ArrayLike, dq: ArrayLike,
                          p: ControllerParams) -> tuple[Array, Array, Array]:
     """u_r' = dqd - K e, u_r'' = ddqd - K de and s = de + K e = dq - u_r' (eq. 14), (..., 2)."""
-    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
-    qd, dqd, ddqd = desired_trajectory(t)
-    gain = np.asarray(p.K)
-    du_r = dqd - gain * (q - qd)
-    ddu_r = ddqd - gain * (dq - dqd)
-    return du_r, ddu_r, dq - du_r
+    du_r, ddu_r, s = _reference_parts(t, components(q), components(dq), p)
+    return pack(du_r), pack(ddu_r), pack(s)
