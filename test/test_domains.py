@@ -69,27 +69,34 @@ class Graph:
     def __init__(self, bag: Path, mode: str, env: dict[str, str], steps: int = STEPS, *,
                  prefix: Callable[[str], Sequence[str]] = lambda node: (),
                  recorder_params: Sequence[str] = (), plant_params: Sequence[str] = (),
-                 logs: Path | None = None) -> None:
+                 logs: Path | None = None, recorder: bool = True,
+                 executables: dict[str, Sequence[str]] | None = None) -> None:
+        """``recorder=False``: the three nodes alone; ``executables``: node -> the
+        command to start instead of lib/uw_arm/<node> (its ROS arguments follow)."""
         self.bag, self.mode, self.env, self.steps = Path(bag), mode, env, steps
         self.prefix = prefix
         self.logs = Path(logs) if logs is not None else self.bag.parent / f"{self.bag.name}.logs"
+        exe = {node: [LIB / node] for node in NODES} | dict(executables or {})
         common = ["--ros-args", "--params-file", str(PARAMS)]
         self.commands = {
-            "recorder": [LIB / "recorder", "--ros-args", "-p", f"recorder:bag_path:={self.bag}",
+            "recorder": [*exe["recorder"], "--ros-args", "-p", f"recorder:bag_path:={self.bag}",
                          *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
-            "ocean": [LIB / "ocean", *common],
-            "controller": [LIB / "controller", *common, "-p", f"controller:mode:={mode}"],
-            "plant": [LIB / "plant", *common, "-p", f"plant:steps:={steps}",
-                      "-p", "plant:min_subscriptions:=2",
+            "ocean": [*exe["ocean"], *common],
+            "controller": [*exe["controller"], *common, "-p", f"controller:mode:={mode}"],
+            "plant": [*exe["plant"], *common, "-p", f"plant:steps:={steps}",
+                      "-p", f"plant:min_subscriptions:={2 if recorder else 1}",
                       *(a for p in plant_params for a in ("-p", f"plant:{p}"))],
         }
+        if not recorder:
+            del self.commands["recorder"]
+        self.nodes = [node for node in NODES if node in self.commands]
         self.procs: dict[str, subprocess.Popen] = {}
         self.started_at = 0.0
 
     def start(self) -> Graph:
         self.logs.mkdir(parents=True, exist_ok=True)
         self.started_at = time.monotonic()
-        for node in NODES:
+        for node in self.nodes:
             with (self.logs / f"{node}.log").open("wb") as log:
                 self.procs[node] = subprocess.Popen(
                     [*self.prefix(node), *map(str, self.commands[node])], env=self.env,
@@ -102,7 +109,7 @@ class Graph:
 
     def logs_tail(self, lines: int = 15) -> str:
         return "\n".join(f"--- {node} ---\n" + "\n".join(self.log(node).splitlines()[-lines:])
-                         for node in NODES)
+                         for node in self.nodes)
 
     def wait_for_log(self, node: str, text: str, timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -120,7 +127,7 @@ class Graph:
         except subprocess.TimeoutExpired:
             raise AssertionError(f"plant still running after {timeout} s\n"
                                  f"{self.logs_tail()}") from None
-        others = [n for n in NODES if n != "plant"]
+        others = [n for n in self.nodes if n != "plant"]
         for node in others:
             self.procs[node].send_signal(signal.SIGINT)
         return {"plant": plant.returncode,

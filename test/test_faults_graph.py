@@ -19,6 +19,7 @@ from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 from test_domains import Graph, assert_bag_is_reference, reference, topic_counts
@@ -37,8 +38,6 @@ class ClockWatch:
     """A /clock reader in the test process: how far the plant has got (sim ns)."""
 
     def __init__(self, context) -> None:
-        from rclpy.node import Node
-
         self.node = Node("clock_watch", context=context)
         self.latest_ns = -1
         self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, graph_qos())

@@ -1,0 +1,359 @@
+"""Lockstep speed of the process graph, beside a bare rclpy ping-pong, and where the time goes.
+
+    .venv/bin/python benchmarks/lockstep.py [--steps 3000] [--runs 3] [--round-trips 3000]
+
+Prints:
+
+1. steps per wall second of the three node processes with the recorder (paper
+   case), timed in the plant from "peers matched" to "finished" (its log
+   stamps), and the CPU each process used per step over that window
+   (/proc/<pid>/stat), also without the recorder;
+2. round trips per second of a bare ping-pong between two rclpy processes (the
+   nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
+   (uw_arm_sim.qos.graph_qos) and with rclpy's default QoS, and the ratio of
+   lockstep steps/s to ping-pong round trips/s (issue target: >= 3000 steps/s
+   and >= 0.9 of ping-pong);
+3. the parts of one step timed in one process (the math, building messages,
+   serialization) and a cProfile of the plant process during a run, summed by
+   kind (math / messages / publish / executor).
+
+Run it on an otherwise idle machine; figures vary by a few percent run to run.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pstats
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "test"))
+
+from test_domains import Graph  # noqa: E402  (the tests' process-graph helper)
+
+PLANT_STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant\]: (peers matched|finished)")
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def bench_env(domain: int, **extra: str) -> dict[str, str]:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    env.update(extra)
+    return env
+
+
+def cpu_seconds(pid: int) -> float | None:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
+
+
+class CpuSampler(threading.Thread):
+    """(wall time, {node: CPU s}) every ``period`` s while the graph runs."""
+
+    def __init__(self, graph: Graph, period: float = 0.02) -> None:
+        super().__init__(daemon=True)
+        self.graph, self.period = graph, period
+        self.samples: list[tuple[float, dict[str, float]]] = []
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            now = time.time()
+            cpu = {n: c for n, p in self.graph.procs.items()
+                   if (c := cpu_seconds(p.pid)) is not None}
+            self.samples.append((now, cpu))
+            self.stop.wait(self.period)
+
+    def at(self, t: float, node: str) -> float:
+        """CPU s of ``node`` at wall time t (the last sample before it)."""
+        before = [cpu[node] for when, cpu in self.samples if when <= t and node in cpu]
+        return before[-1] if before else 0.0
+
+    def last(self, node: str) -> float:
+        return max((cpu.get(node, 0.0) for _, cpu in self.samples), default=0.0)
+
+
+def plant_window(graph: Graph) -> tuple[float, float]:
+    """Wall times (s since the epoch) of the plant's "peers matched" and "finished"."""
+    stamps = {what: float(t) for t, what in PLANT_STAMP.findall(graph.log("plant"))}
+    return stamps["peers matched"], stamps["finished"]
+
+
+def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
+                 executables: dict | None = None, env: dict | None = None,
+                 prefix=lambda node: ()) -> dict:
+    """One run: steps/s and CPU us/step of each node over the plant's window."""
+    graph = Graph(tmp / f"run{domain}", "adaptive_robust", env or bench_env(domain), steps,
+                  recorder=recorder, executables=executables, prefix=prefix)
+    sampler = CpuSampler(graph)
+    with graph:
+        sampler.start()
+        status = graph.finish(timeout=600)
+        sampler.stop.set()
+        sampler.join()
+    if any(status.values()):
+        raise RuntimeError(f"a node failed: {status}\n{graph.logs_tail()}")
+    start, end = plant_window(graph)
+    cpu = {}
+    for node in graph.nodes:
+        # The plant's samples end when it exits, shortly after "finished".
+        used = (sampler.last(node) if node == "plant" else sampler.at(end, node)) \
+            - sampler.at(start, node)
+        cpu[node] = used / steps * 1e6
+    return {"steps_per_s": steps / (end - start), "wall_s": end - start, "cpu_us": cpu,
+            "graph": graph}
+
+
+# --- ping-pong ---------------------------------------------------------------------------
+
+def pingpong_main(role: str, qos_name: str, n: int) -> int:
+    """One side of the ping-pong (run as a process of its own)."""
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import Float64MultiArray
+
+    from uw_arm_sim.qos import graph_qos
+    from uw_arm_sim.runtime import fast_executor
+
+    rclpy.init()
+    node = Node(f"bench_{role}")
+    qos = graph_qos() if qos_name == "graph" else QoSProfile(depth=10)
+    out_topic, in_topic = ("/bench/ping", "/bench/pong") if role == "ping" else \
+        ("/bench/pong", "/bench/ping")
+    pub = node.create_publisher(Float64MultiArray, out_topic, qos)
+    state = {"k": 0, "t0": 0.0, "t1": 0.0, "in_publish": 0.0}
+    msg = Float64MultiArray(data=[0.0, 0.0])
+
+    def on_message(m: Float64MultiArray) -> None:
+        if role == "pong":
+            pub.publish(m)
+            return
+        state["k"] += 1
+        if state["k"] == n:
+            state["t1"] = time.perf_counter()
+            return
+        msg.data = [float(state["k"]), 0.0]
+        t = time.perf_counter()
+        pub.publish(msg)
+        state["in_publish"] += time.perf_counter() - t
+
+    node.create_subscription(Float64MultiArray, in_topic, on_message, qos)
+    executor = fast_executor()
+    executor.add_node(node)
+    try:
+        if role == "ping":
+            while pub.get_subscription_count() < 1 or node.count_publishers(in_topic) < 1:
+                executor.spin_once(timeout_sec=0.01)
+            state["t0"] = time.perf_counter()
+            pub.publish(msg)
+            while state["t1"] == 0.0:
+                executor.spin_once(timeout_sec=1.0)
+            print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} "
+                  f"publish_us {state['in_publish'] / (n - 1) * 1e6:.1f}", flush=True)
+        else:
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def pingpong(domain: int, qos_name: str, n: int) -> tuple[float, float]:
+    """(round trips/s, us in one publish() call)."""
+    env = bench_env(domain)
+    me = [sys.executable, __file__, "--role"]
+    pong = subprocess.Popen([*me, "pong", "--qos", qos_name, "--round-trips", str(n)], env=env)
+    try:
+        out = subprocess.run([*me, "ping", "--qos", qos_name, "--round-trips", str(n)],
+                             env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        pong.send_signal(2)
+        pong.wait(timeout=30)
+    match = re.search(r"round_trips_per_s ([\d.]+) publish_us ([\d.]+)", out.stdout)
+    if not match:
+        raise RuntimeError(f"ping failed: {out.stdout}{out.stderr}")
+    return float(match.group(1)), float(match.group(2))
+
+
+# --- the parts of a step -------------------------------------------------------------------
+
+def per_call_us(fn, n: int = 2000) -> float:
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def step_parts() -> dict[str, float]:
+    """us per call of what one lockstep step does, in one process (no DDS)."""
+    import numpy as np
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from uw_arm_controller import law
+    from uw_arm_sim import convert, plant, topics
+    from uw_arm_sim.scenario import load_scenario
+    from uw_ocean_env import ocean
+
+    sc = load_scenario(REPO / "config" / "paper_case.yaml")
+    x = np.array([0.1, 0.2, 0.3, 0.4])
+    tau, u = np.array([1.0, 2.0]), np.full((2, 3), 0.1)
+    a_hat = np.asarray(sc.controller.a_hat0, dtype=float)
+    pts = plant.hydro_points(x[:2], sc.arm)
+
+    def joint_state() -> JointState:
+        js = JointState(name=list(topics.JOINT_NAMES))
+        js.header.stamp = convert.stamp_from_ns(5_000_000, Time)
+        js.position, js.velocity, js.effort = x[:2].tolist(), x[2:].tolist(), tau.tolist()
+        return js
+
+    js = joint_state()
+    fa = convert.multiarray_from_points(pts, Float64MultiArray)
+    js_bytes, fa_bytes = serialize_message(js), serialize_message(fa)
+    return {
+        "plant: RK4 step": per_call_us(lambda: plant.step(x, tau, u, 0.001, sc.arm)),
+        "plant: hydro points + actual parameters": per_call_us(
+            lambda: (plant.hydro_points(x[:2], sc.arm), plant.actual_parameters(x[:2], sc.arm))),
+        "plant: build its 4 messages": per_call_us(lambda: (
+            Clock(clock=convert.stamp_from_ns(5_000_000, Time)), joint_state(),
+            convert.multiarray_from_points(pts, Float64MultiArray),
+            convert.multiarray_from_vector(a_hat, convert.ESTIMATES_LABEL, Float64MultiArray))),
+        "ocean: current + waves": per_call_us(
+            lambda: (ocean.current_velocity(pts, 0.5, sc.ocean),
+                     ocean.wave_velocity(pts, 0.5, sc.ocean))),
+        "controller: law step + desired": per_call_us(
+            lambda: (law.step(a_hat, 0.5, x[:2], x[2:], 0.001, sc.controller),
+                     law.desired_trajectory(0.5))),
+        "serialize JointState": per_call_us(lambda: serialize_message(js)),
+        "serialize Float64MultiArray (points)": per_call_us(lambda: serialize_message(fa)),
+        "deserialize JointState": per_call_us(lambda: deserialize_message(js_bytes, JointState)),
+        "deserialize Float64MultiArray": per_call_us(
+            lambda: deserialize_message(fa_bytes, Float64MultiArray)),
+        "points_from_multiarray (checks)": per_call_us(lambda: convert.points_from_multiarray(fa)),
+    }
+
+
+PROFILED_PLANT = (
+    "import cProfile, sys; sys.argv[0] = 'plant'; from uw_arm_sim.node import main; "
+    "p = cProfile.Profile(); p.enable(); rc = main(); p.disable(); "
+    "p.dump_stats(sys.argv.pop(1)); sys.exit(rc)"
+)
+
+KINDS = (  # (kind, fragments of "file:line(function)" whose own time it sums), first match
+    ("end-of-run wait for acks (not per step)", ("wait_for_all_acked",)),
+    ("waiting in spin_once (peers' turn; take, deserialize)", ("_rclpy_pybind11.spin_once",)),
+    ("publish (serialize + DDS write, C++)", ("_rclpy_pybind11.publish",)),
+    ("math (uw_arm_sim/plant.py, numpy)", ("uw_arm_sim/plant.py", "numpy")),
+    ("messages (rosidl classes, convert.py)", ("_msg/_", "/msg/_", "uw_arm_sim/convert.py")),
+    ("node logic (node.py, supervision, pacing)", ("uw_arm_sim/node.py", "supervision.py",
+                                                   "pacing.py", "runtime.py")),
+    ("rclpy Python (publisher, executor glue)", ("rclpy/",)),
+)
+
+
+def plant_profile(tmp: Path, domain: int, steps: int) -> tuple[float, list[tuple[str, float]],
+                                                                 list[str]]:
+    prof = tmp / "plant.prof"
+    run = lockstep_run(tmp, domain, steps, executables={
+        "plant": [sys.executable, "-c", PROFILED_PLANT, str(prof)]})
+    stats = pstats.Stats(str(prof))
+    total = stats.total_tt
+    sums = dict.fromkeys([k for k, _ in KINDS], 0.0)
+    rest = 0.0
+    rows = []
+    for (file, line, func), (_, _, tt, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
+        where = f"{file}:{line}({func})"
+        rows.append((tt, ct, where))
+        for kind, fragments in KINDS:
+            if any(f in where for f in fragments):
+                sums[kind] += tt
+                break
+        else:
+            rest += tt
+    rows.sort(reverse=True)
+    top = [f"{tt / steps * 1e6:8.1f} {ct / steps * 1e6:9.1f}  {where[-80:]}"
+           for tt, ct, where in rows[:15]]
+    total -= sums[KINDS[0][0]]
+    table = [(k, v / steps * 1e6) for k, v in sums.items()]
+    table.append(("other Python", rest / steps * 1e6))
+    return total / steps * 1e6, table, top + [f"(profiled run: {run['steps_per_s']:.0f} steps/s)"]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--round-trips", type=int, default=3000)
+    parser.add_argument("--domain", type=int, default=230, help="ROS domain (default 230)")
+    parser.add_argument("--role", choices=["ping", "pong"], help=argparse.SUPPRESS)
+    parser.add_argument("--qos", default="graph", help=argparse.SUPPRESS)
+    parser.add_argument("--no-profile", action="store_true", help="skip the cProfile run")
+    args = parser.parse_args()
+    if args.role:
+        return pingpong_main(args.role, args.qos, args.round_trips)
+
+    with tempfile.TemporaryDirectory(prefix="uwarm-bench-") as tmpdir:
+        tmp = Path(tmpdir)
+        print(f"lockstep, paper case, {args.steps} steps, {args.runs} runs each "
+              f"(2 cores here: {os.cpu_count()})")
+        results = {}
+        for label, recorder in (("with recorder", True), ("without recorder", False)):
+            runs = [lockstep_run(tmp, args.domain, args.steps, recorder=recorder)
+                    for _ in range(args.runs)]
+            rate = statistics.median(r["steps_per_s"] for r in runs)
+            results[label] = rate
+            cpu = {n: statistics.median(r["cpu_us"][n] for r in runs) for n in runs[0]["cpu_us"]}
+            busy = sum(cpu.values())
+            each = ", ".join(f"{r['steps_per_s']:.0f}" for r in runs)
+            print(f"  {label:17s} {rate:7.0f} steps/s  ({1e6 / rate:6.0f} us/step; runs: {each})")
+            print("    CPU us/step: " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items())
+                  + f"; sum {busy:.0f} = {busy * rate / 1e6:.2f} cores busy")
+
+        print(f"ping-pong, {args.round_trips} round trips, 2 processes")
+        pp = {}
+        for qos_name in ("graph", "default"):
+            runs = [pingpong(args.domain, qos_name, args.round_trips) for _ in range(args.runs)]
+            pp[qos_name] = statistics.median(r for r, _ in runs)
+            publish_us = statistics.median(u for _, u in runs)
+            print(f"  {qos_name:8s} QoS {pp[qos_name]:7.0f} round trips/s "
+                  f"({1e6 / pp[qos_name]:5.0f} us each; {publish_us:.0f} us in publish())")
+        lock = results["with recorder"]
+        print(f"ratio lockstep (with recorder) / ping-pong (graph QoS): {lock / pp['graph']:.2f}"
+              f"   target >= 0.9; steps/s target >= 3000: {'met' if lock >= 3000 else 'NOT met'}")
+
+        print("parts of a step, one process, us per call:")
+        for name, us in step_parts().items():
+            print(f"  {name:42s} {us:7.1f}")
+        if not args.no_profile:
+            total, table, top = plant_profile(tmp, args.domain, args.steps)
+            print(f"cProfile of the plant process: {total:.0f} us/step of profiled wall time "
+                  "(cProfile slows Python code ~3x; compare the parts above)")
+            for kind, us in table:
+                print(f"  {kind:44s} {us:7.1f} us/step")
+            print("  top functions by own time (us/step own, cumulative):")
+            for line in top:
+                print("   " + line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
