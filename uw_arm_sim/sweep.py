@@ -12,6 +12,22 @@ them one after the other in this process; ``dask`` hands them to
 only on its batch, never on the scheduler, so both give the same table.
 
 numpy in the core; dask appears only here, and is imported only when asked for.
+
+A spec is flags or a small YAML file (flags win), e.g.::
+
+    # uwarm sweep --spec sweep.yaml --out sweep/   (add --dask for dask.distributed)
+    grid:
+      K: [5, 10, 20]
+    ranges:                      # Monte Carlo: uniform in [low, high]
+      current_speed: [0.0, 1.0]
+      drag_scale: [0.5, 2.0]
+    samples: 16                  # draws per grid point
+    seed: 0
+    modes: [adaptive_robust, baseline]
+    steps: 3000
+
+or ``uwarm sweep --grid K=5,10,20 --range current_speed=0:1 --samples 16``. The
+output directory gets ``sweep.csv`` (one row per run) and ``rms_vs_<name>.png``.
 """
 from __future__ import annotations
 
