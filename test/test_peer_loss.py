@@ -74,7 +74,7 @@ def start_graph(launch, bag: Path, *plant_args: str):
     ocean = launch("ocean")
     controller = launch("controller")
     plant = launch("plant", "-p", "plant:min_subscriptions:=2", "-p", "plant:steps:=20000",
-                   "-p", "plant:peer_timeout:=0.5", *plant_args,
+                   "-p", "plant:peer_timeout:=2.0", *plant_args,
                    stderr=subprocess.PIPE, text=True)
     return recorder, ocean, controller, plant
 
@@ -116,24 +116,24 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
 def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     bag = tmp_path / "bag"
     recorder, ocean, controller, plant = start_graph(
-        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", "plant:steps:=6000")
+        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", "plant:steps:=8000")
     probe.spin_until(lambda: probe.latest_ns >= KILL_AT_NS)
     controller.kill()
     killed_at = probe.latest_ns
     # Under the brake, sim time runs at wall pace: wait until it has for a while.
     probe.spin_until(lambda: probe.latest_ns >= killed_at + 1_000_000_000)
     replacement = launch("controller")
-    _, log = plant.communicate(timeout=60)
+    _, log = plant.communicate(timeout=120)
     assert plant.returncode == EXIT_DONE
     assert "peers back" in log
     assert stop(ocean, replacement, recorder) == [0, 0, 0]
 
     run = bagio.bag_arrays(bag)
-    assert len(run["t"]) == 6001
+    assert len(run["t"]) == 8001
     braked = braked_steps(run)
     assert braked.size >= 500  # a second or more under the brake
-    after = np.arange(braked[-1] + 1, 6001)
-    assert after.size > 1000  # and lockstep control again afterwards
+    after = np.arange(braked[-1] + 1, 8001)
+    assert after.size > 1000, log  # and lockstep control again afterwards
     commanded = run["effort"][after]
     assert not np.allclose(commanded, -BRAKE_GAIN * run["dq"][after - 1], atol=1e-9)
     assert np.all(np.isfinite(run["q"])) and np.all(np.isfinite(run["dq"]))

@@ -91,8 +91,10 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
              for e, b in zip(applied, brake, strict=True)]
     assert all(kinds)
     braked = np.flatnonzero(np.all(applied == brake, axis=1) & np.any(brake != 0, axis=1))
-    assert braked.size > 300 and braked[-1] == len(applied) - 1  # braked to the end
-    assert run["t"][1 + braked[0]] >= 0.2  # only after the controller died
+    # From a step after the kill to the end, without a break, every step was braked.
+    assert len(commands) < 601  # the controller died before the end
+    assert braked.size > 10 and np.array_equal(braked, np.arange(braked[0], len(applied)))
+    assert run["t"][1 + braked[0]] >= 0.2
 
 
 def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, probe,

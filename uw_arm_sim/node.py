@@ -268,9 +268,10 @@ class PlantNode(Node):
         self.lost[topics.JOINT_STATES] = self.pub_joints.get_subscription_count()
         self.safe_until_k = self.k + round(self.sup.safe_duration / self.run.dt)
         # A new ocean would answer the whole transient-local history, so only a
-        # lost controller can be resumed from.
-        self.resumable = self.sup.on_peer_loss == "resume" and missing == [
-            topics.EFFORT_COMMANDS]
+        # lost controller can be resumed from (a late but living ocean is fine).
+        ocean_alive = all(self.subs[t].get_publisher_count() > 0 for t in self.ocean_answers)
+        self.resumable = (self.sup.on_peer_loss == "resume"
+                          and topics.EFFORT_COMMANDS in missing and ocean_alive)
         then = "resuming when the peers return" if self.resumable else "stopping"
         self.get_logger().error(
             f"no {', '.join(missing)} for step {self.k} within {self.sup.peer_timeout} s: "
