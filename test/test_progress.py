@@ -1,0 +1,51 @@
+"""The progress line: rewritten in place on a terminal, silent elsewhere."""
+from __future__ import annotations
+
+import io
+import logging
+
+import pytest
+
+from uw_arm_sim import runtime
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_line_updates_in_place_on_a_terminal(monkeypatch):
+    screen = Terminal()
+    monkeypatch.setattr(runtime.sys, "stderr", screen)
+    clock = iter(range(100))
+    monkeypatch.setattr(runtime.time, "monotonic", lambda: float(next(clock)))
+    progress = runtime.Progress(logging.getLogger("plant"), steps=3000, dt=0.001)
+    for k in (0, 1000, 2000, 3000):
+        progress.update(k)
+    progress.close()
+    text = screen.getvalue()
+    lines = text.split("\r")[1:]
+    assert len(lines) == 3 and text.endswith("\n") and text.count("\n") == 1
+    assert "t =    3.000 s  step 3000/3000" in lines[-1]
+    assert "x real time" in lines[-1]
+
+
+def test_progress_is_quiet_when_not_on_a_terminal(monkeypatch):
+    piped = io.StringIO()
+    monkeypatch.setattr(runtime.sys, "stderr", piped)
+    progress = runtime.Progress(logging.getLogger("plant"), steps=10, dt=0.001)
+    for k in range(11):
+        progress.update(k)
+    progress.close()
+    assert piped.getvalue() == ""
+
+
+@pytest.mark.parametrize("period", [0.25])
+def test_progress_is_rate_limited(monkeypatch, period):
+    screen = Terminal()
+    monkeypatch.setattr(runtime.sys, "stderr", screen)
+    monkeypatch.setattr(runtime.time, "monotonic", lambda: 5.0)  # no time passes
+    progress = runtime.Progress(logging.getLogger("plant"), steps=100, dt=0.001, period=period)
+    for k in range(1, 100):
+        progress.update(k)
+    assert screen.getvalue().count("\r") == 1  # the first update only, none after
