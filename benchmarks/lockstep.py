@@ -10,9 +10,11 @@ Prints:
    (/proc/<pid>/stat), also without the recorder;
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
-   (uw_arm_sim.qos.graph_qos) and with rclpy's default QoS, and the ratio of
-   lockstep steps/s to ping-pong round trips/s (issue target: >= 3000 steps/s
-   and >= 0.9 of ping-pong);
+   (uw_arm_sim.qos.graph_qos) and with rclpy's default QoS; rounds per second
+   of the graph's message pattern with no work (three processes: the "hub"
+   sends 4 messages, one peer answers 2 once it has 2, the other 3 once it has
+   1); and the ratio of lockstep steps/s to ping-pong round trips/s (issue
+   target: >= 3000 steps/s and >= 0.9 of ping-pong);
 3. the parts of one step timed in one process (the math, building messages,
    serialization) and a cProfile of the plant process during a run, summed by
    kind (math / messages / publish / executor).
@@ -190,6 +192,105 @@ def pingpong(domain: int, qos_name: str, n: int) -> tuple[float, float]:
     return float(match.group(1)), float(match.group(2))
 
 
+# --- the graph's message pattern, no work -------------------------------------------------
+
+#: role -> (topics it takes before answering, topics it answers with); the hub
+#: (the plant's part) starts each round and needs every answer before the next.
+SHAPE = {
+    "hub": (("/bench/current", "/bench/wave", "/bench/effort"),
+            ("/bench/clock", "/bench/joints", "/bench/points", "/bench/actual")),
+    "ocean": (("/bench/clock", "/bench/points"), ("/bench/current", "/bench/wave")),
+    "controller": (("/bench/joints",), ("/bench/effort", "/bench/estimates", "/bench/desired")),
+}
+
+
+def shape_main(role: str, n: int) -> int:
+    """One process of the lockstep's message pattern: the contract's messages, no math."""
+    import rclpy
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from uw_arm_sim.qos import graph_qos
+    from uw_arm_sim.runtime import fast_executor
+
+    rclpy.init()
+    node = Node(f"shape_{role}")
+    qos = graph_qos()
+    types = {"/bench/clock": Clock, "/bench/joints": JointState, "/bench/desired": JointState}
+    sample = {Clock: Clock(), JointState: JointState(
+        name=["joint1", "joint2"], position=[0.1, 0.2], velocity=[0.3, 0.4], effort=[0.0, 0.0]),
+        Float64MultiArray: Float64MultiArray(data=[0.5] * 6)}
+    takes, answers = SHAPE[role]
+    pubs = [node.create_publisher(types.get(t, Float64MultiArray), t, qos) for t in answers]
+    msgs = [sample[types.get(t, Float64MultiArray)] for t in answers]
+    got: set[str] = set()
+    state = {"k": 0, "t0": 0.0, "t1": 0.0}
+
+    def answer() -> None:
+        for pub, msg in zip(pubs, msgs, strict=True):
+            pub.publish(msg)
+
+    def on_message(topic: str) -> None:
+        got.add(topic)
+        if len(got) < len(takes):
+            return
+        got.clear()
+        if role == "hub":
+            state["k"] += 1
+            if state["k"] == n:
+                state["t1"] = time.perf_counter()
+                return
+        answer()
+
+    for t in takes:
+        node.create_subscription(types.get(t, Float64MultiArray), t,
+                                 lambda _m, t=t: on_message(t), qos)
+    executor = fast_executor()
+    executor.add_node(node)
+    try:
+        if role == "hub":
+            taken = {t for r, (peer_takes, _) in SHAPE.items() if r != "hub" for t in peer_takes}
+            while (min(node.count_subscribers(t) for t in answers if t in taken) < 1
+                   or min(node.count_publishers(t) for t in takes) < 1):
+                executor.spin_once(timeout_sec=0.01)
+            state["t0"] = time.perf_counter()
+            answer()
+            while state["t1"] == 0.0:
+                executor.spin_once(timeout_sec=1.0)
+            print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} publish_us 0",
+                  flush=True)
+        else:
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def shape_rounds(domain: int, n: int) -> float:
+    """Rounds/s of the lockstep's message pattern across three processes."""
+    env = bench_env(domain)
+    me = [sys.executable, __file__, "--round-trips", str(n), "--role"]
+    peers = [subprocess.Popen([*me, role], env=env) for role in ("ocean", "controller")]
+    try:
+        out = subprocess.run([*me, "hub"], env=env, capture_output=True, text=True,
+                             timeout=300)
+    finally:
+        for peer in peers:
+            peer.send_signal(2)
+            peer.wait(timeout=30)
+    match = re.search(r"round_trips_per_s ([\d.]+)", out.stdout)
+    if not match:
+        raise RuntimeError(f"hub failed: {out.stdout}{out.stderr}")
+    return float(match.group(1))
+
+
 # --- the parts of a step -------------------------------------------------------------------
 
 def per_call_us(fn, n: int = 2000) -> float:
@@ -304,10 +405,12 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--round-trips", type=int, default=3000)
     parser.add_argument("--domain", type=int, default=230, help="ROS domain (default 230)")
-    parser.add_argument("--role", choices=["ping", "pong"], help=argparse.SUPPRESS)
+    parser.add_argument("--role", choices=["ping", "pong", *SHAPE], help=argparse.SUPPRESS)
     parser.add_argument("--qos", default="graph", help=argparse.SUPPRESS)
     parser.add_argument("--no-profile", action="store_true", help="skip the cProfile run")
     args = parser.parse_args()
+    if args.role in SHAPE:
+        return shape_main(args.role, args.round_trips)
     if args.role:
         return pingpong_main(args.role, args.qos, args.round_trips)
 
@@ -327,6 +430,9 @@ def main() -> int:
             print(f"  {label:17s} {rate:7.0f} steps/s  ({1e6 / rate:6.0f} us/step; runs: {each})")
             print("    CPU us/step: " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items())
                   + f"; sum {busy:.0f} = {busy * rate / 1e6:.2f} cores busy")
+            cores = os.cpu_count() or 1
+            print(f"    CPU bound: {cores} cores / {busy:.0f} us a step = at most "
+                  f"{cores * 1e6 / busy:.0f} steps/s, however well the nodes overlap")
 
         print(f"ping-pong, {args.round_trips} round trips, 2 processes")
         pp = {}
@@ -336,7 +442,13 @@ def main() -> int:
             publish_us = statistics.median(u for _, u in runs)
             print(f"  {qos_name:8s} QoS {pp[qos_name]:7.0f} round trips/s "
                   f"({1e6 / pp[qos_name]:5.0f} us each; {publish_us:.0f} us in publish())")
+        shaped = statistics.median(shape_rounds(args.domain, args.round_trips)
+                                   for _ in range(args.runs))
+        print(f"  the graph's pattern (3 processes: 4 messages out, 2 + 3 back a round, "
+              f"graph QoS, no math) {shaped:7.0f} rounds/s")
         lock = results["with recorder"]
+        print(f"ratio lockstep without recorder / the graph's pattern: "
+              f"{results['without recorder'] / shaped:.2f}")
         print(f"ratio lockstep (with recorder) / ping-pong (graph QoS): {lock / pp['graph']:.2f}"
               f"   target >= 0.9; steps/s target >= 3000: {'met' if lock >= 3000 else 'NOT met'}")
 

@@ -78,16 +78,18 @@ def cpu_seconds(pid: int) -> float:
         return float("nan")
 
 
-def one_rate(tmp: Path, domain: int, rate: float, seconds: float, context) -> dict:
+def one_rate(tmp: Path, domain: int, rate: float, seconds: float, context,
+             recorder_params: list[str]) -> dict:
     steps = max(1, int(rate * seconds))
     bag = tmp / f"rate{int(rate)}"
     log = tmp / f"rate{int(rate)}.log"
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     with log.open("wb") as out:
-        recorder = subprocess.Popen([LIB / "recorder", "--ros-args", "-p",
-                                     f"recorder:bag_path:={bag}"], env=env, stdout=out,
-                                    stderr=subprocess.STDOUT)
+        params = [a for p in [f"bag_path:={bag}", *recorder_params]
+                  for a in ("-p", f"recorder:{p}")]
+        recorder = subprocess.Popen([LIB / "recorder", "--ros-args", *params], env=env,
+                                    stdout=out, stderr=subprocess.STDOUT)
     node = Node("rate_source", context=context)
     try:
         pubs = {t: node.create_publisher(message_class(topics.GRAPH_TOPICS[t]), t, graph_qos())
@@ -140,6 +142,8 @@ def main() -> int:
     parser.add_argument("--rates", default="250,500,1000,2000,3000,4000,6000,8000",
                         help="steps/s to try, in order (9 messages a step)")
     parser.add_argument("--domain", type=int, default=231)
+    parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="a recorder parameter, e.g. drain_quiet_s:=2.0 (repeatable)")
     args = parser.parse_args()
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=args.domain)
@@ -151,18 +155,18 @@ def main() -> int:
     try:
         with tempfile.TemporaryDirectory(prefix="uwarm-recbench-") as tmpdir:
             for rate in (float(r) for r in args.rates.split(",")):
-                r = one_rate(Path(tmpdir), args.domain, rate, args.seconds, context)
+                r = one_rate(Path(tmpdir), args.domain, rate, args.seconds, context, args.param)
                 print(f"{rate:8.0f} {9 * rate:8.0f} {9 * r['achieved']:9.0f} {r['offered']:8d} "
                       f"{r['recorded']:9d} {r['lost']:6d} {r['close_lag_s']:11.2f} s "
                       f"{r['cpu_us_per_msg']:6.0f} us/msg", flush=True)
                 if r["lost"]:
                     break
+                if best is None or r["achieved"] > best["achieved"]:
+                    best = r
                 if r["achieved"] < 0.9 * rate:
                     print(f"  the source reached only {9 * r['achieved']:.0f} msgs/s: "
-                          "the ramp ends here, bound by the publisher")
-                    best = r
+                          "the ramp ends here, bound by the publisher, not the recorder")
                     break
-                best = r
     finally:
         rclpy.try_shutdown(context=context)
     if best is not None:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
@@ -22,6 +23,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from test_domains import Graph, assert_bag_is_reference, reference, topic_counts
 
 from uw_arm_sim import bagio, convert, topics
@@ -146,3 +149,69 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
     assert commands >= 300, counts
     # Up to the controller's last recorded command the run is the reference's.
     assert_bag_is_reference(bag, reference("adaptive_robust", STEPS), steps=commands - 1)
+
+
+def test_recorder_waits_for_repairs_while_publishers_remain(tmp_path, context):
+    """Quiet ends the drain at once only when the publishers are gone (they may yet resend)."""
+    from rclpy.parameter import Parameter
+
+    from uw_arm_sim.recorder import Recorder
+
+    recorder = Recorder(context=context, parameter_overrides=[
+        Parameter("bag_path", value=str(tmp_path / "bag")),
+        Parameter("drain_quiet_s", value=0.2), Parameter("drain_linger_s", value=2.0)])
+    source = Node("source", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        assert recorder.quiet_needed() == 0.2
+        pub = source.create_publisher(Clock, topics.CLOCK, graph_qos())
+        deadline = time.monotonic() + 20
+        while recorder.quiet_needed() != 2.0:
+            assert time.monotonic() < deadline, "publisher never matched"
+            executor.spin_once(timeout_sec=0.05)
+        source.destroy_publisher(pub)
+        while recorder.quiet_needed() != 0.2:
+            assert time.monotonic() < deadline, "publisher never unmatched"
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+        recorder.close()
+        recorder.destroy_node()
+        source.destroy_node()
+
+
+def test_recorder_stopped_right_after_a_burst_loses_nothing(tmp_path, ros_env, context):
+    """A burst overruns the recorder's sockets; the drain waits for DDS to resend what was lost."""
+    bag = tmp_path / "bag"
+    steps = 4000
+    recorder = subprocess.Popen(
+        [Path(sys.prefix) / "lib" / "uw_arm" / "recorder", "--ros-args", "-p",
+         f"recorder:bag_path:={bag}"], env=ros_env)
+    source = Node("burst", context=context)
+    try:
+        pubs = {t: source.create_publisher(Float64MultiArray if "Float64" in ty else
+                                           JointState if "JointState" in ty else Clock,
+                                           t, graph_qos())
+                for t, ty in topics.GRAPH_TOPICS.items()}
+        deadline = time.monotonic() + 30
+        while min(p.get_subscription_count() for p in pubs.values()) < 1:
+            assert time.monotonic() < deadline, "recorder never matched"
+            time.sleep(0.01)
+        points = convert.multiarray_from_points(np.zeros((2, 3)), Float64MultiArray)
+        for k in range(steps):  # as fast as this process can: ~40,000 messages/s
+            stamp = convert.stamp_from_ns(k * 1_000_000, Time)
+            joints = JointState(name=list(topics.JOINT_NAMES), position=[0.0, 0.0])
+            joints.header.stamp = stamp
+            for topic, pub in pubs.items():
+                pub.publish(Clock(clock=stamp) if topic == topics.CLOCK else
+                            joints if "JointState" in topics.GRAPH_TOPICS[topic] else points)
+        recorder.send_signal(signal.SIGINT)  # at once, the publishers still there
+        assert recorder.wait(timeout=60) == 0
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait()
+        source.destroy_node()
+    assert topic_counts(bag) == dict.fromkeys(topics.GRAPH_TOPICS, steps)

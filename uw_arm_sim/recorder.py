@@ -9,8 +9,11 @@ Pairing by index rather than taking the latest /clock seen keeps the time
 right even when DDS delivers a step's messages out of order across topics.
 
 On SIGINT/SIGTERM (or :meth:`Recorder.drain_and_close`) it keeps taking
-messages until the graph has been quiet for ``drain_quiet_s``, then closes
-the bag, so every message the publishers sent is in it.
+messages until the graph has been quiet for ``drain_quiet_s`` with no graph
+publisher left, or for ``drain_linger_s`` while some are still there (a sample
+lost on the way comes again only at the writer's next heartbeat, up to 3 s
+later with Fast DDS's defaults), then closes the bag, so every message the
+publishers sent is in it.
 """
 
 from __future__ import annotations
@@ -81,6 +84,12 @@ class Recorder(Node):
         ).value
         self.drain_quiet_s = self.declare_parameter(
             "drain_quiet_s", 0.3, _seconds("quiet time that ends the drain", 0.01, 10.0)
+        ).value
+        self.drain_linger_s = self.declare_parameter(
+            "drain_linger_s", 3.5, _seconds(
+                "quiet time that ends the drain while graph publishers are still matched "
+                "(longer than their heartbeat period, so lost samples are repaired)",
+                0.01, 60.0)
         ).value
         self.drain_timeout_s = self.declare_parameter(
             "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
@@ -169,8 +178,22 @@ class Recorder(Node):
         elif now - self.stop_requested_at >= SAME_STOP_S:
             self.abort_drain = True
 
+    def quiet_needed(self) -> float:
+        """How long a quiet spell ends the drain: short once the publishers are gone.
+
+        A publisher that is still matched may yet resend what the recorder
+        missed (reliable QoS repairs on its next heartbeat); one that left took
+        its history along. /parameter_events is not counted: every node,
+        this one too, publishes it for as long as it exists.
+        """
+        graph = [s for s in self.subs if s.topic_name in topics.GRAPH_TOPICS]
+        if any(sub.get_publisher_count() for sub in graph):
+            return max(self.drain_quiet_s, self.drain_linger_s)
+        return self.drain_quiet_s
+
     def drain(self, executor: Executor | None = None) -> None:
-        """Spin until no message came for drain_quiet_s (or drain_timeout_s passed).
+        """Spin until no message came for drain_quiet_s and no graph publisher is
+        matched any more, or none came for drain_linger_s; at most drain_timeout_s.
 
         Uses ``executor``, else the one the node is in, else a private one; call
         it from the thread that spins that executor.
@@ -189,7 +212,7 @@ class Recorder(Node):
             while (
                 self.context.ok()
                 and not self.abort_drain
-                and time.monotonic() - self.last_rx < self.drain_quiet_s
+                and time.monotonic() - self.last_rx < self.quiet_needed()
                 and time.monotonic() < deadline
             ):
                 executor.spin_once(timeout_sec=self.drain_quiet_s / 10)
