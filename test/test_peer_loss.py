@@ -97,7 +97,7 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
     assert plant.returncode == EXIT_PEER_LOST
     missing = topics.EFFORT_COMMANDS if victim == "controller" else topics.OCEAN_CURRENT
     assert f"no {missing}" in log or f"no {topics.OCEAN_WAVE_VELOCITY}" in log
-    assert "applying brake" in log
+    assert "applying brake at 1x real time" in log
     live = [p for p in (ocean, controller) if p is not dead]
     assert stop(*live, recorder) == [0, 0]
 
@@ -115,25 +115,28 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
 
 def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     bag = tmp_path / "bag"
+    # Under the brake the plant steps at a tenth of real time (10 ms a step), so a
+    # new controller has time to start; past the limit of 20 rad/s a fresh
+    # controller far from its trajectory could be stopped as diverging.
     recorder, ocean, controller, plant = start_graph(
-        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", "plant:steps:=8000")
+        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", "plant:steps:=3000",
+        "-p", "plant:real_time_factor:=0.1", "-p", "plant:max_joint_speed:=1000.0")
     probe.spin_until(lambda: probe.latest_ns >= KILL_AT_NS)
     controller.kill()
     killed_at = probe.latest_ns
-    # Under the brake, sim time runs at wall pace: wait until it has for a while.
-    probe.spin_until(lambda: probe.latest_ns >= killed_at + 1_000_000_000)
+    probe.spin_until(lambda: probe.latest_ns >= killed_at + 100_000_000)
     replacement = launch("controller")
     _, log = plant.communicate(timeout=120)
-    assert plant.returncode == EXIT_DONE
-    assert "peers back" in log
+    assert plant.returncode == EXIT_DONE, log
+    assert "peers back" in log, log
     assert stop(ocean, replacement, recorder) == [0, 0, 0]
 
     run = bagio.bag_arrays(bag)
-    assert len(run["t"]) == 8001
+    assert len(run["t"]) == 3001
     braked = braked_steps(run)
-    assert braked.size >= 500  # a second or more under the brake
-    after = np.arange(braked[-1] + 1, 8001)
-    assert after.size > 1000, log  # and lockstep control again afterwards
+    assert braked.size >= 20  # until the new controller answered 10 steps, and 10 more
+    after = np.arange(braked[-1] + 1, 3001)
+    assert after.size > 200, log  # and lockstep control again afterwards
     commanded = run["effort"][after]
     assert not np.allclose(commanded, -BRAKE_GAIN * run["dq"][after - 1], atol=1e-9)
     assert np.all(np.isfinite(run["q"])) and np.all(np.isfinite(run["dq"]))

@@ -34,7 +34,8 @@ from uw_arm_sim.supervision import SupervisionParams, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
 
-#: Steps under the safe action between a lost controller's return and lockstep.
+#: Answers a lost controller must give before lockstep resumes, and steps under the
+#: safe action after that while answers still in flight drain.
 RESUME_SETTLE_STEPS = 10
 
 #: Exit statuses of main().
@@ -89,10 +90,11 @@ class PlantNode(Node):
         self.last_command_at = -np.inf  # monotonic s
         self.started = False
         self.waiting_since = 0.0  # monotonic s, when step k was published
-        #: topic -> fewest endpoints on it since a peer was lost (empty: none lost)
+        #: topic -> its publishers when a peer was lost (empty: none lost)
         self.lost: dict[str, int] = {}
         self.safe_until_k = 0
         self.resumable = False
+        self.commands_since_loss = 0
         self.pacer: Pacer | None = None
         self.done = False
         self.exit_status = EXIT_DONE
@@ -156,6 +158,7 @@ class PlantNode(Node):
             self.held[topic] = value
             if topic == topics.EFFORT_COMMANDS:
                 self.last_command_at = time.monotonic()
+                self.commands_since_loss += 1
             return
         if step is not None and step != self.k:
             if step > self.k:  # the ocean cannot answer a step not yet published
@@ -265,7 +268,7 @@ class PlantNode(Node):
         """No answer for step k within peer_timeout: apply the safe action."""
         missing = [t for t in INPUTS if t not in self.inputs]
         self.lost = {t: self.subs[t].get_publisher_count() for t in missing}
-        self.lost[topics.JOINT_STATES] = self.pub_joints.get_subscription_count()
+        self.commands_since_loss = 0
         self.safe_until_k = self.k + round(self.sup.safe_duration / self.run.dt)
         # A new ocean would answer the whole transient-local history, so only a
         # lost controller can be resumed from (a late but living ocean is fine).
@@ -275,25 +278,21 @@ class PlantNode(Node):
         then = "resuming when the peers return" if self.resumable else "stopping"
         self.get_logger().error(
             f"no {', '.join(missing)} for step {self.k} within {self.sup.peer_timeout} s: "
-            f"applying {self.sup.safe_action} at real-time pace, then {then}")
+            f"applying {self.sup.safe_action} at {self.sup.real_time_factor:g}x real time, "
+            f"then {then}")
         self.held.update(self.inputs)
         self.inputs.clear()
-        # Paced from now on, at real time: step k + 1 is due one dt from now.
-        self.pacer = Pacer(self.run.dt, time.monotonic() - self.k * self.run.dt)
+        # Paced from now on, at real_time_factor: step k + 1 is due one period from now.
+        period = self.run.dt / self.sup.real_time_factor
+        self.pacer = Pacer(period, time.monotonic() - self.k * period)
 
     def peers_back(self) -> bool:
-        """A lost controller is back: a writer and a reader it lacked at the loss.
+        """A lost controller is back: it has answered RESUME_SETTLE_STEPS paced steps.
 
-        Counts only ever rise for a newcomer (a killed peer's endpoints linger
-        until their lease runs out), so each is compared with its fewest since.
+        Answers, not graph counts: a killed peer's endpoints linger until their
+        lease runs out, and a new one may match well before it answers.
         """
-        if not self.resumable:
-            return False
-        counts = {t: self.subs[t].get_publisher_count() for t in self.lost if t in self.subs}
-        counts[topics.JOINT_STATES] = self.pub_joints.get_subscription_count()
-        back = all(counts[t] > self.lost[t] for t in counts)
-        self.lost = {t: min(self.lost[t], counts[t]) for t in counts}
-        return back
+        return self.resumable and self.commands_since_loss >= RESUME_SETTLE_STEPS
 
     def finish(self, status: int, message: str) -> None:
         self.done, self.exit_status = True, status

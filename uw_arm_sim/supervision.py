@@ -17,7 +17,8 @@ class SupervisionParams:
     """The plant's timing, timeouts, safe action and limits."""
 
     timing: str = "lockstep"  #: "lockstep" (wait for every peer) or "realtime"
-    real_time_factor: float = 1.0  #: sim s per wall s, realtime timing
+    #: sim s per wall s, in realtime timing and under a lockstep run's safe action
+    real_time_factor: float = 1.0
     peer_timeout: float = 2.0  #: s of wall time to wait for a step's answers (lockstep)
     command_timeout: float = 0.05  #: s; an older command gets the safe action (realtime)
     safe_action: str = "brake"  #: "zero_torque" or "brake" (tau = -brake_gain dq)
