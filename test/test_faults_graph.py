@@ -147,8 +147,12 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
     counts = topic_counts(bag)
     commands = counts[topics.EFFORT_COMMANDS]
     assert commands >= 300, counts
-    # Up to the controller's last recorded command the run is the reference's.
-    assert_bag_is_reference(bag, reference("adaptive_robust", STEPS), steps=commands - 1)
+    # Up to the last step with every answer recorded (the ocean is stopped at the
+    # same moment, so it may have answered one step fewer) the run is the reference's.
+    answered = min(counts[t] for t in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT,
+                                       topics.OCEAN_WAVE_VELOCITY))
+    assert answered >= commands - 1, counts
+    assert_bag_is_reference(bag, reference("adaptive_robust", STEPS), steps=answered - 1)
 
 
 def test_recorder_waits_for_repairs_while_publishers_remain(tmp_path, context):
