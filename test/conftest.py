@@ -10,10 +10,18 @@ import itertools
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+
+from uw_arm_sim import convert, topics
+from uw_arm_sim.qos import graph_qos
 
 # Fast DDS maps domains 0..232 to ports; the run's ROS_DOMAIN_ID picks a block of 16.
 _BASE = 100 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) % 8) * 16
@@ -66,3 +74,39 @@ def launch(ros_env: dict[str, str]):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+class Probe:
+    """An in-process node on the test's domain: watches /clock, sets parameters."""
+
+    def __init__(self, context) -> None:
+        self.node = Node("probe", context=context)
+        self.latest_ns = -1
+        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, graph_qos())
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def on_clock(self, msg) -> None:
+        self.latest_ns = convert.ns_from_stamp(msg.clock)
+
+    def spin_until(self, condition, deadline_s: float = 60.0) -> None:
+        deadline = time.monotonic() + deadline_s
+        while not condition():
+            assert time.monotonic() < deadline, "condition not met before the deadline"
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def set_parameters(self, node_name: str, params: list):
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(lambda: client.services_are_ready(), 20.0)
+        future = client.set_parameters(params)
+        self.spin_until(future.done, 20.0)
+        return future.result().results
+
+
+@pytest.fixture
+def probe(context):
+    """A :class:`Probe` on the test's domain."""
+    p = Probe(context)
+    yield p
+    p.executor.shutdown()
+    p.node.destroy_node()

@@ -8,53 +8,19 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 
-from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim import bagio, topics
 from uw_arm_sim.node import EXIT_DIVERGED, EXIT_DONE, EXIT_PEER_LOST
-from uw_arm_sim.qos import graph_qos
 
 pytestmark = pytest.mark.integration
 
 BRAKE_GAIN = 20.0  # SupervisionParams' default
 KILL_AT_NS = 300_000_000  # sim time at which the peer dies
-
-
-class ClockProbe:
-    def __init__(self, context):
-        self.node = Node("clock_probe", context=context)
-        self.latest_ns = -1
-        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, graph_qos())
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def on_clock(self, msg):
-        self.latest_ns = convert.ns_from_stamp(msg.clock)
-
-    def spin_until(self, condition, deadline_s=60.0):
-        deadline = time.monotonic() + deadline_s
-        while not condition():
-            assert time.monotonic() < deadline, "condition not met before the deadline"
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-
-
-@pytest.fixture
-def probe(context):
-    p = ClockProbe(context)
-    yield p
-    p.close()
 
 
 def stop(*procs: subprocess.Popen) -> list[int]:

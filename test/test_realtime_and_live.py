@@ -2,58 +2,17 @@
 from __future__ import annotations
 
 import subprocess
-import time
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
-from rosgraph_msgs.msg import Clock
 
 from uw_arm_sim import bagio, convert, topics
 from uw_arm_sim.node import EXIT_DONE
-from uw_arm_sim.qos import graph_qos
 
 pytestmark = pytest.mark.integration
 
 BRAKE_GAIN = 20.0
-
-
-class Probe:
-    """An in-process node on the test's domain: watches /clock, sets parameters."""
-
-    def __init__(self, context):
-        self.node = Node("probe", context=context)
-        self.latest_ns = -1
-        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, graph_qos())
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-
-    def on_clock(self, msg):
-        self.latest_ns = convert.ns_from_stamp(msg.clock)
-
-    def spin_until(self, condition, deadline_s=60.0):
-        deadline = time.monotonic() + deadline_s
-        while not condition():
-            assert time.monotonic() < deadline, "condition not met before the deadline"
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def set_parameters(self, node_name, params):
-        client = AsyncParameterClient(self.node, node_name)
-        self.spin_until(lambda: client.services_are_ready(), 20.0)
-        future = client.set_parameters(params)
-        self.spin_until(future.done, 20.0)
-        return future.result().results
-
-
-@pytest.fixture
-def probe(context):
-    p = Probe(context)
-    yield p
-    p.executor.shutdown()
-    p.node.destroy_node()
 
 
 def stop_all(*procs):
