@@ -80,13 +80,12 @@ PLANT_CASES = [
 CONTROLLER_CASES = [
     ("joints-wrong-names", joints(names=("a", "b")), "joint names"),
     ("joints-wrong-order", joints(names=("joint2", "joint1")), "joint names"),
-    ("joints-three", joints(names=("joint1", "joint2")), None),  # replaced below
+    ("joints-three-positions", joints(q=(0.1, 0.2, 0.3)), "2 positions"),
     ("joints-no-velocity", joints(dq=()), "2 velocities"),
     ("joints-nan", joints(q=(NAN, 0.0)), "non-finite"),
     ("joints-inf", joints(dq=(0.0, -INF)), "non-finite"),
     ("joints-absurd", joints(q=(1e7, 0.0)), "absurd"),
 ]
-CONTROLLER_CASES[2] = ("joints-three-positions", joints(q=(0.1, 0.2, 0.3)), "2 positions")
 
 OCEAN_CASES = [
     ("points-nan", points([[NAN, 0, -5], [0, 0, -5]]), "non-finite"),

@@ -90,8 +90,8 @@ class PlantNode(Node):
         self.last_command_at = -np.inf  # monotonic s
         self.started = False
         self.waiting_since = 0.0  # monotonic s, when step k was published
-        #: topic -> its publishers when a peer was lost (empty: none lost)
-        self.lost: dict[str, int] = {}
+        #: the inputs missing when a peer was lost (empty: none lost)
+        self.lost: set[str] = set()
         self.safe_until_k = 0
         self.resumable = False
         self.commands_since_loss = 0
@@ -219,7 +219,7 @@ class PlantNode(Node):
         self.integrate(tau, u_fluid)
         if self.lockstep_from is not None and self.k >= self.lockstep_from and not self.done:
             self.get_logger().info(f"peers back: lockstep again from step {self.k}")
-            self.lost, self.pacer, self.lockstep_from = {}, None, None
+            self.lost, self.pacer, self.lockstep_from = set(), None, None
             self.waiting_since = time.monotonic()
 
     def integrate(self, tau: np.ndarray, u_fluid: np.ndarray) -> None:
@@ -267,7 +267,7 @@ class PlantNode(Node):
     def on_peer_timeout(self) -> None:
         """No answer for step k within peer_timeout: apply the safe action."""
         missing = [t for t in INPUTS if t not in self.inputs]
-        self.lost = {t: self.subs[t].get_publisher_count() for t in missing}
+        self.lost = set(missing)
         self.commands_since_loss = 0
         self.safe_until_k = self.k + round(self.sup.safe_duration / self.run.dt)
         # A new ocean would answer the whole transient-local history, so only a
