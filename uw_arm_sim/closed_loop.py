@@ -21,9 +21,16 @@ from uw_ocean_env import ocean
 Array = NDArray[np.float64]
 
 
-def fluid_at(points: Array, t: float, p: ocean.OceanParams) -> tuple[Array, Array]:
-    """(current, wave velocity) at the points at time t, each (..., P, 3)."""
-    return ocean.current_velocity(points, t, p), ocean.wave_velocity(points, t, p)
+def fluid_at(points: Array, t: float, p: ocean.OceanParams,
+             current: ArrayLike | None = None) -> tuple[Array, Array]:
+    """(current, wave velocity) at the points at time t, each (..., P, 3).
+
+    ``current`` is the uniform current now, (..., 3) (``ocean.CurrentProcess.value``);
+    None: the steady current u_c.
+    """
+    u = ocean.current_velocity(points, t, p) if current is None \
+        else ocean.uniform_current(points, current)
+    return u, ocean.wave_velocity(points, t, p)
 
 
 @dataclass(frozen=True)
@@ -59,11 +66,14 @@ def steps(sc: Scenario, x0: ArrayLike | None = None) -> Iterator[Step]:
     x = initial_state(sc, x0)
     a_hat = np.broadcast_to(np.asarray(sc.controller.a_hat0), x.shape[:-1] + (5,)).copy()
     effort = np.zeros(x.shape[:-1] + (2,))
+    water = ocean.CurrentProcess(sc.ocean, x.shape[:-1])  # advanced once a step, as the node
     for k in range(n + 1):
         t = (k * sc.run.dt_ns) / 1e9
+        if k > 0:
+            water.advance(dt)
         q, dq = x[..., :2], x[..., 2:]
         points = plant.hydro_points(q, sc.arm)
-        current, wave = fluid_at(points, t, sc.ocean)
+        current, wave = fluid_at(points, t, sc.ocean, water.value())
         tau, a_next = law.step(a_hat, t, q, dq, dt, sc.controller)
         yield Step(k, t, x, a_hat, effort, tau, points, current, wave)
         if k < n:

@@ -3,6 +3,13 @@
 It pairs the k-th /clock with the k-th /plant/hydro_points (both carry one
 message per step, in order) and answers with /ocean/current and
 /ocean/wave_velocity at those points (uw_ocean_env.ocean).
+
+The current is that of an ``ocean.CurrentProcess``, advanced once per answered
+step by the step's sim time (t_k - t_{k-1}, from the /clock nanoseconds), as the
+one-process reference (uw_arm_sim.closed_loop) advances it; steady by default.
+A live parameter change keeps the process's state: the new mean, time constant,
+sigma and clip act from the next step on, and a new seed restarts the noise from
+that seed (ocean.CurrentProcess.set_params).
 """
 from __future__ import annotations
 
@@ -34,6 +41,8 @@ class OceanNode(Node):
         super().__init__("ocean", **kwargs)
         self.params = declare_dataclass(self, ocean.OceanParams)
         ocean.check_unbroken(self.params)
+        self.current = ocean.CurrentProcess(self.params)
+        self.last_ns: int | None = None  #: the sim time of the last answered step
         # The current and the waves may change on the running graph, from the next step on.
         on_valid_change(self, ocean.OceanParams, dataclass_names(ocean.OceanParams),
                         self.apply_params, ocean.check_unbroken)
@@ -45,11 +54,11 @@ class OceanNode(Node):
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos)
         self.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, self.on_points, qos)
 
-        self.times: deque[float] = deque()
+        self.times: deque[int] = deque()  #: ns
         self.points: deque[np.ndarray] = deque()
 
     def on_clock(self, msg: Clock) -> None:
-        self.times.append(convert.ns_from_stamp(msg.clock) / 1e9)
+        self.times.append(convert.ns_from_stamp(msg.clock))
         self.answer()
 
     def on_points(self, msg: Float64MultiArray) -> None:
@@ -67,13 +76,23 @@ class OceanNode(Node):
 
     def apply_params(self, params: ocean.OceanParams) -> None:
         self.params = params
+        self.current.set_params(params)
         self.get_logger().info(f"ocean parameters now {params}")
 
     def answer(self) -> None:
         while self.times and self.points:
-            t, points = self.times.popleft(), self.points.popleft()
+            ns, points = self.times.popleft(), self.points.popleft()
+            t = ns / 1e9
+            if self.last_ns is None or ns >= self.last_ns:
+                if self.last_ns is not None:  # step 0 is the state 0
+                    self.current.advance((ns - self.last_ns) / 1e9)
+                self.last_ns = ns
+            else:
+                self.get_logger().error(f"{topics.CLOCK}: time went back from {self.last_ns} "
+                                        f"to {ns} ns; the current holds its value",
+                                        throttle_duration_sec=1.0)
             self.pub_current.publish(convert.multiarray_from_points(
-                ocean.current_velocity(points, t, self.params), Float64MultiArray))
+                ocean.uniform_current(points, self.current.value()), Float64MultiArray))
             self.pub_wave.publish(convert.multiarray_from_points(
                 ocean.wave_velocity(points, t, self.params), Float64MultiArray))
 
