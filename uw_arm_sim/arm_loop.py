@@ -1,0 +1,91 @@
+"""The one-process closed loop for a described arm (MODEL.md 6): the n-link reference.
+
+Pure numpy. The same sequence as ``uw_arm_sim.closed_loop`` for the paper case: at
+t_k the fluid at the hydro points, tau_k and theta^_{k+1} from the n-link law, then
+one RK4 step of the arm. The node graph must reproduce these numbers.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uw_arm_controller import nlink
+from uw_arm_sim import dynamics
+from uw_arm_sim.arm_scenario import ArmScenario
+from uw_ocean_env import ocean
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ArmStep:
+    """What step k sees and commands."""
+
+    k: int
+    t: float  #: t_k, s
+    x: Array  #: (q_k, dq_k), (2n,)
+    theta_hat: Array  #: the estimates used for tau_k
+    effort: Array  #: tau_{k-1} (0 at k = 0)
+    tau: Array  #: tau_k, (n,)
+    points: Array  #: the hydro points at q_k, (P, 3)
+    current: Array  #: (P, 3)
+    wave: Array  #: (P, 3)
+
+
+def structure(sc: ArmScenario) -> nlink.Structure:
+    """The estimated parameters of the scenario's arm (the controller's base parameters)."""
+    return nlink.structure(sc.model)
+
+
+def steps(sc: ArmScenario) -> Iterator[ArmStep]:
+    """Steps k = 0..N, in order, computed as they are consumed."""
+    model, ctrl = sc.model, sc.controller
+    assert ctrl is not None
+    st = structure(sc)
+    n, dt = model.dof, sc.run.dt_ns / 1e9
+    x = np.concatenate((np.asarray(sc.run.initial_q, dtype=np.float64),
+                        np.asarray(sc.run.initial_dq, dtype=np.float64)))
+    theta = nlink.parameters(x[:n], model, st, dry=True)
+    effort = np.zeros(n)
+    currents = ocean.CurrentProcess(sc.ocean)
+    for k in range(sc.run.steps + 1):
+        t = (k * sc.run.dt_ns) / 1e9
+        q, dq = x[:n], x[n:]
+        points = dynamics.hydro_points(q, model)
+        current = ocean.uniform_current(points, currents.value())
+        wave = ocean.wave_velocity(points, t, sc.ocean)
+        tau, theta_next = nlink.step(theta, t, q, dq, dt, model, st, ctrl)
+        yield ArmStep(k, t, x, theta, effort, tau, points, current, wave)
+        if k < sc.run.steps:
+            x = dynamics.step(x, tau, current + wave, dt, model)
+            effort, theta = tau, theta_next
+            currents.advance(dt)
+
+
+def simulate(sc: ArmScenario) -> dict[str, Array]:
+    """Run steps k = 0..N; every array has the step as its first axis.
+
+    Keys: t, q, dq, effort, tau, theta_hat, qd, dqd, actual (the true values of the
+    estimated parameters at q_k), points, current, wave, ee (end effector), ee_d
+    (the end effector at qd).
+    """
+    assert sc.controller is not None
+    model, st = sc.model, structure(sc)
+    n = model.dof
+    out: dict[str, list[Array]] = {k: [] for k in (
+        "t", "q", "dq", "effort", "tau", "theta_hat", "qd", "dqd", "actual", "points",
+        "current", "wave", "ee", "ee_d")}
+    for s in steps(sc):
+        q, dq = s.x[:n], s.x[n:]
+        qd, dqd, _ = nlink.desired_trajectory(s.t, sc.controller)
+        for key, value in (("t", np.float64(s.t)), ("q", q), ("dq", dq), ("effort", s.effort),
+                           ("tau", s.tau), ("theta_hat", s.theta_hat), ("qd", qd),
+                           ("dqd", dqd), ("actual", nlink.parameters(q, model, st)),
+                           ("points", s.points), ("current", s.current), ("wave", s.wave),
+                           ("ee", dynamics.end_effector(q, model)),
+                           ("ee_d", dynamics.end_effector(qd, model))):
+            out[key].append(np.asarray(value))
+    return {k: np.stack(v) for k, v in out.items()}

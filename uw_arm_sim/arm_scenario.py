@@ -1,0 +1,134 @@
+"""Scenarios for described arms: the arm file, the ocean, the n-link law, the run.
+
+A scenario is a ROS 2 parameters file, as for the paper case; it names its arm with
+``arm_description`` in the ``/**`` section (so every node reads the same arm): a
+shipped name (``config/arms/<name>.yaml``) or a path. ROS-free.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from uw_arm_controller.nlink import NLinkControllerParams
+from uw_arm_sim.arm import ArmDescription, ArmModel, description_from_dict, model_from_description
+from uw_arm_sim.scenario import CONFIG_DIRS, RunParams, coerce_fields
+from uw_ocean_env.ocean import OceanParams, fluid_speed_bound
+
+#: The parameter that names a scenario's arm; "" is the paper case's own plant.
+ARM_PARAMETER = "arm_description"
+
+
+def arm_path(name_or_path: str) -> Path:
+    """A shipped arm by name (config/arms/<name>.yaml), or a path to a file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") and candidate.exists():
+        return candidate
+    for config_dir in CONFIG_DIRS:
+        shipped = config_dir / "arms" / f"{name_or_path}.yaml"
+        if shipped.exists():
+            return shipped
+    names = sorted({p.stem for d in CONFIG_DIRS for p in (d / "arms").glob("*.yaml")})
+    raise FileNotFoundError(f"no arm {name_or_path!r}; shipped: {', '.join(names)}")
+
+
+def load_description(name_or_path: str) -> ArmDescription:
+    """The arm description of a YAML file; errors name the file and the field."""
+    path = arm_path(name_or_path)
+    try:
+        data = yaml.safe_load(path.read_text())
+        return description_from_dict(data)
+    except (ValueError, yaml.YAMLError) as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def reach(desc: ArmDescription) -> float:
+    """An upper bound on how far any point of the arm gets from its base, m."""
+    return float(sum(np.linalg.norm(link.origin) for link in desc.links)
+                 + desc.links[-1].length
+                 + max(max(link.length, np.linalg.norm(link.centroid)) for link in desc.links))
+
+
+def speed_bound(desc: ArmDescription, ocean: OceanParams) -> float:
+    """V_f: the largest fluid speed the arm can meet (the waves are strongest highest up)."""
+    z_top = min(desc.base[2] + reach(desc), 0.0)
+    return float(fluid_speed_bound(ocean, z_top))
+
+
+def nlink_controller(values: dict[str, Any], desc: ArmDescription,
+                     ocean: OceanParams) -> NLinkControllerParams:
+    """The n-link law's parameters from a controller section; V_f derived if not given."""
+    n = desc.dof
+    defaults: dict[str, Any] = {"K": (10.0,) * n, "K_D": (50.0,) * n,
+                                "amplitude": (0.5,) * n}
+    known = {f.name for f in dataclasses.fields(NLinkControllerParams)}
+    kwargs = dict(defaults)
+    for name, value in values.items():
+        if name in known:
+            kwargs[name] = tuple(float(v) for v in value) if isinstance(value, list) else value
+    if float(kwargs.get("fluid_speed_bound", 0.0)) <= 0.0:
+        kwargs["fluid_speed_bound"] = speed_bound(desc, ocean)
+    for name in ("gamma_inertial", "gamma_drag", "gamma_friction", "eps", "omega",
+                 "fluid_speed_bound"):
+        if name in kwargs:
+            kwargs[name] = float(kwargs[name])
+    return NLinkControllerParams(**kwargs)
+
+
+@dataclass(frozen=True)
+class ArmScenario:
+    description: ArmDescription
+    ocean: OceanParams = field(default_factory=OceanParams)
+    run: RunParams = field(default_factory=RunParams)
+    controller: NLinkControllerParams | None = None
+    arm_name: str = ""
+
+    @property
+    def model(self) -> ArmModel:
+        return _model(self.description)
+
+
+_MODELS: dict[ArmDescription, ArmModel] = {}
+
+
+def _model(desc: ArmDescription) -> ArmModel:
+    if desc not in _MODELS:
+        _MODELS[desc] = model_from_description(desc)
+    return _MODELS[desc]
+
+
+def name_or_arm(desc: ArmDescription) -> str:
+    return repr(desc.name)
+
+
+def arm_name_of(path: Path | str) -> str:
+    """The ``arm_description`` a parameters file names, "" for the paper case's plant."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    common = (data.get("/**") or {}).get("ros__parameters", {}) if isinstance(data, dict) else {}
+    return str(common.get(ARM_PARAMETER, ""))
+
+
+def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScenario:
+    """The :class:`ArmScenario` of a parameters file that names an arm."""
+    from uw_arm_sim.scenario import node_sections
+
+    name = arm_name_of(path)
+    if not name:
+        raise ValueError(f"{path}: no {ARM_PARAMETER} in its /** section")
+    sections = node_sections(Path(path))
+    desc = load_description(name)
+    ocean = coerce_fields(OceanParams, sections.get("ocean", {}))
+    plant = sections.get("plant", {})
+    run = coerce_fields(RunParams, plant)
+    for name in ("initial_q", "initial_dq"):
+        if name not in plant:
+            run = dataclasses.replace(run, **{name: (0.0,) * desc.dof})
+        elif len(getattr(run, name)) != desc.dof:
+            raise ValueError(f"{path}: plant.{name} must have {desc.dof} entries for arm "
+                             f"{name_or_arm(desc)}, got {list(getattr(run, name))}")
+    ctrl = {**sections.get("controller", {}), **controller_overrides}
+    return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean), name)
