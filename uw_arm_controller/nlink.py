@@ -28,7 +28,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from uw_arm_sim import dynamics as dyn
-from uw_arm_sim.arm import ArmModel
+from uw_arm_sim.arm import ArmModel, cross3
 
 Array = NDArray[np.float64]
 
@@ -113,10 +113,10 @@ def full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLik
     y_in = np.einsum("...ika,...ipa,ik->...kip", s_b, f_in, lower)  # (..., k, i, 21)
     # weight: G = -J^T wrench, wrench = (h x g, w g), h = w p + R (w c)
     g = model.gravity
-    wrench_w = np.concatenate((np.cross(fr.origin, g), np.broadcast_to(g, fr.origin.shape)),
+    wrench_w = np.concatenate((cross3(fr.origin, g), np.broadcast_to(g, fr.origin.shape)),
                               axis=-1)  # per unit net weight, (..., i, 6)
     rot_cols = np.swapaxes(fr.rotation, -1, -2)  # R e_c as rows, (..., i, c, 3)
-    wrench_c = np.concatenate((np.cross(rot_cols, g), np.zeros_like(rot_cols)), axis=-1)
+    wrench_c = np.concatenate((cross3(rot_cols, g), np.zeros_like(rot_cols)), axis=-1)
     wrench = np.concatenate((wrench_w[..., None, :], wrench_c), axis=-2)  # (..., i, 4, 6)
     y_wt = -np.einsum("...ka,...ipa,ik->...kip", s, wrench, lower)
     per_link = np.concatenate((y_in, y_wt), axis=-1)  # (..., k, i, 25)
@@ -146,7 +146,7 @@ def _unit_hydro(fr: dyn.Frames, dq: Array, model: ArmModel) -> tuple[Array, ...]
     x = dyn._points(fr, model)
     link = model.link_of_point
     v = dyn.link_velocities(fr, dq)[..., link, :]
-    velocity = v[..., 3:] + np.cross(v[..., :3], x)
+    velocity = v[..., 3:] + cross3(v[..., :3], x)
     axis = fr.rotation[..., 0][..., link, :]
     return x, velocity, axis, np.broadcast_to(model.drag_unit, x.shape[:-1])
 
@@ -304,7 +304,7 @@ def robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
     link = model.link_of_point
     a, p0 = fr.screw[..., :3], fr.origin
     # column k at point p: a_k x (x_p - p_k), for joints k <= link(p)
-    lever = np.cross(a[..., None, :, :], x[..., :, None, :] - p0[..., None, :, :])
+    lever = cross3(a[..., None, :, :], x[..., :, None, :] - p0[..., None, :, :])
     lever = dyn.cross_flow(lever, axis[..., :, None, :])
     moves = (np.arange(model.dof)[None, :] <= link[:, None]).astype(np.float64)
     col = np.sqrt(np.einsum("...pka,...pka->...pk", lever, lever)) * moves

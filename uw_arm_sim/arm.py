@@ -206,6 +206,13 @@ def skew(v: Array) -> Array:
     return out
 
 
+def cross3(a: Array, b: Array) -> Array:
+    """a x b over the last axis; np.cross's axis handling costs ten times the arithmetic."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def rotation_rpy(rpy: Sequence[float]) -> Array:
     """R = Rz(yaw) Ry(pitch) Rx(roll) (URDF's convention), (3, 3)."""
     r, p, y = rpy

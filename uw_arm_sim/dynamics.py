@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uw_arm_sim.arm import ArmModel, skew
+from uw_arm_sim.arm import ArmModel, cross3, skew
 
 Array = NDArray[np.float64]
 
@@ -32,15 +32,15 @@ Array = NDArray[np.float64]
 def cross_motion(v: Array, m: Array) -> Array:
     """v x m for spatial motion vectors, (..., 6)."""
     w, u = v[..., :3], v[..., 3:]
-    return np.concatenate((np.cross(w, m[..., :3]),
-                           np.cross(w, m[..., 3:]) + np.cross(u, m[..., :3])), axis=-1)
+    return np.concatenate((cross3(w, m[..., :3]),
+                           cross3(w, m[..., 3:]) + cross3(u, m[..., :3])), axis=-1)
 
 
 def cross_force(v: Array, f: Array) -> Array:
     """v x* f for a spatial motion vector v and force vector f, (..., 6)."""
     w, u = v[..., :3], v[..., 3:]
-    return np.concatenate((np.cross(w, f[..., :3]) + np.cross(u, f[..., 3:]),
-                           np.cross(w, f[..., 3:])), axis=-1)
+    return np.concatenate((cross3(w, f[..., :3]) + cross3(u, f[..., 3:]),
+                           cross3(w, f[..., 3:])), axis=-1)
 
 
 def _matvec(m: Array, v: Array) -> Array:
@@ -96,7 +96,7 @@ def frames(q: ArrayLike, model: ArmModel) -> Frames:
         rot_prev, org_prev = rotations[-1], origins[-1]
     rotation, origin = np.stack(rotations, axis=-3), np.stack(origins, axis=-2)
     a = _matvec(rotation, model.axis)
-    screw = np.concatenate((a, np.cross(origin, a)), axis=-1)
+    screw = np.concatenate((a, cross3(origin, a)), axis=-1)
     rigid = _to_world(model.rigid_inertia, rotation, origin)
     added = _to_world(model.added_inertia, rotation, origin)
     scale = np.ones(batch + (model.dof,))
@@ -188,7 +188,7 @@ def _net_first_moments(fr: Frames, model: ArmModel) -> Array:
 def _gravity(fr: Frames, model: ArmModel) -> Array:
     h = _net_first_moments(fr, model)
     g = model.gravity
-    wrench = np.concatenate((np.cross(h, g), model.weight[:, 0, None] * g
+    wrench = np.concatenate((cross3(h, g), model.weight[:, 0, None] * g
                              * np.ones_like(h)), axis=-1)
     return -project(fr, wrench)
 
@@ -237,7 +237,7 @@ def _hydro(fr: Frames, dq: Array, model: ArmModel) -> HydroPoints:
     x = _points(fr, model)
     link = model.link_of_point
     v = link_velocities(fr, dq)[..., link, :]
-    velocity = v[..., 3:] + np.cross(v[..., :3], x)
+    velocity = v[..., 3:] + cross3(v[..., :3], x)
     axis = fr.rotation[..., 0][..., link, :]  # the link frame's x axis
     weight = np.concatenate(model.drag_weights) * np.abs(fr.scale[..., link]) \
         if np.any(model.scale_joint >= 0) else np.concatenate(model.drag_weights)
@@ -252,7 +252,7 @@ def cross_flow(v: Array, axis: Array) -> Array:
 def point_forces_to_torques(fr: Frames, model: ArmModel, x: Array, force: Array) -> Array:
     """Generalized forces of point forces ``force`` at world points ``x``, (..., n)."""
     n = model.dof
-    wrench = np.concatenate((np.cross(x, force), force), axis=-1)
+    wrench = np.concatenate((cross3(x, force), force), axis=-1)
     per_link = np.zeros(wrench.shape[:-2] + (n, 6))
     for i in range(n):
         per_link[..., i, :] = wrench[..., model.link_of_point == i, :].sum(axis=-2)
