@@ -20,4 +20,15 @@ plant:
 controller:
   ros__parameters:
     dt: 0.001
-    mode: adaptive_robust
+    mode: adaptive_robust               # or adaptive, or baseline (a^ held at the dry model)
+    # A light arm: lower gains (K_D dt / H must stay well under 1 at dt = 1 ms), and a
+    # wider boundary layer, since its drag bound rho is some 8 N m near the surface.
+    K: [10.0, 10.0, 10.0]        # 1/s
+    K_D: [30.0, 20.0, 10.0]      # N m s/rad
+    gamma_inertial: 0.2
+    gamma_drag: 20.0
+    gamma_friction: 1.0
+    eps: 0.2                     # rad/s
+    fluid_speed_bound: 1.2326464106183606  # V_f = |u_c| + the waves' speed at the arm's reach
+    amplitude: [0.7853981633974483, 0.5235987755982988, 0.7853981633974483]  # pi/4, pi/6, pi/4
+    omega: 3.141592653589793

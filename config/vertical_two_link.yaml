@@ -20,4 +20,13 @@ plant:
 controller:
   ros__parameters:
     dt: 0.001
-    mode: adaptive_robust
+    mode: adaptive_robust               # or adaptive, or baseline (a^ held at the dry model)
+    K: [10.0, 10.0]              # 1/s
+    K_D: [50.0, 50.0]            # N m s/rad
+    gamma_inertial: 0.5          # adaptation gain of each base inertial parameter
+    gamma_drag: 50.0             # of each drag coefficient
+    gamma_friction: 1.0          # of each friction coefficient
+    eps: 0.01                    # rad/s, the robust term's boundary layer
+    fluid_speed_bound: 0.9612104374166621  # V_f = |u_c| + the waves' speed at the arm's reach
+    amplitude: [0.5235987755982988, 0.7853981633974483]   # qd = A (1 - cos(omega t)): pi/6, pi/4
+    omega: 3.141592653589793
