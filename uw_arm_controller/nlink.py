@@ -10,9 +10,9 @@ Y theta = H u_r'' + C u_r' + G + F + D_m, linear in
 - per link, its drag coefficient b (D_m: drag from the measured motion, eq. 25);
 - per joint with declared friction, its Coulomb and viscous coefficients (eq. 8).
 
-The inertial and weight columns are reduced to base parameters by a pivoted QR of
+The inertial and weight columns are reduced to base parameters by a QR of
 the regressor stacked over random states (the columns that the motion cannot tell
-apart are folded into the others); the drag and friction columns are kept.
+apart from earlier ones are folded into those); the drag and friction columns are kept.
 
 For link i with body-frame velocity v, reference velocity w = J u_r' and reference
 acceleration a = J u_r'' + dJ u_r', the inertia columns are J_i^T [E a + B(E, v) w]
@@ -182,7 +182,7 @@ def full_parameters(q: ArrayLike, model: ArmModel, dry: bool = False) -> Array:
 
 def structure(model: ArmModel, samples: int = 40, seed: int = 0,
               rtol: float = 1e-9) -> Structure:
-    """The base parameters: a pivoted QR of Y_full stacked over seeded random states."""
+    """The base parameters: a QR of Y_full stacked over seeded random states."""
     n = model.dof
     rng = np.random.default_rng(seed)
     q, dq, du, ddu = (rng.uniform(-np.pi, np.pi, (samples, n)) for _ in range(4))
@@ -192,15 +192,16 @@ def structure(model: ArmModel, samples: int = 40, seed: int = 0,
     y_in = y[:, :n_inertial]
     norms = np.linalg.norm(y_in, axis=0)
     live = np.flatnonzero(norms > rtol * max(norms.max(), 1e-300))
-    _, r, piv = scipy.linalg.qr(y_in[:, live] / norms[live], mode="economic", pivoting=True)
-    diag = np.abs(np.diag(r))
-    rank = int(np.sum(diag > rtol * diag[0]))
-    independent, dependent = live[piv[:rank]], live[piv[rank:]]
-    # Y_dep = Y_ind beta (in the normalized columns: R11 beta' = R12)
-    beta_n = scipy.linalg.solve_triangular(r[:rank, :rank], r[:rank, rank:])
-    beta = beta_n * norms[dependent][None, :] / norms[independent][:, None]
-    order = np.argsort(independent)  # keep the parameters in description order
-    independent, beta = independent[order], beta[order]
+    # Unpivoted QR: |R_jj| is how much of column j lies outside the span of the columns
+    # before it, so the base parameters are the first independent columns in description
+    # order, whatever the samples.
+    y_n = y_in[:, live] / norms[live]
+    diag = np.abs(np.diag(np.linalg.qr(y_n, mode="r")))
+    keep = diag > rtol ** 0.5 * diag.max()
+    independent, dependent = live[keep], live[~keep]
+    # Y_dep = Y_ind beta: the dependent columns fold into the independent ones
+    beta = scipy.linalg.lstsq(y_in[:, independent], y_in[:, dependent])[0]
+    rank = len(independent)
     n_rest = n_full - n_inertial
     fold = np.zeros((rank + n_rest, n_full))
     fold[np.arange(rank), independent] = 1.0

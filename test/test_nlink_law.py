@@ -1,0 +1,186 @@
+"""The n-link law (uw_arm_controller/nlink.py) by invariants: the regressor two ways, the
+base parameters, the robust bound, and the Lyapunov function of (17) falling."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from uw_arm_controller import nlink
+from uw_arm_sim import arm, dynamics
+from uw_arm_sim.arm_scenario import load_arm_scenario, load_description
+
+SHIPPED = ("paper", "vertical_two_link", "three_link")
+
+
+def random_arm(rng: np.random.Generator, n: int, strip: bool = False) -> arm.ArmDescription:
+    """A random 3-D arm with every hydrodynamic term on."""
+    links = []
+    for i in range(n):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        length = float(rng.uniform(0.2, 0.6))
+        links.append(arm.Link(
+            name=f"l{i + 1}", length=length, radius=0.04, mass=float(rng.uniform(1.0, 4.0)),
+            centroid=(length / 2, *rng.uniform(-0.05, 0.05, 2)),
+            inertia=(0.02, 0.03, 0.04, 0.001, 0.002, -0.001),
+            origin=tuple(rng.uniform(-0.2, 0.4, 3)) if i else (0.0, 0.0, 0.0),
+            rpy=tuple(rng.uniform(-1.0, 1.0, 3)), axis=tuple(axis),
+            added_mass=(0.1, 1.0, 1.5), added_inertia=(0.0, 0.01, 0.02), volume=0.002,
+            drag=float(rng.uniform(0.5, 5.0)), coulomb=0.3, viscous=0.2))
+    return arm.ArmDescription(links=tuple(links), base=(0.1, -0.2, -3.0),
+                              hydro_model="strip" if strip else "lumped", strip_points=3)
+
+
+def constant(desc: arm.ArmDescription) -> arm.ArmDescription:
+    """The same arm with no configuration-dependent scaling: the model Y matches exactly."""
+    return dataclasses.replace(desc, links=tuple(dataclasses.replace(link, scale_joint=0)
+                                                 for link in desc.links))
+
+
+def models() -> list[tuple[str, arm.ArmModel]]:
+    rng = np.random.default_rng(4)
+    out = [(name, arm.model_from_description(constant(load_description(name))))
+           for name in SHIPPED]
+    out += [(f"random{n}{'s' if strip else ''}",
+             arm.model_from_description(random_arm(rng, n, strip)))
+            for n, strip in ((2, False), (4, True), (6, False))]
+    return out
+
+
+def right_hand_side(q, dq, du, ddu, model):
+    """H u_r'' + C u_r' + G + F + D in still water, from the plant's dynamics."""
+    fr = dynamics.frames(q, model)
+    still = np.zeros(q.shape[:-1] + (model.n_points, 3))
+    return (np.einsum("...ij,...j->...i", dynamics.inertia(q, model), ddu)
+            + dynamics.coriolis_product(fr, dq, du) + dynamics.gravity(q, model)
+            + dynamics.friction(dq, model) + dynamics.drag(q, dq, still, model))
+
+
+@pytest.mark.parametrize("name,model", models(), ids=lambda v: v if isinstance(v, str) else "")
+def test_regressor_times_parameters_is_the_dynamics(name, model):
+    """Y theta = H u_r'' + C u_r' + G + F + D_m for random inputs, full and base (1e-11)."""
+    rng = np.random.default_rng(7)
+    q, dq, du, ddu = (rng.uniform(-2.0, 2.0, (16, model.dof)) for _ in range(4))
+    expected = right_hand_side(q, dq, du, ddu, model)
+    full = np.einsum("...ij,...j->...i", nlink.full_regressor(q, dq, du, ddu, model),
+                     nlink.full_parameters(q, model))
+    assert_allclose(full, expected, rtol=0, atol=1e-11)
+    st = nlink.structure(model)
+    base = np.einsum("...ij,...j->...i", nlink.regressor(q, dq, du, ddu, model, st),
+                     nlink.parameters(q, model, st))
+    assert_allclose(base, expected, rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("name,model", models(), ids=lambda v: v if isinstance(v, str) else "")
+def test_base_parameters_are_identifiable_and_do_not_depend_on_the_samples(name, model):
+    """The base regressor has full column rank; another seed finds the same parameters."""
+    st = nlink.structure(model)
+    rng = np.random.default_rng(11)
+    q, dq, du, ddu = (rng.uniform(-3.0, 3.0, (60, model.dof)) for _ in range(4))
+    y = nlink.regressor(q, dq, du, ddu, model, st).reshape(-1, len(st.names))
+    assert np.linalg.matrix_rank(y) == len(st.names)
+    assert nlink.structure(model, seed=5).names == st.names
+    # the dry initial estimates differ from the truth only where the water acts
+    assert len(st.names) == st.n_base + st.n_drag + 2 * len(st.friction_joints)
+
+
+def test_paper_arm_base_parameters_hold_the_papers_a1_a2_a3():
+    """For the paper's arm (constant parameters) a1, a2, a3 of MODEL.md 5 are functions of the
+    base parameters: H computed from them equals (33) with the true a."""
+    from uw_arm_sim import plant
+
+    model = arm.model_from_description(arm.paper_description(configuration_dependent=False))
+    st = nlink.structure(model)
+    assert st.n_base == 6 and st.n_drag == 2 and not st.friction_joints
+    theta = nlink.parameters(np.zeros(2), model, st)
+    assert_allclose(theta[-2:], [1.17, 0.34], rtol=0, atol=1e-12)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-3, 3, (8, 2))
+    a = plant.actual_parameters(q, plant.ArmParams(configuration_dependent=False))
+    assert_allclose(dynamics.inertia(q, model), plant.inertia_from_parameters(a, q),
+                    rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name,model", models(), ids=lambda v: v if isinstance(v, str) else "")
+def test_robust_bound_bounds_the_drag_of_the_water(name, model):
+    """rho >= ||D(q, dq, u) - D_m(q, dq)|| (25), (28) for fluid speeds up to V_f."""
+    rng = np.random.default_rng(13)
+    st = nlink.structure(model)
+    v_f = 0.8
+    for _ in range(20):
+        q, dq = rng.uniform(-2.0, 2.0, (2, 32, model.dof))
+        u = rng.normal(size=(32, model.n_points, 3))
+        u *= v_f * rng.uniform(0.0, 1.0, (32, model.n_points, 1)) / np.linalg.norm(
+            u, axis=-1, keepdims=True)
+        d_wc = dynamics.drag(q, dq, u, model) - dynamics.drag(q, dq, 0.0 * u, model)
+        b = nlink.parameters(q, model, st)[..., st.n_base:st.n_base + st.n_drag]
+        rho = nlink.robust_bound(q, dq, b, model, v_f)
+        assert np.all(np.linalg.norm(d_wc, axis=-1) <= rho * (1 + 1e-12) + 1e-12)
+    # and the bound is not vacuous: the worst fluid comes within a factor of the bound
+    assert np.max(np.linalg.norm(d_wc, axis=-1) / np.maximum(rho, 1e-300)) > 0.05
+
+
+def lyapunov(t, x, theta_hat, theta, model, st, p):
+    """V = 1/2 s^T H s + 1/2 theta~^T Gamma^-1 theta~ (17)."""
+    n = model.dof
+    q, dq = x[:n], x[n:]
+    _, _, s = nlink.reference(t, q, dq, p)
+    err = theta_hat - theta
+    return 0.5 * s @ dynamics.inertia(q, model) @ s + 0.5 * np.sum(err**2 / nlink.gains(st, p))
+
+
+@pytest.mark.parametrize("name", ["vertical_two_link", "three_link"])
+def test_lyapunov_function_falls_in_still_water(name):
+    """With the model's structure exact (constant parameters), still water and no robust term,
+    dV/dt = -s^T K_D s (24): V never rises beyond the integration error, and what it loses
+    equals the integral of s^T K_D s (to 2 %)."""
+    sc = load_arm_scenario(f"config/{name}.yaml", mode="adaptive")
+    model = arm.model_from_description(constant(sc.description))
+    st = nlink.structure(model)
+    p = sc.controller
+    n, dt = model.dof, 2e-4
+    x = np.zeros(2 * n)
+    theta = nlink.parameters(x[:n], model, st)
+    theta_hat = nlink.parameters(x[:n], model, st, dry=True)
+    still = np.zeros((model.n_points, 3))
+    values, dissipated = [], [0.0]
+    k_d = np.asarray(p.K_D)
+    for k in range(2500):
+        t = k * dt
+        values.append(lyapunov(t, x, theta_hat, theta, model, st, p))
+        s = nlink.reference(t, x[:n], x[n:], p)[2]
+        dissipated.append(dissipated[-1] + dt * s @ (k_d * s))
+        tau, theta_next = nlink.step(theta_hat, t, x[:n], x[n:], dt, model, st, p)
+        x, theta_hat = dynamics.step(x, tau, still, dt, model), theta_next
+    values = np.array(values)
+    assert np.max(np.diff(values)) <= 1e-4 * values[0]
+    loss = values[0] - values[-1]
+    assert loss > 0.01 * values[0]
+    assert_allclose(loss, dissipated[-2], rtol=0.02)
+
+
+def test_shipped_arms_with_adaptation_track_better_than_without():
+    """A short run of the vertical arm: adaptive-robust beats the held dry estimates."""
+    errors = {}
+    for mode in ("adaptive_robust", "baseline"):
+        sc = load_arm_scenario("config/vertical_two_link.yaml", mode=mode)
+        sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=1000))
+        from uw_arm_sim import arm_loop
+
+        out = arm_loop.simulate(sc)
+        errors[mode] = np.sqrt(np.mean(np.sum((out["ee"] - out["ee_d"]) ** 2, axis=-1)))
+    assert errors["adaptive_robust"] < 0.8 * errors["baseline"]
+
+
+def test_controller_params_refuse_bad_values():
+    good = dict(K=(1.0, 1.0), K_D=(1.0, 1.0), amplitude=(0.1, 0.1))
+    nlink.NLinkControllerParams(**good)
+    for change, word in ((dict(K_D=(1.0,)), "K_D"), (dict(K=(1.0, -1.0)), "K"),
+                         (dict(mode="fast"), "mode"), (dict(gamma_drag=0.0), "gamma_drag"),
+                         (dict(eps=float("nan")), "eps"), (dict(amplitude=(1.0,)), "amplitude"),
+                         (dict(fluid_speed_bound=-1.0), "fluid_speed_bound")):
+        with pytest.raises(ValueError, match=word):
+            nlink.NLinkControllerParams(**{**good, **change})
