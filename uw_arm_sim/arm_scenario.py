@@ -48,9 +48,9 @@ def load_description(name_or_path: str) -> ArmDescription:
 
 def reach(desc: ArmDescription) -> float:
     """An upper bound on how far any point of the arm gets from its base, m."""
-    return float(sum(np.linalg.norm(link.origin) for link in desc.links)
-                 + desc.links[-1].length
-                 + max(max(link.length, np.linalg.norm(link.centroid)) for link in desc.links))
+    joints = sum(float(np.linalg.norm(link.origin)) for link in desc.links)
+    tips = max(max(link.length, float(np.linalg.norm(link.centroid))) for link in desc.links)
+    return joints + tips
 
 
 def speed_bound(desc: ArmDescription, ocean: OceanParams) -> float:
@@ -126,7 +126,9 @@ def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScena
     run = coerce_fields(RunParams, plant)
     for name in ("initial_q", "initial_dq"):
         if name not in plant:
-            run = dataclasses.replace(run, **{name: (0.0,) * desc.dof})
+            zeros: tuple[float, ...] = (0.0,) * desc.dof
+            run = dataclasses.replace(run, initial_q=zeros) if name == "initial_q" \
+                else dataclasses.replace(run, initial_dq=zeros)
         elif len(getattr(run, name)) != desc.dof:
             raise ValueError(f"{path}: plant.{name} must have {desc.dof} entries for arm "
                              f"{name_or_arm(desc)}, got {list(getattr(run, name))}")

@@ -20,6 +20,7 @@ Christoffel terms of that scaling.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -280,7 +281,7 @@ def joint_acceleration(q: ArrayLike, dq: ArrayLike, tau: ArrayLike, u_fluid: Arr
     dq = np.asarray(dq, dtype=np.float64)
     rhs = (np.asarray(tau, dtype=np.float64) - coriolis_product(fr, dq, dq)
            - _gravity(fr, model) - friction(dq, model) - _drag(fr, dq, u_fluid, model))
-    return np.linalg.solve(_inertia(fr), rhs[..., None])[..., 0]
+    return cast(Array, np.linalg.solve(_inertia(fr), rhs[..., None])[..., 0])
 
 
 def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,

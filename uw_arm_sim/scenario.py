@@ -36,8 +36,8 @@ class RunParams:
 
     dt: float = 0.001  #: s, the RK4 step
     steps: int = 3000  #: N: steps k = 0..N are published
-    initial_q: tuple[float, float] = (0.0, 0.0)  #: rad
-    initial_dq: tuple[float, float] = (0.0, 0.0)  #: rad/s
+    initial_q: tuple[float, ...] = (0.0, 0.0)  #: rad, one per joint
+    initial_dq: tuple[float, ...] = (0.0, 0.0)  #: rad/s
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0 < self.dt <= 0.1):
