@@ -29,6 +29,6 @@ controller:
     gamma_drag: 20.0
     gamma_friction: 1.0
     eps: 0.2                     # rad/s
-    fluid_speed_bound: 1.2326464106183606  # V_f = |u_c| + the waves' speed at the arm's reach
+    fluid_speed_bound: 1.1082824955033628  # V_f = |u_c| + the waves' speed at the arm's reach
     amplitude: [0.7853981633974483, 0.5235987755982988, 0.7853981633974483]  # pi/4, pi/6, pi/4
     omega: 3.141592653589793

@@ -27,6 +27,6 @@ controller:
     gamma_drag: 50.0             # of each drag coefficient
     gamma_friction: 1.0          # of each friction coefficient
     eps: 0.01                    # rad/s, the robust term's boundary layer
-    fluid_speed_bound: 0.9612104374166621  # V_f = |u_c| + the waves' speed at the arm's reach
+    fluid_speed_bound: 0.8619368629507983  # V_f = |u_c| + the waves' speed at the arm's reach
     amplitude: [0.5235987755982988, 0.7853981633974483]   # qd = A (1 - cos(omega t)): pi/6, pi/4
     omega: 3.141592653589793

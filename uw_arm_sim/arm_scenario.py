@@ -53,10 +53,22 @@ def reach(desc: ArmDescription) -> float:
     return joints + tips
 
 
+def highest_point(desc: ArmDescription) -> float:
+    """A bound on the height of the arm's hydro points, m: exact for an arm whose joint axes
+    are all vertical (it moves in a horizontal plane), base + reach otherwise."""
+    from uw_arm_sim import dynamics
+
+    model = _model(desc)
+    q0 = np.zeros(desc.dof)
+    axes = dynamics.frames(q0, model).screw[:, :3]
+    if np.allclose(np.abs(axes[:, 2]), 1.0, rtol=0.0, atol=1e-12):
+        return float(np.max(dynamics.hydro_points(q0, model)[:, 2]))
+    return desc.base[2] + reach(desc)
+
+
 def speed_bound(desc: ArmDescription, ocean: OceanParams) -> float:
     """V_f: the largest fluid speed the arm can meet (the waves are strongest highest up)."""
-    z_top = min(desc.base[2] + reach(desc), 0.0)
-    return float(fluid_speed_bound(ocean, z_top))
+    return float(fluid_speed_bound(ocean, min(highest_point(desc), 0.0)))
 
 
 def nlink_controller(values: dict[str, Any], desc: ArmDescription,
