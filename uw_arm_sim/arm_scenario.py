@@ -136,13 +136,13 @@ def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScena
     ocean = coerce_fields(OceanParams, sections.get("ocean", {}))
     plant = sections.get("plant", {})
     run = coerce_fields(RunParams, plant)
-    for name in ("initial_q", "initial_dq"):
-        if name not in plant:
+    for key in ("initial_q", "initial_dq"):
+        if key not in plant:
             zeros: tuple[float, ...] = (0.0,) * desc.dof
-            run = dataclasses.replace(run, initial_q=zeros) if name == "initial_q" \
+            run = dataclasses.replace(run, initial_q=zeros) if key == "initial_q" \
                 else dataclasses.replace(run, initial_dq=zeros)
-        elif len(getattr(run, name)) != desc.dof:
-            raise ValueError(f"{path}: plant.{name} must have {desc.dof} entries for arm "
-                             f"{name_or_arm(desc)}, got {list(getattr(run, name))}")
+        elif len(getattr(run, key)) != desc.dof:
+            raise ValueError(f"{path}: plant.{key} must have {desc.dof} entries for arm "
+                             f"{name_or_arm(desc)}, got {list(getattr(run, key))}")
     ctrl = {**sections.get("controller", {}), **controller_overrides}
     return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean), name)

@@ -1,0 +1,86 @@
+"""Arm files and arm scenarios (uw_arm_sim/arm_scenario.py): loading, errors, V_f."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from uw_arm_sim import arm, dynamics
+from uw_arm_sim.arm_scenario import (
+    arm_name_of,
+    highest_point,
+    load_arm_scenario,
+    load_description,
+    speed_bound,
+)
+from uw_arm_sim.scenario import scenario_path
+
+ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm")
+
+
+@pytest.mark.parametrize("name", ARM_SCENARIOS)
+def test_shipped_arm_scenarios_load_and_state_their_fluid_speed_bound(name):
+    path = scenario_path(name)
+    sc = load_arm_scenario(path)
+    assert arm_name_of(path) == sc.arm_name
+    assert len(sc.run.initial_q) == sc.description.dof
+    assert len(sc.controller.K) == sc.description.dof
+    # the file states V_f; it must be the one its ocean and arm give
+    assert sc.controller.fluid_speed_bound == pytest.approx(
+        speed_bound(sc.description, sc.ocean), rel=1e-15)
+
+
+def test_paper_arm_file_is_the_paper_description():
+    assert load_description("paper") == arm.paper_description()
+
+
+@pytest.mark.parametrize("name", ["paper", "vertical_two_link", "three_link"])
+def test_highest_point_bounds_every_hydro_point(name):
+    desc = load_description(name)
+    model = arm.model_from_description(desc)
+    q = np.random.default_rng(2).uniform(-np.pi, np.pi, (2000, desc.dof))
+    z = dynamics.hydro_points(q, model)[..., 2]
+    top = highest_point(desc)
+    assert np.max(z) <= top + 1e-12
+    if name == "paper":  # a horizontal-plane arm: exact
+        assert_allclose(z, -5.0, rtol=0, atol=1e-12)
+        assert top == pytest.approx(-5.0, abs=1e-12)
+
+
+def test_paper_arm_bound_is_the_paper_cases():
+    from uw_arm_controller.law import ControllerParams
+    from uw_ocean_env.ocean import OceanParams
+
+    assert speed_bound(load_description("paper"), OceanParams()) == pytest.approx(
+        ControllerParams().fluid_speed_bound, rel=1e-15)
+
+
+def write(tmp_path, data, name="arm.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_bad_arm_file_names_the_file_link_and_field(tmp_path):
+    data = arm.description_to_dict(arm.paper_description())
+    data["links"][1]["mass"] = -1.0
+    path = write(tmp_path, data)
+    with pytest.raises(ValueError, match=r"arm\.yaml.*links\[1\].*mass"):
+        load_description(str(path))
+    data["links"][1]["mass"] = 5.0
+    data["links"][0]["colour"] = "red"
+    path = write(tmp_path, data)
+    with pytest.raises(ValueError, match=r"links\[0\].*unknown keys.*colour"):
+        load_description(str(path))
+    with pytest.raises(FileNotFoundError, match="no arm 'nonesuch'.*three_link"):
+        load_description("nonesuch")
+
+
+def test_initial_state_must_have_one_value_per_joint(tmp_path):
+    text = scenario_path("three_link").read_text().replace(
+        "    steps: 3000", "    steps: 3000\n    initial_q: [0.0, 0.0]")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match="initial_q must have 3 entries"):
+        load_arm_scenario(path)
