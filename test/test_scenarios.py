@@ -8,12 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from uw_arm_sim.arm_scenario import arm_name_of
 from uw_arm_sim.closed_loop import simulate
 from uw_arm_sim.scenario import load_scenario, scenario_path
 from uw_ocean_env.ocean import fluid_speed_bound
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
-SCENARIOS = sorted(CONFIG.glob("*.yaml"))
+#: The paper plant's scenarios; those naming an arm are test_arm_scenario.py's.
+SCENARIOS = sorted(p for p in CONFIG.glob("*.yaml") if not arm_name_of(p))
 
 
 def test_the_scenarios_of_the_issue_are_shipped():
