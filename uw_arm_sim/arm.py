@@ -15,6 +15,7 @@ model/data split: the model is built once, the state is passed in).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -55,6 +56,8 @@ class Link:
     scale_joint: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise ValueError(f"link name must be a string, got {self.name!r}")
         for name in ("length", "mass"):
             _check(self, name, positive=True)
         for name in ("radius", "volume", "drag", "coulomb", "viscous"):
@@ -96,7 +99,7 @@ class ArmDescription:
         if self.hydro_model not in HYDRO_MODELS:
             raise ValueError(f"hydro_model must be one of {HYDRO_MODELS}, "
                              f"got {self.hydro_model!r}")
-        if not (isinstance(self.strip_points, int) and 1 <= self.strip_points <= 32):
+        if not (_is_integer(self.strip_points) and 1 <= self.strip_points <= 32):
             raise ValueError(f"strip_points must be an integer in [1, 32], "
                              f"got {self.strip_points!r}")
         for name in ("base", "base_rpy", "gravity"):
@@ -104,7 +107,7 @@ class ArmDescription:
         for name in ("fluid_density", "coulomb_velocity"):
             _check(self, name, positive=name == "coulomb_velocity")
         for i, link in enumerate(self.links):
-            if not 0 <= link.scale_joint <= len(self.links):
+            if not (_is_integer(link.scale_joint) and 0 <= link.scale_joint <= len(self.links)):
                 raise ValueError(f"link {i + 1} ({link.name!r}): scale_joint must be 0 or a "
                                  f"joint 1..{len(self.links)}, got {link.scale_joint}")
 
@@ -122,11 +125,20 @@ def _check(obj: Any, name: str, positive: bool) -> None:
                          f"got {value!r}")
 
 
+def _is_number(value: Any) -> bool:
+    """A real number, not a bool (numpy scalars included)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
 def _check_vector(obj: Any, name: str, size: int) -> None:
     value = getattr(obj, name)
     where = f"link {obj.name!r}: " if isinstance(obj, Link) else ""
-    if len(value) != size or not all(isinstance(v, int | float) and math.isfinite(v)
-                                     for v in value):
+    if isinstance(value, str) or not hasattr(value, "__len__") or len(value) != size \
+            or not all(_is_number(v) and math.isfinite(v) for v in value):
         raise ValueError(f"{where}{name} must be {size} finite numbers, got {value!r}")
 
 
@@ -141,20 +153,24 @@ def _coerce(cls: type, values: Mapping[str, Any], where: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, value in values.items():
         default = getattr(cls(), name)
-        if name in ("buoyancy_centre", "drag_point") or isinstance(default, tuple):
-            if value is None:
+        optional = name in ("buoyancy_centre", "drag_point")
+        if optional or isinstance(default, tuple):
+            if value is None and optional:
                 out[name] = None
                 continue
-            if not isinstance(value, Sequence) or isinstance(value, str):
+            if not isinstance(value, Sequence) or isinstance(value, str) \
+                    or not all(_is_number(v) for v in value):
                 raise ValueError(f"{where}: {name} must be a list of numbers, got {value!r}")
             out[name] = tuple(float(v) for v in value)
-        elif isinstance(default, bool) or isinstance(default, str):
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                raise ValueError(f"{where}: {name} must be a string, got {value!r}")
             out[name] = value
         elif isinstance(default, int):
-            if isinstance(value, bool) or not isinstance(value, int):
+            if not _is_integer(value):
                 raise ValueError(f"{where}: {name} must be an integer, got {value!r}")
-            out[name] = value
-        elif isinstance(value, bool) or not isinstance(value, int | float):
+            out[name] = int(value)
+        elif not _is_number(value):
             raise ValueError(f"{where}: {name} must be a number, got {value!r}")
         else:
             out[name] = float(value)
@@ -184,8 +200,12 @@ def description_from_dict(data: Mapping[str, Any]) -> ArmDescription:
 
 def description_to_dict(desc: ArmDescription) -> dict[str, Any]:
     """The mapping that :func:`description_from_dict` reads back to ``desc``."""
-    def plain(value: Any) -> Any:
-        return list(value) if isinstance(value, tuple) else value
+    def plain(value: Any) -> Any:  # plain Python numbers (YAML, ROS parameters)
+        if isinstance(value, tuple):
+            return [float(v) for v in value]
+        if _is_integer(value):
+            return int(value)
+        return float(value) if isinstance(value, float) else value
     out: dict[str, Any] = {f.name: plain(getattr(desc, f.name)) for f in fields(desc)
                            if f.name != "links"}
     out["links"] = [{f.name: plain(getattr(link, f.name)) for f in fields(link)}
