@@ -544,7 +544,7 @@ def test_strip_drag_converges_through_a_sign_change() -> None:
         q, dq = rng.uniform(-math.pi, math.pi, 2), rng.uniform(-2.0, 2.0, 2)
         u0, grad_u = rng.uniform(-0.8, 0.8, 3), rng.uniform(-0.3, 0.3, (3, 3))
         u0[2], grad_u[2], grad_u[:, 2] = 0.0, 0.0, 0.0
-        hp = dynamics._hydro(dynamics.frames(q, probe), dq, probe)
+        hp = dynamics.hydro(dynamics.frames(q, probe), dq, probe)
         w = dynamics.cross_flow(hp.velocity - (u0 + hp.position @ grad_u.T), hp.link_axis)
         normal_speed = np.einsum("pa,pa->p", w, np.cross([0.0, 0.0, 1.0], hp.link_axis))
         if not np.any(np.ptp(np.sign(normal_speed.reshape(2, 20)), axis=1) > 0):
@@ -657,12 +657,12 @@ def _rho(fr: dynamics.Frames, dq: np.ndarray, model: arm.ArmModel,
          v_f: float) -> np.ndarray:
     """rho_k = sum_p |P_p J_p e_k| b_p (2 |P_p v_p| V_f + V_f^2), P_p the projection normal to
     p's link axis (MODEL.md 5 for n links), from the HydroPoints of the arm."""
-    hp = dynamics._hydro(fr, dq, model)
+    hp = dynamics.hydro(fr, dq, model)
     motion = dynamics.cross_flow(hp.velocity, hp.link_axis)
     g = hp.weight * (2.0 * np.linalg.norm(motion, axis=-1) * v_f + v_f**2)
     rho = np.zeros(model.dof)
     for k, e in enumerate(np.eye(model.dof)):
-        column = dynamics.cross_flow(dynamics._hydro(fr, e, model).velocity, hp.link_axis)
+        column = dynamics.cross_flow(dynamics.hydro(fr, e, model).velocity, hp.link_axis)
         rho[k] = np.sum(np.linalg.norm(column, axis=-1) * g)
     return rho
 

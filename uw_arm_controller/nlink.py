@@ -76,16 +76,6 @@ def _friction_joints(model: ArmModel) -> tuple[int, ...]:
     return tuple(int(j) for j in np.flatnonzero((model.coulomb > 0.0) | (model.viscous > 0.0)))
 
 
-def _body_transforms(fr: dyn.Frames) -> Array:
-    """X^-1 of each link: world motion vectors to link axes at the link origin, (..., n, 6, 6)."""
-    rt = np.swapaxes(fr.rotation, -1, -2)
-    x_inv = np.zeros(fr.rotation.shape[:-2] + (6, 6))
-    x_inv[..., :3, :3] = rt
-    x_inv[..., 3:, 3:] = rt
-    x_inv[..., 3:, :3] = -rt @ dyn.skew(fr.origin)
-    return x_inv
-
-
 def full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLike,
                    model: ArmModel) -> Array:
     """Y_full with Y_full theta_full = H u_r'' + C u_r' + G + F + D_m, (..., n, n_full)."""
@@ -97,7 +87,7 @@ def full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLik
     v = dyn.link_velocities(fr, dq)
     w = np.cumsum(s * du_r[..., None], axis=-2)
     a = np.cumsum(s * ddu_r[..., None] + dyn.cross_motion(v, s) * du_r[..., None], axis=-2)
-    x_inv = _body_transforms(fr)
+    x_inv = dyn.motion_to_body(fr.rotation, fr.origin)
     v_b, w_b, a_b = (np.einsum("...iab,...ib->...ia", x_inv, z) for z in (v, w, a))
     # screws in each link's axes: J_i^T f_world = (X^-1 S_k) . f_body for k <= i
     s_b = np.einsum("...iab,...kb->...ika", x_inv, s)  # (..., i, k, 6)
@@ -122,10 +112,10 @@ def full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLik
     per_link = np.concatenate((y_in, y_wt), axis=-1)  # (..., k, i, 25)
     columns.append(per_link.reshape(per_link.shape[:-2] + (n * 25,)))
     # drag from the measured motion, per unit b of each link (the constant-parameter model)
-    hp = dyn.HydroPoints(*_unit_hydro(fr, dq, model))
+    hp = dyn.hydro(fr, dq, model, per_unit_b=True)
     flow = dyn.cross_flow(hp.velocity, hp.link_axis)
     speed = np.sqrt(np.einsum("...a,...a->...", flow, flow))
-    force = (model.drag_unit * speed)[..., None] * flow
+    force = (hp.weight * speed)[..., None] * flow
     drag_cols = []
     for i in range(n):
         on = (model.link_of_point == i)[:, None]
@@ -140,15 +130,6 @@ def full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLik
     if fric:
         columns.append(np.stack(fric, axis=-1))
     return np.concatenate(columns, axis=-1)
-
-
-def _unit_hydro(fr: dyn.Frames, dq: Array, model: ArmModel) -> tuple[Array, ...]:
-    x = dyn._points(fr, model)
-    link = model.link_of_point
-    v = dyn.link_velocities(fr, dq)[..., link, :]
-    velocity = v[..., 3:] + cross3(v[..., :3], x)
-    axis = fr.rotation[..., 0][..., link, :]
-    return x, velocity, axis, np.broadcast_to(model.drag_unit, x.shape[:-1])
 
 
 def full_parameters(q: ArrayLike, model: ArmModel, dry: bool = False) -> Array:
@@ -297,11 +278,12 @@ def robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
     J_p,k the cross-flow part of the point's velocity per unit dq_k.
     """
     fr = dyn.frames(q, model)
-    x, velocity, axis, unit = _unit_hydro(fr, dq, model)
-    flow = dyn.cross_flow(velocity, axis)
+    hp = dyn.hydro(fr, dq, model, per_unit_b=True)
+    x, axis = hp.position, hp.link_axis
+    flow = dyn.cross_flow(hp.velocity, axis)
     speed = np.sqrt(np.einsum("...a,...a->...", flow, flow))
     v_f = fluid_speed_bound
-    g = np.maximum(b_hat[..., model.link_of_point], 0.0) * unit * (2.0 * speed * v_f + v_f**2)
+    g = np.maximum(b_hat[..., model.link_of_point], 0.0) * hp.weight * (2.0 * speed * v_f + v_f**2)
     link = model.link_of_point
     a, p0 = fr.screw[..., :3], fr.origin
     # column k at point p: a_k x (x_p - p_k), for joints k <= link(p)

@@ -73,13 +73,19 @@ def _axis_rotation(axis: Array, angle: Array) -> Array:
     return np.eye(3) + s * k + (1.0 - c) * (k @ k)
 
 
-def _to_world(m_body: Array, rotation: Array, origin: Array) -> Array:
-    """X^-T M X^-1: a 6x6 inertia from link axes at the link origin to the world frame."""
+def motion_to_body(rotation: Array, origin: Array) -> Array:
+    """X^-1: world motion vectors into a frame's axes at its origin, (..., 6, 6)."""
     x_inv = np.zeros(rotation.shape[:-2] + (6, 6))
     rt = np.swapaxes(rotation, -1, -2)
     x_inv[..., :3, :3] = rt
     x_inv[..., 3:, 3:] = rt
     x_inv[..., 3:, :3] = -rt @ skew(origin)
+    return x_inv
+
+
+def _to_world(m_body: Array, rotation: Array, origin: Array) -> Array:
+    """X^-T M X^-1: a 6x6 inertia from link axes at the link origin to the world frame."""
+    x_inv = motion_to_body(rotation, origin)
     return np.swapaxes(x_inv, -1, -2) @ m_body @ x_inv
 
 
@@ -234,14 +240,20 @@ def hydro_points(q: ArrayLike, model: ArmModel) -> Array:
     return _points(frames(q, model), model)
 
 
-def _hydro(fr: Frames, dq: Array, model: ArmModel) -> HydroPoints:
+def hydro(fr: Frames, dq: Array, model: ArmModel, per_unit_b: bool = False) -> HydroPoints:
+    """The hydro points at (q, dq); with ``per_unit_b`` each weight is the point's share of
+    its link's b (1 lumped, w/L strip): the drag per unit coefficient (the regressor's)."""
     x = _points(fr, model)
     link = model.link_of_point
     v = link_velocities(fr, dq)[..., link, :]
     velocity = v[..., 3:] + cross3(v[..., :3], x)
     axis = fr.rotation[..., 0][..., link, :]  # the link frame's x axis
-    weight = np.concatenate(model.drag_weights) * np.abs(fr.scale[..., link]) \
-        if np.any(model.scale_joint >= 0) else np.concatenate(model.drag_weights)
+    if per_unit_b:
+        weight = model.drag_unit
+    elif np.any(model.scale_joint >= 0):
+        weight = np.concatenate(model.drag_weights) * np.abs(fr.scale[..., link])
+    else:
+        weight = np.concatenate(model.drag_weights)
     return HydroPoints(x, velocity, axis, np.broadcast_to(weight, x.shape[:-1]))
 
 
@@ -261,7 +273,7 @@ def point_forces_to_torques(fr: Frames, model: ArmModel, x: Array, force: Array)
 
 
 def _drag(fr: Frames, dq: Array, u_fluid: ArrayLike, model: ArmModel) -> Array:
-    hp = _hydro(fr, dq, model)
+    hp = hydro(fr, dq, model)
     w = cross_flow(hp.velocity - np.asarray(u_fluid, dtype=np.float64), hp.link_axis)
     speed = np.sqrt(np.einsum("...a,...a->...", w, w))
     # D has the sign of the left-hand side: it is minus the drag's generalized force.
