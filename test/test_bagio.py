@@ -326,6 +326,7 @@ def test_msg_defs_are_the_jazzy_definitions():
         "Float64MultiArray": "std_msgs/msg/Float64MultiArray",
         "MultiArrayLayout": "std_msgs/msg/MultiArrayLayout",
         "MultiArrayDimension": "std_msgs/msg/MultiArrayDimension",
+        "String": "std_msgs/msg/String",
     }
     assert sorted(p.stem for p in (REPO / "msg_defs").glob("*.msg")) == sorted(names)
     for stem, msgtype in names.items():

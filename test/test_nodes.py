@@ -46,10 +46,19 @@ def test_graph_in_one_process_equals_reference(context, mode):
     probe.create_subscription(Float64MultiArray, topics.ESTIMATES,
                               seen[topics.ESTIMATES].append, graph_qos())
     executor = SingleThreadedExecutor(context=context)
-    for node in (plant, ocean, controller, probe):
+    nodes = (plant, ocean, controller, probe)
+    for node in nodes:
         executor.add_node(node)
-    spin_until(executor, plant,
-               lambda: plant.done and len(seen[topics.ESTIMATES]) == STEPS + 1, 20.0)
+    try:
+        spin_until(executor, plant,
+                   lambda: plant.done and len(seen[topics.ESTIMATES]) == STEPS + 1, 20.0)
+    finally:
+        # Destroyed now, not whenever they are collected: a node left alive keeps its
+        # name's /rosout publisher (rcl registers one per logger name) and its
+        # transient-local history, and a later test on the same domain would see them.
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
 
     ref = simulate(Scenario(run=RunParams(steps=STEPS), controller=controller.params))
     joints = seen[topics.JOINT_STATES]
@@ -61,4 +70,3 @@ def test_graph_in_one_process_equals_reference(context, mode):
                        np.arange(STEPS + 1) * 1_000_000)
     estimates = [convert.vector_from_multiarray(m, 5) for m in seen[topics.ESTIMATES]]
     assert_array_equal(np.array(estimates), ref["a_hat"])
-    executor.shutdown()

@@ -3,25 +3,40 @@
 Publishes /arm/effort_commands (tau_k), /controller/estimates (the a^_k used
 for tau_k) and /controller/desired_joint_states (qd_k, dqd_k), then updates
 a^ by forward Euler (MODEL.md 6).
+
+With ``arm_description`` set (a shipped arm's name or an arm file, as the plant's),
+the n-link law of uw_arm_controller.nlink for that arm: its gains and trajectory are
+the fields of ``nlink.NLinkControllerParams`` as parameters, its estimates the arm's
+base parameters, drag and friction coefficients (named in the layout's label). The
+node reads the plant's /plant/arm_description and refuses to command a plant that
+runs another arm.
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
+from typing import Any
 
 import numpy as np
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
-from uw_arm_controller import law
+from uw_arm_controller import law, nlink
 from uw_arm_sim import convert, topics
-from uw_arm_sim.qos import graph_qos, peer_qos
+from uw_arm_sim.arm import ArmDescription, model_from_description
+from uw_arm_sim.arm_scenario import ARM_PARAMETER, load_description, nlink_controller
+from uw_arm_sim.plant_model import description_from_yaml
+from uw_arm_sim.qos import graph_qos, latched_qos, peer_qos
 from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
 from uw_arm_sim.runtime import install_sigterm, spin_until
 from uw_arm_sim.scenario import RunParams
+from uw_ocean_env.ocean import OceanParams
 
 
 class ControllerNode(Node):
@@ -29,12 +44,37 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        self.params = declare_dataclass(self, law.ControllerParams)
+        self.arm_name = self.declare_parameter(
+            ARM_PARAMETER, "", ParameterDescriptor(
+                description="an arm of config/arms by name, or an arm file; '': the paper "
+                "case's law", read_only=True)).value
+        self.description: ArmDescription | None = None
+        self.params: Any
+        if self.arm_name:
+            self.description = load_arm(self.arm_name)
+            self.model = model_from_description(self.description)
+            self.structure = nlink.structure(self.model)
+            self.n = self.model.dof
+            self.params = declare_nlink(self, self.description)
+            self.estimates_label = convert.label(self.structure.names)
+            a_hat0 = nlink.parameters(np.zeros(self.n), self.model, self.structure, dry=True)
+        else:
+            self.n = 2
+            self.params = declare_dataclass(self, law.ControllerParams)
+            self.estimates_label = convert.ESTIMATES_LABEL
+            a_hat0 = np.asarray(self.params.a_hat0, dtype=np.float64)
+        self.joint_names = topics.joint_names(self.n)
+        self.effort_label = convert.effort_label(self.n)
         self.dt = declare_dataclass(self, RunParams, exclude=(
             "steps", "initial_q", "initial_dq")).dt_ns / 1e9
         # Gains and mode may change on the running graph, from the next step on.
-        on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
-                        self.apply_params)
+        if self.description is None:
+            on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
+                            self.apply_params)
+        else:
+            self.add_on_set_parameters_callback(self.on_nlink_change)
+        #: why this controller does not command the plant (another arm), "" if it does
+        self.mismatch = ""
 
         qos = graph_qos()
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
@@ -42,32 +82,77 @@ class ControllerNode(Node):
         self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
         self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
                                  peer_qos())
+        self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
+                                 latched_qos())
 
-        self.a_hat = np.asarray(self.params.a_hat0, dtype=np.float64)
+        self.a_hat = a_hat0
+
+    def on_arm_description(self, msg: String) -> None:
+        """The plant's arm: a controller for another arm must not command it."""
+        try:
+            plant_arm = description_from_yaml(msg.data)
+        except ValueError as err:
+            self.get_logger().error(f"{topics.ARM_DESCRIPTION}: dropped message: {err}")
+            return
+        if plant_arm == self.description:
+            self.mismatch = ""
+            return
+        mine = f"arm {self.description.name!r} ({self.description.dof} joints)" \
+            if self.description is not None else f"the paper case's law (no {ARM_PARAMETER})"
+        self.mismatch = (
+            f"arm mismatch: the plant runs arm {plant_arm.name!r} ({plant_arm.dof} joints), "
+            f"this controller {mine}: start both with the same {ARM_PARAMETER}; "
+            f"no commands until then")
+        self.get_logger().error(self.mismatch)
 
     def on_joint_states(self, msg: JointState) -> None:
+        if self.mismatch:
+            self.get_logger().error(f"{topics.JOINT_STATES}: not answered: {self.mismatch}",
+                                    throttle_duration_sec=1.0)
+            return
         try:
-            q, dq = joint_arrays(msg)
+            q, dq = joint_arrays(msg, self.joint_names)
         except ValueError as err:
             self.get_logger().error(f"{topics.JOINT_STATES}: dropped message: {err}")
             return
         t = convert.ns_from_stamp(msg.header.stamp) / 1e9
-        tau, a_next = law.step(self.a_hat, t, q, dq, self.dt, self.params)
-        qd, dqd, _ = law.desired_trajectory(t)
+        if self.description is None:
+            tau, a_next = law.step(self.a_hat, t, q, dq, self.dt, self.params)
+            qd, dqd, _ = law.desired_trajectory(t)
+        else:
+            tau, a_next = nlink.step(self.a_hat, t, q, dq, self.dt, self.model,
+                                     self.structure, self.params)
+            qd, dqd, _ = nlink.desired_trajectory(t, self.params)
         self.pub_effort.publish(
-            convert.multiarray_from_vector(tau, convert.EFFORT_LABEL, Float64MultiArray))
+            convert.multiarray_from_vector(tau, self.effort_label, Float64MultiArray))
         self.pub_estimates.publish(
-            convert.multiarray_from_vector(self.a_hat, convert.ESTIMATES_LABEL,
+            convert.multiarray_from_vector(self.a_hat, self.estimates_label,
                                            Float64MultiArray))
-        desired = JointState(name=list(topics.JOINT_NAMES))
+        desired = JointState(name=list(self.joint_names))
         desired.header.stamp = msg.header.stamp
         desired.position, desired.velocity = qd.tolist(), dqd.tolist()
         self.pub_desired.publish(desired)
         self.a_hat = a_next
 
-    def apply_params(self, params: law.ControllerParams) -> None:
+    def apply_params(self, params: Any) -> None:
         self.params = params
         self.get_logger().info(f"controller parameters now {params}")
+
+    def on_nlink_change(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate a change of the n-link law's parameters; refuse a bad one with why."""
+        names = nlink_parameter_names()
+        if not any(p.name in names for p in params):
+            return SetParametersResult(successful=True)
+        assert self.description is not None
+        values = {name: self.get_parameter(name).value for name in names}
+        values.update({p.name: p.value for p in params if p.name in names})
+        try:
+            new = nlink_params(values, self.description)
+        except (ValueError, TypeError) as err:
+            self.get_logger().error(f"refused parameter change: {err}")
+            return SetParametersResult(successful=False, reason=str(err))
+        self.apply_params(new)
+        return SetParametersResult(successful=True)
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
         for pub in (self.pub_effort, self.pub_estimates, self.pub_desired):
@@ -78,19 +163,73 @@ class ControllerNode(Node):
 MAX_ANGLE, MAX_SPEED = 1e3, 1e3
 
 
-def joint_arrays(msg: JointState) -> tuple[np.ndarray, np.ndarray]:
+def joint_arrays(msg: JointState, names: tuple[str, ...] = topics.JOINT_NAMES
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """(q, dq) in the contract's joint order; ValueError naming what is wrong."""
-    if tuple(msg.name) != topics.JOINT_NAMES:
-        raise ValueError(f"joint names {list(msg.name)}, expected {list(topics.JOINT_NAMES)}")
+    n = len(names)
+    if tuple(msg.name) != names:
+        hint = ""
+        if len(msg.name) != n and tuple(msg.name) == topics.joint_names(len(msg.name)):
+            hint = (f" (the plant's arm has {len(msg.name)} joints, this controller's {n}: "
+                    f"start both with the same {ARM_PARAMETER})")
+        raise ValueError(f"joint names {list(msg.name)}, expected {list(names)}{hint}")
     q, dq = np.array(msg.position, dtype=np.float64), np.array(msg.velocity, dtype=np.float64)
-    if q.shape != (2,) or dq.shape != (2,):
-        raise ValueError(f"expected 2 positions and 2 velocities, got {q.size} and {dq.size}")
+    if q.shape != (n,) or dq.shape != (n,):
+        raise ValueError(f"expected {n} positions and {n} velocities, got {q.size} and "
+                         f"{dq.size}")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
         raise ValueError("non-finite position or velocity")
     if np.max(np.abs(q)) > MAX_ANGLE or np.max(np.abs(dq)) > MAX_SPEED:
         raise ValueError(f"absurd state: |q| beyond {MAX_ANGLE:g} rad or |dq| beyond "
                          f"{MAX_SPEED:g} rad/s")
     return q, dq
+
+
+def load_arm(name: str) -> ArmDescription:
+    """The arm ``arm_description`` names; ValueError naming the file and the field."""
+    try:
+        return load_description(name)
+    except FileNotFoundError as err:
+        raise ValueError(f"{ARM_PARAMETER}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"{ARM_PARAMETER} {name!r}: {err}") from None
+
+
+def nlink_parameter_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(nlink.NLinkControllerParams)]
+
+
+def nlink_params(values: dict[str, Any], desc: ArmDescription) -> nlink.NLinkControllerParams:
+    """The n-link law's parameters from ROS parameter values.
+
+    fluid_speed_bound <= 0 derives V_f from the arm and the default ocean
+    (arm_scenario.speed_bound); a scenario in another sea sets it (the shipped ones do).
+    """
+    plain = {k: list(v) if not isinstance(v, str | int | float) else v
+             for k, v in values.items()}
+    for name in ("K", "K_D", "amplitude", "q0"):
+        if name in plain and len(plain[name]) != desc.dof:
+            raise ValueError(f"{name} must have {desc.dof} entries (one per joint of arm "
+                             f"{desc.name!r}), got {plain[name]}")
+    return nlink_controller(plain, desc, OceanParams())
+
+
+def declare_nlink(node: Node, desc: ArmDescription) -> nlink.NLinkControllerParams:
+    """Declare the fields of NLinkControllerParams (vectors of one entry per joint)."""
+    defaults = nlink_controller({}, desc, OceanParams())
+    n = desc.dof
+    for f in dataclasses.fields(defaults):
+        default: Any = getattr(defaults, f.name)
+        if f.name == "fluid_speed_bound":
+            default = 0.0  # derived
+        elif f.name == "q0":
+            default = [0.0] * n
+        elif isinstance(default, tuple):
+            default = [float(v) for v in default]
+        node.declare_parameter(f.name, default, ParameterDescriptor(
+            description=f"NLinkControllerParams.{f.name}"))
+    return nlink_params({name: node.get_parameter(name).value
+                         for name in nlink_parameter_names()}, desc)
 
 
 def main(args=None) -> int:

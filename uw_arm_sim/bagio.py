@@ -44,11 +44,11 @@ _BAG_FILE_NAMES = ("metadata.yaml", "metadata.yaml.tmp")
 _BAG_FILE_SUFFIXES = (".mcap", ".db3", ".zstd", ".orig")
 
 
-def contract_qos() -> Qos:
+def contract_qos(depth: int = topics.QOS_DEPTH) -> Qos:
     """The graph's QoS (topics.QOS_DEPTH, reliable, transient local) as rosbags Qos."""
     return Qos(
         history=QosHistory.KEEP_LAST,
-        depth=topics.QOS_DEPTH,
+        depth=depth,
         reliability=QosReliability.RELIABLE,
         durability=QosDurability.TRANSIENT_LOCAL,
         deadline=_INFINITE,
@@ -57,6 +57,11 @@ def contract_qos() -> Qos:
         liveliness_lease_duration=_INFINITE,
         avoid_ros_namespace_conventions=False,
     )
+
+
+def offered_qos(topic: str) -> Qos:
+    """What the graph offers on ``topic``: depth 1 for the latched topics, else the contract's."""
+    return contract_qos(1) if topic in topics.LATCHED_TOPICS else contract_qos()
 
 
 def _remove_bag_dir(path: Path) -> None:
@@ -236,15 +241,25 @@ def read_bag(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
     return out
 
 
-def _joint_columns(msg: Any, field: str) -> np.ndarray:
+def _joint_columns(msg: Any, field: str, n: int) -> np.ndarray:
     # Order by name, so a publisher listing joints in another order still fits.
     values = np.asarray(getattr(msg, field), dtype=np.float64)
-    if values.size != len(topics.JOINT_NAMES):
-        return np.full(len(topics.JOINT_NAMES), np.nan)
+    expected = list(topics.joint_names(n))
+    if values.size != n:
+        return np.full(n, np.nan)
     names = list(msg.name)
-    if names and names != list(topics.JOINT_NAMES):
-        values = values[[names.index(j) for j in topics.JOINT_NAMES]]
+    if names and names != expected:
+        values = values[[names.index(j) for j in expected]]
     return values
+
+
+def _joint_count(items: list[Any]) -> int:
+    """How many joints a run's JointStates name (2 for a run without names)."""
+    first = items[0] if items else None
+    if first is not None and len(first.name):
+        return len(first.name)
+    return len(first.position) if first is not None and len(first.position) else \
+        len(topics.JOINT_NAMES)
 
 
 def _stack(rows: list[np.ndarray], topic: str) -> np.ndarray:
@@ -258,42 +273,60 @@ def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
     """The contract's signals of a recorded run as numpy arrays, row k = step k.
 
     Keys (each present when its topic is in the bag): ``t`` (s, /joint_states
-    stamps), ``q``, ``dq``, ``effort`` (N+1, 2); ``qd``, ``dqd`` (N+1, 2) and
-    ``t_desired``; ``commands`` (N+1, 2) from /arm/effort_commands;
-    ``estimates``, ``actual`` (N+1, 5) in topics.ESTIMATE_LABELS order;
-    ``hydro_points``, ``current``, ``wave`` (N+1, P, 3); ``clock`` (s).
+    stamps), ``q``, ``dq``, ``effort`` (N+1, n); ``qd``, ``dqd`` (N+1, n) and
+    ``t_desired``; ``commands`` (N+1, n) from /arm/effort_commands;
+    ``estimates``, ``actual`` (N+1, 5) in topics.ESTIMATE_LABELS order (the paper
+    case), or (N+1, p) for a described arm, and ``estimate_names`` (p,), the names
+    their layout's label gives; ``hydro_points``, ``current``, ``wave`` (N+1, P, 3);
+    ``clock`` (s); ``arm_description``, a 0-d string array, the YAML text of
+    /plant/arm_description (present for a described arm only:
+    ``uw_arm_sim.plant_model.description_from_yaml`` reads it).
     A run cut short may leave topics with different lengths.
     """
     msgs = {topic: [m for _, m in items] for topic, items in read_bag(path).items()}
     out: dict[str, np.ndarray] = {}
+    n = _joint_count(msgs.get(topics.JOINT_STATES) or msgs.get(topics.DESIRED_JOINT_STATES)
+                     or [])
 
     def states(topic: str, t_key: str, pos_key: str, vel_key: str) -> None:
         items = msgs.get(topic)
         if items is None:
             return
         out[t_key] = np.array([convert.ns_from_stamp(m.header.stamp) for m in items]) / 1e9
-        out[pos_key] = _stack([_joint_columns(m, "position") for m in items], topic)
-        out[vel_key] = _stack([_joint_columns(m, "velocity") for m in items], topic)
+        out[pos_key] = _stack([_joint_columns(m, "position", n) for m in items], topic)
+        out[vel_key] = _stack([_joint_columns(m, "velocity", n) for m in items], topic)
 
     states(topics.JOINT_STATES, "t", "q", "dq")
     if topics.JOINT_STATES in msgs:
         out["effort"] = _stack(
-            [_joint_columns(m, "effort") for m in msgs[topics.JOINT_STATES]], topics.JOINT_STATES
-        )
+            [_joint_columns(m, "effort", n) for m in msgs[topics.JOINT_STATES]],
+            topics.JOINT_STATES)
     states(topics.DESIRED_JOINT_STATES, "t_desired", "qd", "dqd")
     if topics.CLOCK in msgs:
         clock_ns = np.array([convert.ns_from_stamp(m.clock) for m in msgs[topics.CLOCK]])
         out["clock"] = clock_ns / 1e9
 
+    # The estimated parameters are those the layouts' labels name (a1..b2 if unnamed).
+    labels = {topic: convert.vector_label(msgs[topic][0])
+              for topic in (topics.ESTIMATES, topics.ACTUAL_PARAMETERS) if msgs.get(topic)}
+    named = sorted({label for label in labels.values() if label})
+    if len(named) > 1:
+        raise ValueError(f"{topics.ESTIMATES} and {topics.ACTUAL_PARAMETERS} name different "
+                         f"parameters: {named}")
+    names = named[0].split(",") if named else list(topics.ESTIMATE_LABELS)
+    if named:
+        out["estimate_names"] = np.array(names)
     vectors = {
-        "commands": (topics.EFFORT_COMMANDS, len(topics.JOINT_NAMES)),
-        "estimates": (topics.ESTIMATES, len(topics.ESTIMATE_LABELS)),
-        "actual": (topics.ACTUAL_PARAMETERS, len(topics.ESTIMATE_LABELS)),
+        "commands": (topics.EFFORT_COMMANDS, n),
+        "estimates": (topics.ESTIMATES, len(names)),
+        "actual": (topics.ACTUAL_PARAMETERS, len(names)),
     }
-    for key, (topic, n) in vectors.items():
+    for key, (topic, size) in vectors.items():
         if topic in msgs:
-            rows = [convert.vector_from_multiarray(m, expected_len=n) for m in msgs[topic]]
-            out[key] = _stack(rows, topic) if rows else np.empty((0, n))
+            rows = [convert.vector_from_multiarray(m, expected_len=size) for m in msgs[topic]]
+            out[key] = _stack(rows, topic) if rows else np.empty((0, size))
+    if msgs.get(topics.ARM_DESCRIPTION):
+        out["arm_description"] = np.array(msgs[topics.ARM_DESCRIPTION][-1].data)
     points = {
         "hydro_points": topics.HYDRO_POINTS,
         "current": topics.OCEAN_CURRENT,

@@ -62,7 +62,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     overrides = [
         Parameter("bag_path", value=args.output),
-        Parameter("topics", value=args.topics or list(topics.GRAPH_TOPICS)),
+        Parameter("topics", value=args.topics or [*topics.GRAPH_TOPICS, *topics.LATCHED_TOPICS]),
         Parameter("overwrite", value=not args.no_overwrite),
     ]
     # An explicit argv keeps rclpy from parsing uwarm's own arguments.

@@ -32,6 +32,26 @@ ESTIMATES_LABEL = ",".join(topics.ESTIMATE_LABELS)
 #: Label of the single dim of /arm/effort_commands.
 EFFORT_LABEL = ",".join(topics.JOINT_NAMES)
 
+
+def label(names: Any) -> str:
+    """The vector layout's label of entries ``names``: comma separated, no spaces."""
+    names = tuple(names)
+    bad = [n for n in names if not n or "," in n or " " in n]
+    if bad:
+        raise ValueError(f"entry names must be non-empty, without commas or spaces: {bad}")
+    return ",".join(names)
+
+
+def effort_label(n: int) -> str:
+    """Label of /arm/effort_commands for an n-joint arm (EFFORT_LABEL for 2)."""
+    return label(topics.joint_names(n))
+
+
+def vector_label(msg: Any) -> str:
+    """The label of a vector Float64MultiArray's dim ("" for a layout with no dims)."""
+    dims = list(msg.layout.dim)
+    return str(dims[0].label) if len(dims) == 1 else ""
+
 _NS_PER_S = 1_000_000_000
 
 

@@ -1,4 +1,10 @@
-"""The plant node: owns simulated time and integrates the arm (uw_arm_sim.plant.step).
+"""The plant node: owns simulated time and integrates the arm (uw_arm_sim.plant_model).
+
+With ``arm_description`` empty (the default) it is the paper case's plant
+(uw_arm_sim.plant, its constants as parameters); with a shipped arm's name
+(config/arms/<name>.yaml) or a path to an arm file, that arm (uw_arm_sim.dynamics:
+n joints joint1..jointn, one hydro point per link, or strip_points per link), whose
+description it publishes once on /plant/arm_description.
 
 Per step k it publishes /clock, /joint_states, /plant/hydro_points and
 /plant/actual_parameters. In ``lockstep`` timing it then waits for
@@ -9,6 +15,7 @@ diverging state each end in the configured safe action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from collections import deque
@@ -22,11 +29,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_sim import convert, plant, topics
+from uw_arm_sim.arm_scenario import ARM_PARAMETER, load_description
 from uw_arm_sim.pacing import Pacer
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.plant_model import DescribedPlant, PaperPlant, PlantModel, description_yaml
+from uw_arm_sim.qos import graph_qos, latched_qos
 from uw_arm_sim.ros_params import declare_dataclass
 from uw_arm_sim.runtime import Progress, fast_executor, install_sigterm
 from uw_arm_sim.scenario import RunParams
@@ -47,8 +56,14 @@ class PlantNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("plant", **kwargs)
-        self.arm = declare_dataclass(self, plant.ArmParams)
-        self.run = declare_dataclass(self, RunParams)
+        self.arm_name = self.declare_parameter(
+            ARM_PARAMETER, "", ParameterDescriptor(
+                description="an arm of config/arms by name, or an arm file; '': the paper "
+                "case's plant", read_only=True)).value
+        self.model = load_plant_model(self) if self.arm_name else \
+            PaperPlant(declare_dataclass(self, plant.ArmParams))
+        self.n = n = self.model.dof
+        self.run = declare_run(self, n)
         self.sup = declare_dataclass(self, SupervisionParams)
         # Readers each of /joint_states and /plant/hydro_points must have before
         # step 0: 1 for the peers alone, 2 with a recorder.
@@ -69,6 +84,14 @@ class PlantNode(Node):
         self.pub_points = self.create_publisher(Float64MultiArray, topics.HYDRO_POINTS, qos)
         self.pub_actual = self.create_publisher(
             Float64MultiArray, topics.ACTUAL_PARAMETERS, qos)
+        self.pub_description = None
+        if self.model.description is not None:  # latched: once, for any reader, any time
+            self.pub_description = self.create_publisher(
+                String, topics.ARM_DESCRIPTION, latched_qos())
+            self.pub_description.publish(String(data=description_yaml(self.model.description)))
+        self.joint_names = list(topics.joint_names(n))
+        self.effort_label = convert.effort_label(n)
+        self.actual_label = convert.label(self.model.labels)
         self.subs = {
             topic: self.create_subscription(
                 Float64MultiArray, topic, lambda msg, topic=topic: self.on_input(topic, msg),
@@ -78,15 +101,19 @@ class PlantNode(Node):
 
         self.k = 0
         self.x = np.concatenate((self.run.initial_q, self.run.initial_dq)).astype(np.float64)
-        self.effort = np.zeros(2)
-        self.points = plant.hydro_points(self.x[:2], self.arm)
+        if self.x.shape != (2 * n,):
+            raise ValueError(f"initial_q and initial_dq must have {n} entries each (one per "
+                             f"joint), got {list(self.run.initial_q)} and "
+                             f"{list(self.run.initial_dq)}")
+        self.effort = np.zeros(n)
+        self.points = self.model.hydro_points(self.x[:n])
         self.inputs: dict[str, np.ndarray] = {}
         self.queued: dict[str, deque[np.ndarray]] = {t: deque() for t in INPUTS}
         self.ocean_answers = {topics.OCEAN_CURRENT: 0, topics.OCEAN_WAVE_VELOCITY: 0}
         self.lockstep_from: int | None = None  # the step a returned controller answers first
-        self.held = {topics.EFFORT_COMMANDS: np.zeros(2),
-                     topics.OCEAN_CURRENT: np.zeros((2, 3)),
-                     topics.OCEAN_WAVE_VELOCITY: np.zeros((2, 3))}
+        self.held = {topics.EFFORT_COMMANDS: np.zeros(n),
+                     topics.OCEAN_CURRENT: np.zeros(self.points.shape),
+                     topics.OCEAN_WAVE_VELOCITY: np.zeros(self.points.shape)}
         self.last_command_at = -np.inf  # monotonic s
         self.started = False
         self.waiting_since = 0.0  # monotonic s, when step k was published
@@ -125,9 +152,11 @@ class PlantNode(Node):
         if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
         self.started = True
+        arm = f"arm {self.arm_name!r} ({self.n} joints, {self.points.shape[0]} hydro points)" \
+            if self.arm_name else "the paper case's arm"
         self.get_logger().info(
             f"peers matched; running {self.run.steps} steps of {self.run.dt} s "
-            f"({self.sup.timing})")
+            f"({self.sup.timing}) of {arm}")
         self.publish_step()
         self.step_queued()
         if self.sup.timing == "realtime":
@@ -176,8 +205,8 @@ class PlantNode(Node):
     def checked_input(self, topic: str, msg: Float64MultiArray) -> np.ndarray:
         """The input as an array; ValueError naming what is wrong with it."""
         if topic == topics.EFFORT_COMMANDS:
-            value = convert.vector_from_multiarray(msg, expected_len=2,
-                                                   label=convert.EFFORT_LABEL)
+            value = convert.vector_from_multiarray(msg, expected_len=self.n,
+                                                   label=self.effort_label)
             limit, what = self.sup.max_torque, "torque"
         else:
             value = convert.points_from_multiarray(msg)
@@ -213,7 +242,7 @@ class PlantNode(Node):
         u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
         stale = time.monotonic() - self.last_command_at > self.sup.command_timeout
         if self.lost or stale:
-            tau = safe_torque(self.x[2:], self.sup)
+            tau = safe_torque(self.x[self.n:], self.sup)
         else:
             tau = self.held[topics.EFFORT_COMMANDS]
         self.integrate(tau, u_fluid)
@@ -226,7 +255,7 @@ class PlantNode(Node):
         if self.k >= self.run.steps:
             self.finish(EXIT_DONE, f"finished at step {self.k}")
             return
-        x_next = plant.step(self.x, tau, u_fluid, self.run.dt_ns / 1e9, self.arm)
+        x_next = self.model.step(self.x, tau, u_fluid, self.run.dt_ns / 1e9)
         reason = self.divergence(x_next)
         if reason:
             self.finish(EXIT_DIVERGED, f"diverged in the step from {self.k} to {self.k + 1}: "
@@ -241,24 +270,24 @@ class PlantNode(Node):
     def divergence(self, x: np.ndarray) -> str:
         if not np.all(np.isfinite(x)):
             return "the state is not finite"
-        speed = np.max(np.abs(x[2:]))
+        speed = np.max(np.abs(x[self.n:]))
         if speed > self.sup.max_joint_speed:
             return f"joint speed {speed:.3g} rad/s beyond max_joint_speed"
         return ""
 
     def publish_step(self) -> None:
         stamp = convert.stamp_from_ns(self.k * self.run.dt_ns, Time)
-        q, dq = self.x[:2], self.x[2:]
-        self.points = plant.hydro_points(q, self.arm)
+        q, dq = self.x[:self.n], self.x[self.n:]
+        self.points = self.model.hydro_points(q)
         self.pub_clock.publish(Clock(clock=stamp))
-        joints = JointState(name=list(topics.JOINT_NAMES))
+        joints = JointState(name=self.joint_names)
         joints.header.stamp = stamp
         joints.position, joints.velocity = q.tolist(), dq.tolist()
         joints.effort = self.effort.tolist()
         self.pub_joints.publish(joints)
         self.pub_points.publish(convert.multiarray_from_points(self.points, Float64MultiArray))
         self.pub_actual.publish(convert.multiarray_from_vector(
-            plant.actual_parameters(q, self.arm), convert.ESTIMATES_LABEL, Float64MultiArray))
+            self.model.actual_parameters(q), self.actual_label, Float64MultiArray))
         self.waiting_since = time.monotonic()
         self.progress.update(self.k)
 
@@ -307,8 +336,31 @@ class PlantNode(Node):
 
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""
-        for pub in (self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual):
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=self.ack_timeout))
+        for pub in (self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
+                    self.pub_description):
+            if pub is not None:
+                pub.wait_for_all_acked(rclpy.duration.Duration(seconds=self.ack_timeout))
+
+
+def load_plant_model(node: Node) -> PlantModel:
+    """The described arm the node's ``arm_description`` names; ValueError naming the file
+    and the field that is wrong (or the arms that are shipped, for an unknown name)."""
+    name = node.get_parameter(ARM_PARAMETER).value
+    try:
+        return DescribedPlant(load_description(name))
+    except FileNotFoundError as err:
+        raise ValueError(f"{ARM_PARAMETER}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"{ARM_PARAMETER} {name!r}: {err}") from None
+
+
+def declare_run(node: Node, n: int) -> RunParams:
+    """RunParams from the node's parameters, initial_q and initial_dq of n zeros by default."""
+    run = declare_dataclass(node, RunParams, exclude=("initial_q", "initial_dq"))
+    initial = {name: tuple(float(v) for v in node.declare_parameter(
+        name, [0.0] * n, ParameterDescriptor(description=f"RunParams.{name}")).value)
+        for name in ("initial_q", "initial_dq")}
+    return dataclasses.replace(run, **initial)
 
 
 def main(args=None) -> int:

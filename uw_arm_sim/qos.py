@@ -37,8 +37,25 @@ def peer_qos() -> QoSProfile:
     )
 
 
+def latched_qos() -> QoSProfile:
+    """One message per run (topics.LATCHED_TOPICS): reliable, transient-local, depth 1.
+
+    As robot_state_publisher offers /robot_description: a reader that matches at any
+    time, before or after the message was published, gets it.
+    """
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
 def qos_for(topic: str) -> QoSProfile:
-    """The QoS a reader of ``topic`` needs: the graph's, or rclpy's for parameter events."""
+    """The QoS a reader of ``topic`` needs: the graph's, the latched one, or rclpy's for
+    parameter events."""
     if topic == topics.PARAMETER_EVENTS:
         return qos_profile_parameter_events
+    if topic in topics.LATCHED_TOPICS:
+        return latched_qos()
     return graph_qos()

@@ -7,6 +7,9 @@ Float64MultiArray topics the time of their step: the n-th message of such a
 topic belongs to step n (CONTRACT.md), so it gets the n-th /clock value.
 Pairing by index rather than taking the latest /clock seen keeps the time
 right even when DDS delivers a step's messages out of order across topics.
+The latched /plant/arm_description (one message per run, published before step 0;
+transient local, so the recorder gets it however late it matches) is timed the
+same way: it is the first message of its topic, so it gets t_0.
 
 On SIGINT/SIGTERM (or :meth:`Recorder.drain_and_close`) it keeps taking
 messages until the graph has been quiet for ``drain_quiet_s`` with no graph
@@ -33,7 +36,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim import topics
-from uw_arm_sim.bagio import BagWriter, cdr_stamp_ns
+from uw_arm_sim.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.qos import qos_for
 from uw_arm_sim.runtime import fast_executor
 
@@ -107,7 +110,7 @@ class Recorder(Node):
         self.topics = list(dict.fromkeys(wanted))
         self.bag = BagWriter(bag_path, overwrite=overwrite, flush_period_s=flush_period).open()
         for topic in self.topics:
-            self.bag.add_topic(topic, topics.RECORDED_TOPICS[topic])
+            self.bag.add_topic(topic, topics.RECORDED_TOPICS[topic], offered_qos(topic))
 
         self.record_clock = topics.CLOCK in self.topics
         self.clock_ns: list[int] = []  # the n-th /clock value = t of step n

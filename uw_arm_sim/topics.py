@@ -16,6 +16,9 @@ EFFORT_COMMANDS = "/arm/effort_commands"
 ESTIMATES = "/controller/estimates"
 DESIRED_JOINT_STATES = "/controller/desired_joint_states"
 ACTUAL_PARAMETERS = "/plant/actual_parameters"
+#: The plant's arm as YAML (uw_arm_sim.arm.description_to_dict), once per run, latched
+#: (as /robot_description is): published only when the plant runs a described arm.
+ARM_DESCRIPTION = "/plant/arm_description"
 
 #: topic -> ROS 2 message type, in the order the plant's step produces them.
 GRAPH_TOPICS: dict[str, str] = {
@@ -30,17 +33,29 @@ GRAPH_TOPICS: dict[str, str] = {
     DESIRED_JOINT_STATES: "sensor_msgs/msg/JointState",
 }
 
+#: Topics with one message per run, not per step: transient local, depth 1.
+LATCHED_TOPICS: dict[str, str] = {
+    ARM_DESCRIPTION: "std_msgs/msg/String",
+}
+
 PARAMETER_EVENTS = "/parameter_events"
 
-#: What a recording of the graph holds: the graph topics and the parameter
-#: changes made on the running graph (issued by any node, stamped in sim time).
+#: What a recording of the graph holds: the graph topics, the arm's description and
+#: the parameter changes made on the running graph (issued by any node, stamped in
+#: sim time).
 RECORDED_TOPICS: dict[str, str] = {
     **GRAPH_TOPICS,
+    **LATCHED_TOPICS,
     PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
 }
 
 JOINT_NAMES = ("joint1", "joint2")
 ESTIMATE_LABELS = ("a1", "a2", "a3", "b1", "b2")
+
+
+def joint_names(n: int) -> tuple[str, ...]:
+    """The joints of an n-joint arm, base first: joint1 .. jointn (the paper case's for 2)."""
+    return tuple(f"joint{i + 1}" for i in range(n))
 
 #: History depth of every graph topic. Reliable + transient-local + a depth
 #: longer than a paper-case run means a late-matching reader (the recorder)

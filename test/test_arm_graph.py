@@ -1,0 +1,296 @@
+"""Described arms through the same node graph (issue 4, point 7).
+
+The installed executables as processes on the test's domain, as run.sh starts them,
+with a scenario that names an arm (``arm_description`` in its ``/**`` section): the
+recorded run equals the one-process n-link reference (uw_arm_sim.arm_loop) to 1e-12,
+every graph topic carries N + 1 messages and /plant/arm_description one, and the
+figures and the table come from the bag alone. A bad arm file stops the plant with
+the file and the field named; a controller for another arm does not command the plant.
+"""
+from __future__ import annotations
+
+import dataclasses
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose, assert_array_equal
+
+from uw_arm_sim import arm_loop, bagio, cli, figures, topics
+from uw_arm_sim.arm_scenario import arm_name_of, load_arm_scenario, load_description
+from uw_arm_sim.plant_model import DescribedPlant, description_from_yaml, description_yaml
+from uw_arm_sim.scenario import node_sections
+
+LIB = Path(sys.prefix) / "lib" / "uw_arm"
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm")
+STEPS = 150
+
+#: bag_arrays key -> arm_loop.simulate key
+REFERENCE_KEYS = {"q": "q", "dq": "dq", "effort": "effort", "commands": "tau",
+                  "estimates": "theta_hat", "actual": "actual", "qd": "qd", "dqd": "dqd",
+                  "hydro_points": "points", "current": "current", "wave": "wave"}
+
+
+def run_graph(bag: Path, params: Path, env: dict[str, str], mode: str = "adaptive_robust",
+              steps: int = STEPS) -> None:
+    """One lockstep run of the four executables (as run.sh); asserts each exits 0."""
+    common = ["--ros-args", "--params-file", str(params)]
+    recorder = subprocess.Popen(
+        [LIB / "recorder", "--ros-args", "-p", f"recorder:bag_path:={bag}"], env=env)
+    peers = [subprocess.Popen([LIB / "ocean", *common], env=env),
+             subprocess.Popen([LIB / "controller", *common, "-p", f"controller:mode:={mode}"],
+                              env=env)]
+    plant = subprocess.Popen([LIB / "plant", *common, "-p", f"plant:steps:={steps}",
+                              "-p", "plant:min_subscriptions:=2"], env=env)
+    procs = [plant, *peers, recorder]
+    try:
+        assert plant.wait(timeout=180) == 0
+        for proc in (*peers, recorder):
+            proc.send_signal(signal.SIGINT)
+        assert [proc.wait(timeout=60) for proc in (*peers, recorder)] == [0, 0, 0]
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]:
+    sc = load_arm_scenario(CONFIG / f"{name}.yaml", mode=mode)
+    return arm_loop.simulate(dataclasses.replace(sc, run=dataclasses.replace(sc.run,
+                                                                             steps=steps)))
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize(("name", "mode"), [("three_link", "adaptive_robust"),
+                                            ("vertical_two_link", "adaptive_robust"),
+                                            ("vertical_two_link", "baseline")])
+def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
+    bag = tmp_path / mode
+    run_graph(bag, CONFIG / f"{name}.yaml", ros_env, mode)
+    ref = reference(name, mode)
+    desc = load_description(name)
+
+    counts = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}
+    assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
+        topics.GRAPH_TOPICS, STEPS + 1)
+    assert counts[topics.ARM_DESCRIPTION] == 1
+
+    run = bagio.bag_arrays(bag)
+    assert_array_equal(run["t"], ref["t"])
+    for key, ref_key in REFERENCE_KEYS.items():
+        assert run[key].shape == ref[ref_key].shape, key
+        assert_allclose(run[key], ref[ref_key], rtol=0, atol=1e-12, err_msg=key)
+    n, p = desc.dof, DescribedPlant(desc)
+    assert run["q"].shape == (STEPS + 1, n)
+    assert run["hydro_points"].shape == (STEPS + 1, p.n_points, 3)
+    assert tuple(run["estimate_names"]) == p.labels
+    assert description_from_yaml(str(run["arm_description"])) == desc
+    messages = bagio.read_bag(bag)
+    assert [list(m.name) for _, m in messages[topics.JOINT_STATES][:1]] == [
+        [f"joint{i + 1}" for i in range(n)]]
+    (log_time, _), = messages[topics.ARM_DESCRIPTION]
+    assert log_time == 0  # t_0: the first message of its topic
+
+    # Figures and table from the bag alone: the end effector of the recorded arm.
+    written = figures.figures({mode: bag}, tmp_path / "figs")
+    assert [w.name for w in written] == ["fig3_tracking_error.png", "fig4_estimates.png"]
+    for path in written:
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    _, err = figures.tracking_error(run)
+    assert_allclose(err, np.linalg.norm(ref["ee"] - ref["ee_d"], axis=-1), rtol=0, atol=1e-12)
+    lines = figures.summary_table({mode: bag}).splitlines()
+    cells = lines[2].split()
+    assert cells[:2] == [mode, str(STEPS + 1)]
+    assert float(cells[2]) == pytest.approx(1e3 * np.sqrt(np.mean(err**2)), abs=1e-3)
+    assert float(cells[3]) == pytest.approx(1e3 * err.max(), abs=1e-3)
+    assert int(cells[4]) == len(p.labels)
+    final = {line.split()[0]: line.split()[1:] for line in lines[6:]}
+    assert list(final) == list(p.labels)
+    assert [float(final[k][0]) for k in p.labels] == pytest.approx(ref["theta_hat"][-1],
+                                                                   abs=1e-4)
+
+
+@pytest.mark.integration
+def test_bad_arm_description_stops_the_plant_naming_the_file_and_the_field(tmp_path, launch):
+    data = yaml.safe_load((CONFIG / "arms" / "vertical_two_link.yaml").read_text())
+    data["links"][1]["mass"] = -5.0
+    bad = tmp_path / "bad_arm.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    for node in ("plant", "controller"):
+        proc = launch(node, "-p", f"{node}:arm_description:={bad}", params=None,
+                      stderr=subprocess.PIPE, text=True)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 2, err
+        assert str(bad) in err and "links[1]" in err and "mass" in err, err
+    proc = launch("plant", "-p", "plant:arm_description:=no_such_arm", params=None,
+                  stderr=subprocess.PIPE, text=True)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert "no arm 'no_such_arm'" in err and "three_link" in err, err
+
+
+@pytest.mark.integration
+def test_a_controller_for_another_arm_does_not_command_the_plant(launch):
+    params = CONFIG / "three_link.yaml"
+    ocean = launch("ocean", params=params)
+    controller = launch("controller", params=CONFIG / "vertical_two_link.yaml",
+                        stderr=subprocess.PIPE, text=True)
+    plant = launch("plant", "-p", "plant:peer_timeout:=1.0", "-p", "plant:safe_duration:=0.1",
+                   params=params)
+    assert plant.wait(timeout=90) == 3  # EXIT_PEER_LOST: no command for step 0
+    for proc in (controller, ocean):
+        proc.send_signal(signal.SIGINT)
+    _, err = controller.communicate(timeout=60)
+    ocean.wait(timeout=60)
+    assert "arm mismatch: the plant runs arm 'three_link' (3 joints), this controller arm " \
+           "'vertical_two_link' (2 joints)" in err, err
+
+
+# -- ROS-free: the scenarios, the description's round trip, plots of n-link bags ------------
+
+
+@pytest.mark.parametrize("name", ARM_SCENARIOS)
+def test_arm_scenarios_give_node_and_reference_the_same_law(context, name):
+    from rclpy.parameter import Parameter
+
+    from uw_arm_controller.node import ControllerNode
+
+    path = CONFIG / f"{name}.yaml"
+    assert arm_name_of(path) == node_sections(path)["**"]["arm_description"]
+    sc = load_arm_scenario(path)
+    ctrl = node_sections(path)["controller"]
+    assert float(ctrl["fluid_speed_bound"]) > 0.0  # explicit: the node knows no ocean
+    node = ControllerNode(context=context, parameter_overrides=[
+        Parameter("arm_description", value=arm_name_of(path)),
+        *(Parameter(k, value=v) for k, v in ctrl.items())])
+    try:
+        expected = sc.controller
+        assert expected is not None
+        if not expected.q0:  # () and zeros give the same trajectory
+            expected = dataclasses.replace(expected, q0=(0.0,) * sc.description.dof)
+        assert node.params == expected
+        assert node.description == sc.description
+        assert_array_equal(node.a_hat, arm_loop.nlink.parameters(
+            np.zeros(sc.description.dof), sc.model, arm_loop.structure(sc), dry=True))
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("name", ["paper", "vertical_two_link", "three_link"])
+def test_description_round_trips_through_its_topic_text(name):
+    desc = load_description(name)
+    assert description_from_yaml(description_yaml(desc)) == desc
+
+
+def test_paper_arm_baseline_is_the_paper_baseline():
+    """The paper's arm as a description under the dry-model law is the paper's baseline."""
+    from uw_arm_sim.closed_loop import simulate
+    from uw_arm_sim.scenario import load_scenario
+
+    steps = 300
+    nl = reference("paper_arm", "baseline", steps)
+    sc = load_scenario(CONFIG / "paper_case.yaml", mode="baseline")
+    paper = simulate(dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps)))
+    assert_allclose(nl["q"], paper["q"], rtol=0, atol=1e-9)
+    assert_allclose(nl["tau"], paper["tau"], rtol=0, atol=1e-8)
+
+
+def test_uwarm_plot_draws_an_n_link_run(tmp_path, capsys):
+    """A bag of a described arm written from the reference: `uwarm plot` reads it."""
+    from test_bagio import T
+
+    from uw_arm_sim import convert
+
+    name, steps = "three_link", 20
+    ref = reference(name, "adaptive_robust", steps)
+    desc = load_description(name)
+    labels = DescribedPlant(desc).labels
+    bag = tmp_path / "run"
+    f64, time_cls = T["std_msgs/msg/Float64MultiArray"], T["builtin_interfaces/msg/Time"]
+    names = list(topics.joint_names(desc.dof))
+    with bagio.BagWriter(bag) as writer:
+        for topic, msgtype in {**topics.GRAPH_TOPICS, **topics.LATCHED_TOPICS}.items():
+            writer.add_topic(topic, msgtype, bagio.offered_qos(topic))
+        writer.write_message(topics.ARM_DESCRIPTION, 0,
+                             T["std_msgs/msg/String"](data=description_yaml(desc)))
+        for k in range(steps + 1):
+            ns = k * 1_000_000
+            stamp = convert.stamp_from_ns(ns, time_cls)
+            writer.write_message(topics.CLOCK, ns, T["rosgraph_msgs/msg/Clock"](clock=stamp))
+            for topic, pos, vel in ((topics.JOINT_STATES, "q", "dq"),
+                                    (topics.DESIRED_JOINT_STATES, "qd", "dqd")):
+                msg = T["sensor_msgs/msg/JointState"](
+                    header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=""), name=names,
+                    position=ref[pos][k], velocity=ref[vel][k],
+                    effort=ref["effort"][k] if topic == topics.JOINT_STATES else np.zeros(0))
+                writer.write_message(topic, ns, msg)
+            for topic, key in ((topics.ESTIMATES, "theta_hat"),
+                               (topics.ACTUAL_PARAMETERS, "actual")):
+                writer.write_message(topic, ns, convert.multiarray_from_vector(
+                    ref[key][k], convert.label(labels), f64))
+            writer.write_message(topics.EFFORT_COMMANDS, ns, convert.multiarray_from_vector(
+                ref["tau"][k], convert.effort_label(desc.dof), f64))
+            for topic, key in ((topics.HYDRO_POINTS, "points"), (topics.OCEAN_CURRENT, "current"),
+                               (topics.OCEAN_WAVE_VELOCITY, "wave")):
+                writer.write_message(topic, ns, convert.multiarray_from_points(ref[key][k], f64))
+    run = bagio.bag_arrays(bag)
+    for key, ref_key in REFERENCE_KEYS.items():
+        assert_array_equal(run[key], ref[ref_key], err_msg=key)
+    out = tmp_path / "figs"
+    assert cli.main(["plot", str(bag), str(bag), "--label", "a", "b", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert sorted(p.name for p in out.glob("*.png")) == ["fig3_tracking_error.png",
+                                                         "fig4_estimates.png"]
+    assert f"{len(labels)}" in printed.splitlines()[4]
+    assert printed.splitlines()[-1].split()[0] == labels[-1]
+
+
+def test_n_link_plant_refuses_inputs_for_another_arm_and_keeps_stepping(context):
+    """The plant's checks are for its n joints and P hydro points (here 3 and 15)."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from test_bad_input import Harness, points, vector
+
+    from uw_arm_sim import convert
+    from uw_arm_sim.node import PlantNode
+    from uw_arm_sim.qos import graph_qos
+
+    plant = PlantNode(context=context, parameter_overrides=[
+        Parameter("arm_description", value="three_link"), Parameter("steps", value=10),
+        Parameter("peer_timeout", value=30.0)])
+    h = Harness(context, plant)
+    try:
+        for topic in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
+            h.publisher(topic, Float64MultiArray)
+        h.listen(topics.JOINT_STATES, JointState)
+        h.stranger.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda _: None,
+                                       graph_qos())
+        h.spin_until(lambda: plant.started and h.outputs)
+        assert list(h.outputs[0].name) == ["joint1", "joint2", "joint3"]
+        assert plant.points.shape == (15, 3)
+        effort = h.publisher(topics.EFFORT_COMMANDS, Float64MultiArray)
+        effort.publish(vector([0.5, -0.5]))  # the paper's two joints
+        h.spin_until(lambda: h.errors_about(topics.EFFORT_COMMANDS))
+        assert "joint1,joint2,joint3" in h.errors_about(topics.EFFORT_COMMANDS)[0]
+        time.sleep(1.1)  # the plant logs one input error a second
+        current = h.publisher(topics.OCEAN_CURRENT, Float64MultiArray)
+        current.publish(points([[0.5, 0, 0], [0.5, 0, 0]]))
+        h.spin_until(lambda: h.errors_about(topics.OCEAN_CURRENT))
+        assert "expected 15 points" in h.errors_about(topics.OCEAN_CURRENT)[0]
+        assert plant.k == 0
+        effort.publish(vector([0.5, -0.5, 0.2], convert.effort_label(3)))
+        for topic in (topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
+            h.publisher(topic, Float64MultiArray).publish(points(np.full((15, 3), 0.1)))
+        h.spin_until(lambda: plant.k == 1)
+        assert plant.effort.tolist() == [0.5, -0.5, 0.2]
+        assert np.all(np.isfinite(plant.x)) and np.any(plant.x[3:] != 0.0)
+    finally:
+        h.close()
