@@ -6,7 +6,9 @@
 # adaptive-robust run and the baseline; each run recorded to
 # bags/<scenario>/<mode>; then Figures 3-8 drawn from the bags alone into
 # figures/<scenario>/ and the summary table printed. SCENARIO is a shipped name
-# (config/<name>.yaml) or a parameters file; default: paper_case.
+# (config/<name>.yaml) or a parameters file; default: paper_case. A scenario that
+# names an arm (arm_description, e.g. three_link) runs that arm and the n-link law
+# through the same graph; its figures are Fig. 3 and a grid of every estimate.
 # Exits non-zero if any node failed.
 #
 # Ctrl-C or SIGTERM stops the run: every node is sent SIGINT and waited for, so the

@@ -294,3 +294,24 @@ def test_n_link_plant_refuses_inputs_for_another_arm_and_keeps_stepping(context)
         assert np.all(np.isfinite(plant.x)) and np.any(plant.x[3:] != 0.0)
     finally:
         h.close()
+
+
+def test_n_link_gains_change_live_and_bad_ones_are_refused(context):
+    from rclpy.parameter import Parameter
+
+    from uw_arm_controller.node import ControllerNode
+
+    node = ControllerNode(context=context, parameter_overrides=[
+        Parameter("arm_description", value="three_link")])
+    try:
+        assert node.params.K_D == (50.0, 50.0, 50.0)  # the n-link law's defaults
+        (ok,) = node.set_parameters([Parameter("K_D", value=[20.0, 10.0, 3.0])])
+        assert ok.successful and node.params.K_D == (20.0, 10.0, 3.0)
+        for param, words in ((Parameter("K_D", value=[20.0, 10.0]), "K_D must have 3 entries"),
+                             (Parameter("gamma_drag", value=-1.0), "gamma_drag"),
+                             (Parameter("mode", value="psychic"), "mode")):
+            (bad,) = node.set_parameters([param])
+            assert not bad.successful and words in bad.reason, bad.reason
+            assert node.params.K_D == (20.0, 10.0, 3.0) and node.params.mode == "adaptive_robust"
+    finally:
+        node.destroy_node()

@@ -234,7 +234,8 @@ def _final(arrays: Mapping[str, np.ndarray], key: str, name: str) -> str:
     values, names = arrays.get(key), estimate_names(arrays)
     if values is None or not len(values) or name not in names:
         return "-"
-    return f"{values[-1, names.index(name)]:.4f}"
+    text = f"{values[-1, names.index(name)]:.4f}"
+    return "0.0000" if text == "-0.0000" else text  # a rounding residue is no sign
 
 
 def described_table(runs: Mapping[str, Mapping[str, np.ndarray]]) -> str:
