@@ -46,7 +46,8 @@ def models() -> list[tuple[str, arm.ArmModel]]:
            for name in SHIPPED]
     out += [(f"random{n}{'s' if strip else ''}",
              arm.model_from_description(random_arm(rng, n, strip)))
-            for n, strip in ((2, False), (4, True), (6, False))]
+            for n, strip in ((1, False), (2, False), (4, True), (6, False))]
+    out.append(("one_link_default", arm.model_from_description(arm.ArmDescription())))
     return out
 
 

@@ -181,7 +181,8 @@ def structure(model: ArmModel, samples: int = 40, seed: int = 0,
     keep = diag > rtol ** 0.5 * diag.max()
     independent, dependent = live[keep], live[~keep]
     # Y_dep = Y_ind beta: the dependent columns fold into the independent ones
-    beta = scipy.linalg.lstsq(y_in[:, independent], y_in[:, dependent])[0]
+    beta = scipy.linalg.lstsq(y_in[:, independent], y_in[:, dependent])[0] if len(dependent) \
+        else np.zeros((len(independent), 0))
     rank = len(independent)
     n_rest = n_full - n_inertial
     fold = np.zeros((rank + n_rest, n_full))
