@@ -47,7 +47,8 @@ def models() -> list[tuple[str, arm.ArmModel]]:
     out += [(f"random{n}{'s' if strip else ''}",
              arm.model_from_description(random_arm(rng, n, strip)))
             for n, strip in ((1, False), (2, False), (4, True), (6, False))]
-    out.append(("one_link_default", arm.model_from_description(arm.ArmDescription())))
+    out.append(("one_link_default", arm.model_from_description(
+        arm.ArmDescription(links=(arm.Link(drag=2.0),)))))
     return out
 
 
