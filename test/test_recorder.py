@@ -195,6 +195,35 @@ def test_stampless_messages_take_the_time_of_their_step_not_the_latest_clock(con
     assert estimates == [(t_ns(0), 0.0), (t_ns(1), 1.0), (t_ns(2), 2.0), (t_ns(2), 3.0)]
 
 
+def test_parameter_events_take_the_latest_sim_time_whatever_their_stamp(context, tmp_path):
+    """A node not on sim time stamps its parameter events in wall time: the bag's log time
+    stays sim time (the latest /clock), so the run's time axis is not torn apart."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.serialization import serialize_message
+
+    recorder = Recorder(context=context, parameter_overrides=[
+        Parameter("bag_path", value=str(tmp_path / "bag")),
+        Parameter("topics", value=[topics.CLOCK, topics.PARAMETER_EVENTS])])
+    wall = convert.stamp_from_ns(time.time_ns(), Time)
+
+    def event(node: str) -> bytes:
+        return serialize_message(ParameterEvent(stamp=wall, node=node))
+
+    try:
+        recorder.on_event(event("/before_any_clock"))
+        for k in range(3):
+            recorder.on_clock(serialize_message(Clock(clock=convert.stamp_from_ns(t_ns(k),
+                                                                                   Time))))
+        recorder.on_event(event("/probe"))
+        recorder.close()
+    finally:
+        recorder.destroy_node()
+    logged = [(t, m.node, convert.ns_from_stamp(m.stamp))
+              for t, m in bagio.read_bag(tmp_path / "bag")[topics.PARAMETER_EVENTS]]
+    wall_ns = convert.ns_from_stamp(wall)
+    assert logged == [(0, "/before_any_clock", wall_ns), (t_ns(2), "/probe", wall_ns)]
+
+
 @pytest.mark.parametrize(
     ("overrides", "match"),
     [

@@ -2,7 +2,8 @@
 
 It subscribes to the contract's topics (serialized, no deserialization) and
 appends each message to a rosbag2/MCAP bag as it arrives. Log times are sim
-time: a JointState's header stamp, /clock's value, and for the stampless
+time: a JointState's header stamp, /clock's value, for /parameter_events the
+latest /clock received (their stamps are in their senders' clocks), and for the stampless
 Float64MultiArray topics the time of their step: the n-th message of such a
 topic belongs to step n (CONTRACT.md), so it gets the n-th /clock value.
 Pairing by index rather than taking the latest /clock seen keeps the time
@@ -43,9 +44,8 @@ from uw_arm_sim.runtime import fast_executor
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
 
-#: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock).
-STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES,
-                  topics.PARAMETER_EVENTS)
+#: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock) in sim time.
+STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
 
 
 def message_class(msgtype: str) -> type:
@@ -141,6 +141,8 @@ class Recorder(Node):
             return self.on_clock
         if topic in STAMPED_TOPICS:
             return lambda data: self.on_stamped(topic, data)
+        if topic == topics.PARAMETER_EVENTS:
+            return self.on_event
         return lambda data: self.on_step_message(topic, data)
 
     def on_clock(self, data: bytes) -> None:
@@ -155,6 +157,13 @@ class Recorder(Node):
     def on_stamped(self, topic: str, data: bytes) -> None:
         self.last_rx = time.monotonic()
         self.bag.write(topic, cdr_stamp_ns(data), data)
+
+    def on_event(self, data: bytes) -> None:
+        """A parameter event at the latest sim time received, as ``ros2 bag record
+        --use-sim-time`` logs it: its own stamp is in the clock of whichever node sent it,
+        and a node not on sim time (a tool, a probe) stamps wall time."""
+        self.last_rx = time.monotonic()
+        self.bag.write(topics.PARAMETER_EVENTS, self.clock_ns[-1] if self.clock_ns else 0, data)
 
     def on_step_message(self, topic: str, data: bytes) -> None:
         self.last_rx = time.monotonic()
