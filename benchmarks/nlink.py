@@ -1,0 +1,92 @@
+"""Benchmark: the n-link core per call, for each shipped arm, beside the paper case's own core.
+
+For each arm of config/arms/: one RK4 step of uw_arm_sim.dynamics (one arm, and a batch
+of N states in one call), one step of the n-link law (uw_arm_controller.nlink), and the
+hydro points, in microseconds per call (median of REPEATS timings); the baseline in the
+same run is the paper case's plant.step and law.step (uw_arm_sim.plant,
+uw_arm_controller.law) on the same state.
+
+    .venv/bin/python benchmarks/nlink.py [--repeats 5] [--batch 1,100,1000]
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import statistics
+import sys
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from uw_arm_controller import law, nlink  # noqa: E402
+from uw_arm_sim import arm, dynamics, plant  # noqa: E402
+from uw_arm_sim.arm_scenario import load_arm_scenario  # noqa: E402
+from uw_arm_sim.scenario import scenario_path  # noqa: E402
+
+SCENARIOS = ("paper_arm", "vertical_two_link", "three_link")
+
+
+def per_call_us(fn, repeats: int) -> float:
+    """Median microseconds per call of fn over ``repeats`` timings."""
+    number = max(1, int(0.2 / max(timeit.timeit(fn, number=1), 1e-6)))
+    return statistics.median(timeit.timeit(fn, number=number) / number * 1e6
+                             for _ in range(repeats))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--batch", default="1,100,1000", help="batch sizes N, comma-separated")
+    args = parser.parse_args()
+    sizes = [int(v) for v in args.batch.split(",")]
+    rng = np.random.default_rng(0)
+
+    x2, tau2, u2 = np.array([0.3, 0.4, 0.1, -0.2]), np.array([1.0, 0.5]), np.zeros((2, 3))
+    a_hat = np.array(law.nominal_estimates(plant.PAPER_ARM), dtype=np.float64)
+    paper_step = per_call_us(lambda: plant.step(x2, tau2, u2, 1e-3, plant.PAPER_ARM),
+                             args.repeats)
+    paper_law = per_call_us(lambda: law.step(a_hat, 0.5, x2[:2], x2[2:], 1e-3,
+                                             law.ControllerParams()), args.repeats)
+    print(f"baseline, the paper case's own core: plant.step {paper_step:8.1f} us, "
+          f"law.step {paper_law:8.1f} us")
+    print()
+    header = f"{'arm':18s} {'n':>2s} {'P':>3s} {'step us':>9s} {'law us':>9s} {'points us':>9s}"
+    header += "".join(f" {'N=' + str(n) + ' st/s':>13s}" for n in sizes)
+    print(header)
+    for name in SCENARIOS:
+        sc = load_arm_scenario(scenario_path(name))
+        model, ctrl = sc.model, sc.controller
+        assert ctrl is not None
+        st = nlink.structure(model)
+        n = model.dof
+        x = np.concatenate((rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)))
+        tau, u = rng.uniform(-1, 1, n), np.zeros((model.n_points, 3))
+        theta = nlink.parameters(x[:n], model, st, dry=True)
+        call = functools.partial
+        step_us = per_call_us(call(dynamics.step, x, tau, u, 1e-3, model), args.repeats)
+        law_us = per_call_us(call(nlink.step, theta, 0.5, x[:n], x[n:], 1e-3, model, st, ctrl),
+                             args.repeats)
+        points_us = per_call_us(call(dynamics.hydro_points, x[:n], model), args.repeats)
+        row = (f"{name:18s} {n:2d} {model.n_points:3d} {step_us:9.1f} {law_us:9.1f} "
+               f"{points_us:9.1f}")
+        for size in sizes:
+            xb = np.broadcast_to(x, (size, 2 * n)).copy()
+            tb = np.broadcast_to(tau, (size, n)).copy()
+            ub = np.zeros((size, model.n_points, 3))
+            us = per_call_us(call(dynamics.step, xb, tb, ub, 1e-3, model), args.repeats)
+            row += f" {size / us * 1e6:13,.0f}"
+        print(row)
+    # the paper's arm as a description against plant.py, the same state: the same physics
+    model = arm.model_from_description(arm.paper_description())
+    gap = np.max(np.abs(dynamics.step(x2, tau2, u2, 1e-3, model)
+                        - plant.step(x2, tau2, u2, 1e-3, plant.PAPER_ARM)))
+    print(f"\npaper arm: dynamics.step - plant.step = {gap:.1e} (same state and torque)")
+    print("st/s: arm-steps per second of dynamics.step on a batch of N states in one call")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
