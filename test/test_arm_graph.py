@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import yaml
 from numpy.testing import assert_allclose, assert_array_equal
+from test_graph_processes import run_graph
 
 from uw_arm_sim import arm_loop, bagio, cli, figures, topics
 from uw_arm_sim.arm_scenario import arm_name_of, load_arm_scenario, load_description
@@ -37,30 +38,6 @@ REFERENCE_KEYS = {"q": "q", "dq": "dq", "effort": "effort", "commands": "tau",
                   "hydro_points": "points", "current": "current", "wave": "wave"}
 
 
-def run_graph(bag: Path, params: Path, env: dict[str, str], mode: str = "adaptive_robust",
-              steps: int = STEPS) -> None:
-    """One lockstep run of the four executables (as run.sh); asserts each exits 0."""
-    common = ["--ros-args", "--params-file", str(params)]
-    recorder = subprocess.Popen(
-        [LIB / "recorder", "--ros-args", "-p", f"recorder:bag_path:={bag}"], env=env)
-    peers = [subprocess.Popen([LIB / "ocean", *common], env=env),
-             subprocess.Popen([LIB / "controller", *common, "-p", f"controller:mode:={mode}"],
-                              env=env)]
-    plant = subprocess.Popen([LIB / "plant", *common, "-p", f"plant:steps:={steps}",
-                              "-p", "plant:min_subscriptions:=2"], env=env)
-    procs = [plant, *peers, recorder]
-    try:
-        assert plant.wait(timeout=180) == 0
-        for proc in (*peers, recorder):
-            proc.send_signal(signal.SIGINT)
-        assert [proc.wait(timeout=60) for proc in (*peers, recorder)] == [0, 0, 0]
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-
-
 def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]:
     sc = load_arm_scenario(CONFIG / f"{name}.yaml", mode=mode)
     return arm_loop.simulate(dataclasses.replace(sc, run=dataclasses.replace(sc.run,
@@ -73,7 +50,7 @@ def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]
                                             ("vertical_two_link", "baseline")])
 def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     bag = tmp_path / mode
-    run_graph(bag, CONFIG / f"{name}.yaml", ros_env, mode)
+    run_graph(bag, mode, ros_env, STEPS, params=CONFIG / f"{name}.yaml", timeout=180.0)
     ref = reference(name, mode)
     desc = load_description(name)
 

@@ -27,9 +27,10 @@ PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
 STEPS = 300
 
 
-def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS) -> None:
-    """One lockstep run of the four executables; asserts every one exits 0."""
-    common = ["--ros-args", "--params-file", str(PARAMS)]
+def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS,
+              params: Path = PARAMS, timeout: float = 120.0) -> None:
+    """One lockstep run of the four executables (as run.sh); asserts every one exits 0."""
+    common = ["--ros-args", "--params-file", str(params)]
     recorder = subprocess.Popen(
         [LIB / "recorder", "--ros-args", "-p", f"recorder:bag_path:={bag}"], env=env)
     peers = [
@@ -42,7 +43,7 @@ def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS) -> 
          "-p", "plant:min_subscriptions:=2"], env=env)
     procs = [plant, *peers, recorder]
     try:
-        assert plant.wait(timeout=120) == 0
+        assert plant.wait(timeout=timeout) == 0
         for proc in (*peers, recorder):
             proc.send_signal(signal.SIGINT)
         assert [proc.wait(timeout=60) for proc in (*peers, recorder)] == [0, 0, 0]
