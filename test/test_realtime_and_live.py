@@ -25,16 +25,20 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
                                                                          tmp_path):
     bag = tmp_path / "bag"
     recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
-    ocean, controller = launch("ocean"), launch("controller")
-    # A fifth of real time: what four Python processes on two cores keep up with
-    # (benchmarks/realtime.py measures 1 kHz); 5 ms of wall time a step.
+    # The baseline law: what is tested is the plant's hold and brake, and a lagging
+    # controller (a loaded machine) delays the robust term's high gain rho / eps into
+    # chatter that can pass max_joint_speed before the kill.
+    ocean = launch("ocean")
+    controller = launch("controller", "-p", "controller:mode:=baseline")
+    # A tenth of real time, 10 ms of wall time a step: what four Python processes on two
+    # cores keep up with even when loaded (benchmarks/realtime.py measures 1 kHz).
     plant = launch("plant", "-p", "plant:timing:=realtime", "-p", "plant:steps:=600",
-                   "-p", "plant:real_time_factor:=0.2", "-p", "plant:min_subscriptions:=2",
+                   "-p", "plant:real_time_factor:=0.1", "-p", "plant:min_subscriptions:=2",
                    "-p", "plant:command_timeout:=0.05", stderr=subprocess.PIPE, text=True)
     probe.spin_until(lambda: probe.latest_ns >= 200_000_000)
     controller.kill()
     _, log = plant.communicate(timeout=60)
-    assert plant.returncode == EXIT_DONE
+    assert plant.returncode == EXIT_DONE, log
     assert "lateness p50" in log and "late steps" in log
     assert stop_all(ocean, recorder) == [0, 0]
 
