@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_controller import law, nlink
+from uw_arm_controller.law_model import NLinkLaw, PaperLaw
 from uw_arm_sim import convert, topics
 from uw_arm_sim.arm import ArmDescription, model_from_description
 from uw_arm_sim.arm_scenario import ARM_PARAMETER, load_description, nlink_controller
@@ -49,20 +50,20 @@ class ControllerNode(Node):
                 description="an arm of config/arms by name, or an arm file; '': the paper "
                 "case's law", read_only=True)).value
         self.description: ArmDescription | None = None
-        self.params: Any
+        self.law: PaperLaw | NLinkLaw
         if self.arm_name:
             self.description = load_arm(self.arm_name)
-            self.model = model_from_description(self.description)
-            self.structure = nlink.structure(self.model)
-            self.n = self.model.dof
-            self.params = declare_nlink(self, self.description)
-            self.estimates_label = convert.label(self.structure.names)
-            a_hat0 = nlink.parameters(np.zeros(self.n), self.model, self.structure, dry=True)
+            model = model_from_description(self.description)
+            structure = nlink.structure(model)
+            self.n = model.dof
+            self.law = NLinkLaw(model, structure, declare_nlink(self, self.description))
+            self.estimates_label = convert.label(structure.names)
+            a_hat0 = nlink.parameters(np.zeros(self.n), model, structure, dry=True)
         else:
             self.n = 2
-            self.params = declare_dataclass(self, law.ControllerParams)
+            self.law = PaperLaw(declare_dataclass(self, law.ControllerParams))
             self.estimates_label = convert.ESTIMATES_LABEL
-            a_hat0 = np.asarray(self.params.a_hat0, dtype=np.float64)
+            a_hat0 = np.asarray(self.law.params.a_hat0, dtype=np.float64)
         self.joint_names = topics.joint_names(self.n)
         self.effort_label = convert.effort_label(self.n)
         self.dt = declare_dataclass(self, RunParams, exclude=(
@@ -116,13 +117,8 @@ class ControllerNode(Node):
             self.get_logger().error(f"{topics.JOINT_STATES}: dropped message: {err}")
             return
         t = convert.ns_from_stamp(msg.header.stamp) / 1e9
-        if self.description is None:
-            tau, a_next = law.step(self.a_hat, t, q, dq, self.dt, self.params)
-            qd, dqd, _ = law.desired_trajectory(t)
-        else:
-            tau, a_next = nlink.step(self.a_hat, t, q, dq, self.dt, self.model,
-                                     self.structure, self.params)
-            qd, dqd, _ = nlink.desired_trajectory(t, self.params)
+        tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
+        qd, dqd = self.law.desired(t)
         self.pub_effort.publish(
             convert.multiarray_from_vector(tau, self.effort_label, Float64MultiArray))
         self.pub_estimates.publish(
@@ -134,8 +130,13 @@ class ControllerNode(Node):
         self.pub_desired.publish(desired)
         self.a_hat = a_next
 
+    @property
+    def params(self) -> Any:
+        """The law's parameters now (gains, mode, trajectory)."""
+        return self.law.params
+
     def apply_params(self, params: Any) -> None:
-        self.params = params
+        self.law = dataclasses.replace(self.law, params=params)
         self.get_logger().info(f"controller parameters now {params}")
 
     def on_nlink_change(self, params: list[Parameter]) -> SetParametersResult:

@@ -1,0 +1,53 @@
+"""What the controller node calls: the paper case's law, or the n-link law of a described arm.
+
+ROS-free. Both offer the same two calls, so the node converts messages and calls one
+of them without knowing which law it runs (as uw_arm_sim.plant_model does for the
+plant); a live parameter change replaces ``params``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uw_arm_controller import law, nlink
+from uw_arm_sim.arm import ArmModel
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PaperLaw:
+    """The paper case's law (uw_arm_controller.law, MODEL.md 5)."""
+
+    params: law.ControllerParams
+
+    def step(self, a_hat: Array, t: float, q: Array, dq: Array,
+             dt: float) -> tuple[Array, Array]:
+        """(tau_k, a^_{k+1})."""
+        return law.step(a_hat, t, q, dq, dt, self.params)
+
+    def desired(self, t: float) -> tuple[Array, Array]:
+        """(qd, dqd) at t."""
+        qd, dqd, _ = law.desired_trajectory(t)
+        return qd, dqd
+
+
+@dataclass(frozen=True)
+class NLinkLaw:
+    """The n-link law of a described arm (uw_arm_controller.nlink)."""
+
+    model: ArmModel
+    structure: nlink.Structure
+    params: nlink.NLinkControllerParams
+
+    def step(self, a_hat: Array, t: float, q: Array, dq: Array,
+             dt: float) -> tuple[Array, Array]:
+        """(tau_k, theta^_{k+1})."""
+        return nlink.step(a_hat, t, q, dq, dt, self.model, self.structure, self.params)
+
+    def desired(self, t: float) -> tuple[Array, Array]:
+        """(qd, dqd) at t."""
+        qd, dqd, _ = nlink.desired_trajectory(t, self.params)
+        return qd, dqd
