@@ -91,7 +91,9 @@ def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     controller.kill()
     killed_at = probe.latest_ns
     probe.spin_until(lambda: probe.latest_ns >= killed_at + 100_000_000)
-    replacement = launch("controller")
+    # The baseline law: an adaptive one would integrate the large s of the braked arm
+    # into estimates whose torques pass the plant's limit, and the run would keep braking.
+    replacement = launch("controller", "-p", "controller:mode:=baseline")
     _, log = plant.communicate(timeout=120)
     assert plant.returncode == EXIT_DONE, log
     assert "peers back" in log, log
