@@ -150,9 +150,7 @@ def full_parameters(q: ArrayLike, model: ArmModel, dry: bool = False) -> Array:
     weight = np.concatenate((model.mass[:, None], model.mass[:, None] * model.centroid),
                             axis=1) if dry else model.weight
     per_link = np.concatenate((inertia, np.broadcast_to(weight, batch + weight.shape)), axis=-1)
-    b = np.array([wts.sum() / max(unit, 1e-300) for wts, unit in zip(
-        model.drag_weights, [model.drag_unit[model.link_of_point == i].sum()
-                             for i in range(n)], strict=True)])
+    b = np.array([link.drag for link in model.description.links])
     b = np.zeros(batch + (n,)) if dry else b * np.where(model.scale_joint >= 0,
                                                         np.abs(scale), 1.0)
     fric = [x for j in _friction_joints(model) for x in (model.coulomb[j], model.viscous[j])]
