@@ -4,9 +4,11 @@ For each arm of config/arms/: one RK4 step of uw_arm_sim.dynamics (one arm, and 
 of N states in one call), one step of the n-link law (uw_arm_controller.nlink), and the
 hydro points, in microseconds per call (median of REPEATS timings); the baseline in the
 same run is the paper case's plant.step and law.step (uw_arm_sim.plant,
-uw_arm_controller.law) on the same state.
+uw_arm_controller.law) on the same state. Then the whole closed loop as
+``uwarm sweep`` runs it, B runs at once.
 
     .venv/bin/python benchmarks/nlink.py [--repeats 5] [--batch 1,100,1000]
+                                         [--loop-batch 1,16,256] [--loop-steps 200]
 """
 from __future__ import annotations
 
@@ -40,8 +42,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--batch", default="1,100,1000", help="batch sizes N, comma-separated")
+    parser.add_argument("--loop-batch", default="1,16,256",
+                        help="closed-loop batch sizes B, comma-separated")
+    parser.add_argument("--loop-steps", type=int, default=200)
     args = parser.parse_args()
     sizes = [int(v) for v in args.batch.split(",")]
+    args.loop_batch = [int(v) for v in args.loop_batch.split(",")]
     rng = np.random.default_rng(0)
 
     x2, tau2, u2 = np.array([0.3, 0.4, 0.1, -0.2]), np.array([1.0, 0.5]), np.zeros((2, 3))
@@ -85,7 +91,33 @@ def main() -> int:
                         - plant.step(x2, tau2, u2, 1e-3, plant.PAPER_ARM)))
     print(f"\npaper arm: dynamics.step - plant.step = {gap:.1e} (same state and torque)")
     print("st/s: arm-steps per second of dynamics.step on a batch of N states in one call")
+    print()
+    closed_loop_rates(args.loop_batch, args.loop_steps)
     return 0
+
+
+def closed_loop_rates(sizes: list[int], steps: int) -> None:
+    """The whole closed loop (arm_loop.steps: the fluid, the law, RK4) as a sweep runs
+    it: B runs of each arm, differing in K, stepped together."""
+    from uw_arm_sim import arm_loop, sweep
+    from uw_arm_sim.arm_scenario import stack_arm_scenarios
+
+    print(f"closed loop, {steps} steps (uwarm sweep's path), arm-steps/s:")
+    print(f"{'arm':18s}" + "".join(f" {'B=' + str(b):>10s}" for b in sizes))
+    for name in SCENARIOS:
+        base = load_arm_scenario(scenario_path(name))
+        row = f"{name:18s}"
+        for size in sizes:
+            runs = [sweep.arm_scenario_for({"K": 5.0 + i / size}, "adaptive_robust", base, steps)
+                    for i in range(size)]
+            x0 = np.stack([arm_loop.initial_state(sc) for sc in runs])
+            sc = stack_arm_scenarios(runs)
+            start = timeit.default_timer()
+            for _ in arm_loop.steps(sc, x0):
+                pass
+            elapsed = timeit.default_timer() - start
+            row += f" {size * (steps + 1) / elapsed:10,.0f}"
+        print(row)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,6 @@ domain; each test here takes the next one in a block of its own.
 """
 from __future__ import annotations
 
-import itertools
 import os
 import subprocess
 import sys
@@ -25,17 +24,49 @@ from uw_arm_sim.qos import graph_qos
 
 # Fast DDS maps domains 0..232 to ports; the run's ROS_DOMAIN_ID picks a block of 16.
 _BASE = 100 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) % 8) * 16
-_NEXT = itertools.count()
+# A SIGKILLed participant stays matched until its lease ends (Fast DDS: 20 s), so a
+# domain that had processes is handed out again only this long after its test ended.
+LEASE_S = 25.0
+
+
+class DomainPool:
+    """The run's block of domains, each lent to one test at a time, least recently first."""
+
+    def __init__(self, base: int, size: int = 16) -> None:
+        #: free domain -> when it may be lent again (monotonic s)
+        self.free = {d: 0.0 for d in range(base, base + size)}
+        self.had_processes: set[int] = set()
+
+    def take(self) -> int:
+        domain = min(self.free, key=self.free.__getitem__)
+        ready_at = self.free.pop(domain)
+        # Waits only when the last 16 tests that started processes took under LEASE_S.
+        while time.monotonic() < ready_at:
+            time.sleep(max(0.0, min(0.5, ready_at - time.monotonic())))
+        return domain
+
+    def give_back(self, domain: int) -> None:
+        """In-process nodes leave nothing behind; processes may have been SIGKILLed."""
+        killed = domain in self.had_processes
+        self.had_processes.discard(domain)
+        self.free[domain] = time.monotonic() + LEASE_S if killed else 0.0
+
+
+DOMAINS = DomainPool(_BASE)
 
 
 @pytest.fixture
-def domain_id() -> int:
-    return _BASE + next(_NEXT) % 16
+def domain_id():
+    """A domain no other test is using, nor used in the last LEASE_S."""
+    domain = DOMAINS.take()
+    yield domain
+    DOMAINS.give_back(domain)
 
 
 @pytest.fixture
 def ros_env(domain_id: int) -> dict[str, str]:
     """The environment for executables started as processes, on the test's domain."""
+    DOMAINS.had_processes.add(domain_id)
     return {**os.environ, "ROS_DOMAIN_ID": str(domain_id),
             "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 

@@ -13,7 +13,6 @@ import dataclasses
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -232,32 +231,23 @@ def test_uwarm_plot_draws_an_n_link_run(tmp_path, capsys):
 def test_n_link_plant_refuses_inputs_for_another_arm_and_keeps_stepping(context):
     """The plant's checks are for its n joints and P hydro points (here 3 and 15)."""
     from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    from test_bad_input import Harness, points, vector
+    from test_bad_input import points, started_plant, vector
 
     from uw_arm_sim import convert
-    from uw_arm_sim.node import PlantNode
-    from uw_arm_sim.qos import graph_qos
 
-    plant = PlantNode(context=context, parameter_overrides=[
-        Parameter("arm_description", value="three_link"), Parameter("steps", value=10),
-        Parameter("peer_timeout", value=30.0)])
-    h = Harness(context, plant)
+    h = started_plant(context, Parameter("arm_description", value="three_link"))
+    plant = h.node
     try:
-        for topic in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
-            h.publisher(topic, Float64MultiArray)
-        h.listen(topics.JOINT_STATES, JointState)
-        h.stranger.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda _: None,
-                                       graph_qos())
-        h.spin_until(lambda: plant.started and h.outputs)
         assert list(h.outputs[0].name) == ["joint1", "joint2", "joint3"]
         assert plant.points.shape == (15, 3)
         effort = h.publisher(topics.EFFORT_COMMANDS, Float64MultiArray)
         effort.publish(vector([0.5, -0.5]))  # the paper's two joints
         h.spin_until(lambda: h.errors_about(topics.EFFORT_COMMANDS))
         assert "joint1,joint2,joint3" in h.errors_about(topics.EFFORT_COMMANDS)[0]
-        time.sleep(1.1)  # the plant logs one input error a second
+        # Each topic's errors are throttled on their own: however long the period, an
+        # error about another topic is logged.
+        plant.input_error.period_s = 3600.0
         current = h.publisher(topics.OCEAN_CURRENT, Float64MultiArray)
         current.publish(points([[0.5, 0, 0], [0.5, 0, 0]]))
         h.spin_until(lambda: h.errors_about(topics.OCEAN_CURRENT))

@@ -136,10 +136,10 @@ class Harness:
         self.node.destroy_node()
 
 
-@pytest.fixture
-def plant_harness(context):
+def started_plant(context, *overrides: Parameter) -> Harness:
+    """A plant (100 steps, ``overrides`` applied) with its peers' topics, past step 0."""
     plant = PlantNode(context=context, parameter_overrides=[
-        Parameter("steps", value=100), Parameter("peer_timeout", value=30.0)])
+        Parameter("steps", value=100), Parameter("peer_timeout", value=30.0), *overrides])
     h = Harness(context, plant)
     for topic in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
         h.publisher(topic, Float64MultiArray)
@@ -148,6 +148,12 @@ def plant_harness(context):
     h.stranger.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda _: None,
                                    graph_qos())
     h.spin_until(lambda: plant.started and h.outputs)
+    return h
+
+
+@pytest.fixture
+def plant_harness(context):
+    h = started_plant(context)
     yield h
     h.close()
 

@@ -157,13 +157,14 @@ class Graph:
 
 
 @pytest.fixture
-def second_domain_id(domain_id: int) -> int:
-    """Another domain for the same test, from conftest's block (its counter, so unique)."""
-    import conftest  # the fixture module pytest loaded; its counter hands out the block
+def second_domain_id():
+    """Another domain for the same test, from conftest's pool."""
+    import conftest  # the fixture module pytest loaded; its pool lends the block
 
-    other = conftest._BASE + next(conftest._NEXT) % 16
-    assert other != domain_id
-    return other
+    domain = conftest.DOMAINS.take()
+    conftest.DOMAINS.had_processes.add(domain)
+    yield domain
+    conftest.DOMAINS.give_back(domain)
 
 
 def test_two_graphs_on_two_domains_side_by_side_do_not_cross(

@@ -49,3 +49,26 @@ def test_progress_is_rate_limited(monkeypatch, period):
     for k in range(1, 100):
         progress.update(k)
     assert screen.getvalue().count("\r") == 1  # the first update only, none after
+
+
+class Errors:
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def error(self, text: str) -> None:
+        self.lines.append(text)
+
+
+def test_input_errors_are_throttled_per_topic(monkeypatch):
+    now = [100.0]
+    monkeypatch.setattr(runtime.time, "monotonic", lambda: now[0])
+    logger = Errors()
+    errors = runtime.TopicErrors(logger, period_s=1.0)
+    errors("/a", "bad 1")
+    errors("/a", "bad 2")  # within the second: dropped
+    errors("/b", "bad 3")  # another topic: logged
+    now[0] += 0.999
+    errors("/a", "bad 4")
+    now[0] += 0.001
+    errors("/a", "bad 5")  # a second after /a's last error
+    assert logger.lines == ["/a: bad 1", "/b: bad 3", "/a: bad 5"]

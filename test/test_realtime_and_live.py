@@ -34,7 +34,7 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     # cores keep up with even when loaded (benchmarks/realtime.py measures 1 kHz).
     plant = launch("plant", "-p", "plant:timing:=realtime", "-p", "plant:steps:=600",
                    "-p", "plant:real_time_factor:=0.1", "-p", "plant:min_subscriptions:=2",
-                   "-p", "plant:command_timeout:=0.05", stderr=subprocess.PIPE, text=True)
+                   "-p", "plant:command_timeout:=0.1", stderr=subprocess.PIPE, text=True)
     probe.spin_until(lambda: probe.latest_ns >= 200_000_000)
     controller.kill()
     _, log = plant.communicate(timeout=60)
@@ -54,10 +54,17 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
              for e, b in zip(applied, brake, strict=True)]
     assert all(kinds)
     braked = np.flatnonzero(np.all(applied == brake, axis=1) & np.any(brake != 0, axis=1))
-    # From a step after the kill to the end, without a break, every step was braked.
     assert len(commands) < 601  # the controller died before the end
-    assert braked.size > 10 and np.array_equal(braked, np.arange(braked[0], len(applied)))
-    assert run["t"][1 + braked[0]] >= 0.2
+    # The last run of braked steps starts after the kill and lasts to the end. A brake
+    # before it is the same rule meeting a command late on a loaded machine (seen in
+    # CI); the commands that came after it were applied again (``kinds`` above).
+    breaks = np.flatnonzero(np.diff(braked) != 1)
+    last_run = braked[breaks[-1] + 1:] if breaks.size else braked
+    assert last_run.size > 10 and last_run[-1] == len(applied) - 1
+    assert run["t"][1 + last_run[0]] >= 0.2
+    # Before it, the last command was held (command_timeout is ten steps of wall time).
+    held = applied[last_run[0] - 2:last_run[0]]
+    assert tuple(held[-1]) in sent and np.array_equal(held[0], held[-1])
 
 
 def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, probe,

@@ -224,35 +224,37 @@ class NLinkControllerParams:
     q0: tuple[float, ...] = ()  #: rad; () is zeros
 
     def __post_init__(self) -> None:
+        # A field may hold an array with leading batch axes (one value per arm of a batch).
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
-        n = len(self.K)
-        for name in ("K_D", "amplitude") + (("q0",) if self.q0 else ()):
-            if len(getattr(self, name)) != n:
+        n = np.shape(self.K)[-1]
+        for name in ("K_D", "amplitude") + (("q0",) if len(self.q0) else ()):
+            if np.shape(getattr(self, name))[-1:] != (n,):
                 raise ValueError(f"{name} must have {n} entries (one per joint), "
                                  f"got {getattr(self, name)!r}")
-        for name in ("K", "K_D"):
-            if not all(v > 0.0 and np.isfinite(v) for v in getattr(self, name)):
+        for name in ("K", "K_D", "gamma_inertial", "gamma_drag", "gamma_friction", "eps"):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if not np.all((value > 0.0) & np.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("gamma_inertial", "gamma_drag", "gamma_friction", "eps"):
-            if not (getattr(self, name) > 0.0 and np.isfinite(getattr(self, name))):
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if not (self.fluid_speed_bound >= 0.0 and np.isfinite(self.fluid_speed_bound)):
+        v_f = np.asarray(self.fluid_speed_bound, dtype=np.float64)
+        if not np.all((v_f >= 0.0) & np.isfinite(v_f)):
             raise ValueError(f"fluid_speed_bound must be >= 0, got {self.fluid_speed_bound!r}")
 
 
 def gains(st: Structure, p: NLinkControllerParams) -> Array:
     """Gamma's diagonal: one gain per group of parameters."""
     n_fric = len(st.names) - st.n_base - st.n_drag
-    return np.concatenate((np.full(st.n_base, p.gamma_inertial), np.full(st.n_drag, p.gamma_drag),
-                           np.full(n_fric, p.gamma_friction)))
+    groups = [np.asarray(g, dtype=np.float64)[..., None] * np.ones(k) for g, k in (
+        (p.gamma_inertial, st.n_base), (p.gamma_drag, st.n_drag), (p.gamma_friction, n_fric))]
+    batch = np.broadcast_shapes(*(g.shape[:-1] for g in groups))
+    return np.concatenate([np.broadcast_to(g, batch + g.shape[-1:]) for g in groups], axis=-1)
 
 
 def desired_trajectory(t: ArrayLike, p: NLinkControllerParams) -> tuple[Array, Array, Array]:
     """qd, dqd, ddqd at t (s): qd = q0 + A (1 - cos(omega t)), each (..., n)."""
     t = np.asarray(t, dtype=np.float64)[..., None]
     amp = np.asarray(p.amplitude, dtype=np.float64)
-    q0 = np.asarray(p.q0 or (0.0,) * len(p.K), dtype=np.float64)
+    q0 = np.asarray(p.q0 if len(p.q0) else (0.0,) * np.shape(p.K)[-1], dtype=np.float64)
     w = p.omega
     return (q0 + amp * (1.0 - np.cos(w * t)), amp * w * np.sin(w * t),
             amp * w * w * np.cos(w * t))
@@ -269,7 +271,7 @@ def reference(t: ArrayLike, q: Array, dq: Array,
 
 
 def robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
-                 fluid_speed_bound: float) -> Array:
+                 fluid_speed_bound: ArrayLike) -> Array:
     """rho >= ||D_wc||, the drag that the water adds (eq. 25, 28), (...).
 
     Per hydro point p of link i: g_p = max(b^_i, 0) u_p (2 |v_p| V_f + V_f^2), with v_p
@@ -281,7 +283,7 @@ def robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
     x, axis = hp.position, hp.link_axis
     flow = dyn.cross_flow(hp.velocity, axis)
     speed = np.sqrt(np.einsum("...a,...a->...", flow, flow))
-    v_f = fluid_speed_bound
+    v_f = np.asarray(fluid_speed_bound, dtype=np.float64)[..., None]  # per arm of a batch
     g = np.maximum(b_hat[..., model.link_of_point], 0.0) * hp.weight * (2.0 * speed * v_f + v_f**2)
     link = model.link_of_point
     a, p0 = fr.screw[..., :3], fr.origin

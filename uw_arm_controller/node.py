@@ -19,10 +19,9 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -31,11 +30,17 @@ from uw_arm_controller import law, nlink
 from uw_arm_controller.law_model import NLinkLaw, PaperLaw
 from uw_arm_sim import convert, topics
 from uw_arm_sim.arm import ArmDescription, model_from_description
-from uw_arm_sim.arm_scenario import ARM_PARAMETER, load_description, nlink_controller
+from uw_arm_sim.arm_scenario import ARM_PARAMETER, nlink_controller
 from uw_arm_sim.plant_model import description_from_yaml
 from uw_arm_sim.qos import graph_qos, latched_qos, peer_qos
-from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
-from uw_arm_sim.runtime import install_sigterm, spin_until
+from uw_arm_sim.ros_params import (
+    dataclass_names,
+    declare_arm,
+    declare_dataclass,
+    on_valid_change,
+    values_from_node,
+)
+from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until
 from uw_arm_sim.scenario import RunParams
 from uw_ocean_env.ocean import OceanParams
 
@@ -45,14 +50,10 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        self.arm_name = self.declare_parameter(
-            ARM_PARAMETER, "", ParameterDescriptor(
-                description="an arm of config/arms by name, or an arm file; '': the paper "
-                "case's law", read_only=True)).value
-        self.description: ArmDescription | None = None
+        self.input_error = TopicErrors(self.get_logger())
+        self.description = declare_arm(self, "law")
         self.law: PaperLaw | NLinkLaw
-        if self.arm_name:
-            self.description = load_arm(self.arm_name)
+        if self.description is not None:
             model = model_from_description(self.description)
             structure = nlink.structure(model)
             self.n = model.dof
@@ -73,7 +74,9 @@ class ControllerNode(Node):
             on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
                             self.apply_params)
         else:
-            self.add_on_set_parameters_callback(self.on_nlink_change)
+            desc = self.description
+            on_valid_change(self, lambda values: nlink_params(values, desc),
+                            nlink_parameter_names(), self.apply_params)
         #: why this controller does not command the plant (another arm), "" if it does
         self.mismatch = ""
 
@@ -93,7 +96,7 @@ class ControllerNode(Node):
         try:
             plant_arm = description_from_yaml(msg.data)
         except ValueError as err:
-            self.get_logger().error(f"{topics.ARM_DESCRIPTION}: dropped message: {err}")
+            self.input_error(topics.ARM_DESCRIPTION, f"dropped message: {err}")
             return
         if plant_arm == self.description:
             self.mismatch = ""
@@ -108,13 +111,12 @@ class ControllerNode(Node):
 
     def on_joint_states(self, msg: JointState) -> None:
         if self.mismatch:
-            self.get_logger().error(f"{topics.JOINT_STATES}: not answered: {self.mismatch}",
-                                    throttle_duration_sec=1.0)
+            self.input_error(topics.JOINT_STATES, f"not answered: {self.mismatch}")
             return
         try:
             q, dq = joint_arrays(msg, self.joint_names)
         except ValueError as err:
-            self.get_logger().error(f"{topics.JOINT_STATES}: dropped message: {err}")
+            self.input_error(topics.JOINT_STATES, f"dropped message: {err}")
             return
         t = convert.ns_from_stamp(msg.header.stamp) / 1e9
         tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
@@ -138,22 +140,6 @@ class ControllerNode(Node):
     def apply_params(self, params: Any) -> None:
         self.law = dataclasses.replace(self.law, params=params)
         self.get_logger().info(f"controller parameters now {params}")
-
-    def on_nlink_change(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate a change of the n-link law's parameters; refuse a bad one with why."""
-        names = nlink_parameter_names()
-        if not any(p.name in names for p in params):
-            return SetParametersResult(successful=True)
-        assert self.description is not None
-        values = {name: self.get_parameter(name).value for name in names}
-        values.update({p.name: p.value for p in params if p.name in names})
-        try:
-            new = nlink_params(values, self.description)
-        except (ValueError, TypeError) as err:
-            self.get_logger().error(f"refused parameter change: {err}")
-            return SetParametersResult(successful=False, reason=str(err))
-        self.apply_params(new)
-        return SetParametersResult(successful=True)
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
         for pub in (self.pub_effort, self.pub_estimates, self.pub_desired):
@@ -184,16 +170,6 @@ def joint_arrays(msg: JointState, names: tuple[str, ...] = topics.JOINT_NAMES
         raise ValueError(f"absurd state: |q| beyond {MAX_ANGLE:g} rad or |dq| beyond "
                          f"{MAX_SPEED:g} rad/s")
     return q, dq
-
-
-def load_arm(name: str) -> ArmDescription:
-    """The arm ``arm_description`` names; ValueError naming the file and the field."""
-    try:
-        return load_description(name)
-    except FileNotFoundError as err:
-        raise ValueError(f"{ARM_PARAMETER}: {err}") from None
-    except ValueError as err:
-        raise ValueError(f"{ARM_PARAMETER} {name!r}: {err}") from None
 
 
 def nlink_parameter_names() -> list[str]:
@@ -229,8 +205,7 @@ def declare_nlink(node: Node, desc: ArmDescription) -> nlink.NLinkControllerPara
             default = [float(v) for v in default]
         node.declare_parameter(f.name, default, ParameterDescriptor(
             description=f"NLinkControllerParams.{f.name}"))
-    return nlink_params({name: node.get_parameter(name).value
-                         for name in nlink_parameter_names()}, desc)
+    return nlink_params(values_from_node(node, nlink_parameter_names()), desc)
 
 
 def main(args=None) -> int:

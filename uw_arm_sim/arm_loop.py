@@ -26,13 +26,13 @@ class ArmStep:
 
     k: int
     t: float  #: t_k, s
-    x: Array  #: (q_k, dq_k), (2n,)
+    x: Array  #: (q_k, dq_k), (..., 2n)
     theta_hat: Array  #: the estimates used for tau_k
     effort: Array  #: tau_{k-1} (0 at k = 0)
-    tau: Array  #: tau_k, (n,)
-    points: Array  #: the hydro points at q_k, (P, 3)
-    current: Array  #: (P, 3)
-    wave: Array  #: (P, 3)
+    tau: Array  #: tau_k, (..., n)
+    points: Array  #: the hydro points at q_k, (..., P, 3)
+    current: Array  #: (..., P, 3)
+    wave: Array  #: (..., P, 3)
 
 
 def structure(sc: ArmScenario) -> nlink.Structure:
@@ -40,20 +40,29 @@ def structure(sc: ArmScenario) -> nlink.Structure:
     return nlink.structure(sc.model)
 
 
-def steps(sc: ArmScenario) -> Iterator[ArmStep]:
-    """Steps k = 0..N, in order, computed as they are consumed."""
+def initial_state(sc: ArmScenario) -> Array:
+    """x_0 = (q_0, dq_0), (2n,)."""
+    return np.concatenate((np.asarray(sc.run.initial_q, dtype=np.float64),
+                           np.asarray(sc.run.initial_dq, dtype=np.float64)))
+
+
+def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
+    """Steps k = 0..N, in order, computed as they are consumed.
+
+    ``x0`` of shape (B, 2n) runs B copies of the arm at once; the ocean and the
+    controller may then hold one value per copy in any field (``stack_arm_scenarios``).
+    """
     model, ctrl = sc.model, sc.controller
     assert ctrl is not None
     st = structure(sc)
     n, dt = model.dof, sc.run.dt_ns / 1e9
-    x = np.concatenate((np.asarray(sc.run.initial_q, dtype=np.float64),
-                        np.asarray(sc.run.initial_dq, dtype=np.float64)))
-    theta = nlink.parameters(x[:n], model, st, dry=True)
-    effort = np.zeros(n)
-    currents = ocean.CurrentProcess(sc.ocean)
+    x = initial_state(sc) if x0 is None else np.asarray(x0, dtype=np.float64)
+    theta = nlink.parameters(x[..., :n], model, st, dry=True)
+    effort = np.zeros(x.shape[:-1] + (n,))
+    currents = ocean.CurrentProcess(sc.ocean, x.shape[:-1])
     for k in range(sc.run.steps + 1):
         t = (k * sc.run.dt_ns) / 1e9
-        q, dq = x[:n], x[n:]
+        q, dq = x[..., :n], x[..., n:]
         points = dynamics.hydro_points(q, model)
         current = ocean.uniform_current(points, currents.value())
         wave = ocean.wave_velocity(points, t, sc.ocean)

@@ -7,6 +7,7 @@ shipped name (``config/arms/<name>.yaml``) or a path. ROS-free.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,7 @@ import yaml
 
 from uw_arm_controller.nlink import NLinkControllerParams
 from uw_arm_sim.arm import ArmDescription, ArmModel, description_from_dict, model_from_description
-from uw_arm_sim.scenario import CONFIG_DIRS, RunParams, coerce_fields
+from uw_arm_sim.scenario import CONFIG_DIRS, RunParams, coerce_fields, stack_params
 from uw_ocean_env.ocean import OceanParams, fluid_speed_bound
 
 #: The parameter that names a scenario's arm; "" is the paper case's own plant.
@@ -44,6 +45,17 @@ def load_description(name_or_path: str) -> ArmDescription:
         return description_from_dict(data)
     except (ValueError, yaml.YAMLError) as err:
         raise ValueError(f"{path}: {err}") from None
+
+
+def arm_from_parameter(name_or_path: str) -> ArmDescription:
+    """The arm the ``arm_description`` parameter names; ValueError naming the parameter,
+    the file and the field that is wrong (or the shipped arms, for an unknown name)."""
+    try:
+        return load_description(name_or_path)
+    except FileNotFoundError as err:
+        raise ValueError(f"{ARM_PARAMETER}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"{ARM_PARAMETER} {name_or_path!r}: {err}") from None
 
 
 def reach(desc: ArmDescription) -> float:
@@ -102,6 +114,25 @@ class ArmScenario:
     @property
     def model(self) -> ArmModel:
         return _model(self.description)
+
+
+def stack_arm_scenarios(scenarios: Sequence[ArmScenario]) -> ArmScenario:
+    """One scenario that runs B copies of one arm at once: its ocean and controller hold
+    an array (first axis B) in each field that differs (``scenario.stack_params``).
+
+    The copies must share the arm and the run; give ``arm_loop.steps`` x0 of shape
+    (B, 2n) so that the batch is B even where all the parameters are equal.
+    """
+    if not scenarios:
+        raise ValueError("an empty batch")
+    first = scenarios[0]
+    for sc in scenarios[1:]:
+        if sc.description != first.description:
+            raise ValueError("the runs of a batch must share the arm description")
+        if sc.run != first.run:
+            raise ValueError("the runs of a batch must share their run parameters")
+    return dataclasses.replace(first, ocean=stack_params([sc.ocean for sc in scenarios]),
+                               controller=stack_params([sc.controller for sc in scenarios]))
 
 
 _MODELS: dict[ArmDescription, ArmModel] = {}

@@ -32,12 +32,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_sim import convert, plant, topics
-from uw_arm_sim.arm_scenario import ARM_PARAMETER, load_description
 from uw_arm_sim.pacing import Pacer
-from uw_arm_sim.plant_model import DescribedPlant, PaperPlant, PlantModel, description_yaml
+from uw_arm_sim.plant_model import DescribedPlant, PaperPlant, description_yaml
 from uw_arm_sim.qos import graph_qos, latched_qos
-from uw_arm_sim.ros_params import declare_dataclass
-from uw_arm_sim.runtime import Progress, fast_executor, install_sigterm
+from uw_arm_sim.ros_params import declare_arm, declare_dataclass
+from uw_arm_sim.runtime import Progress, TopicErrors, fast_executor, install_sigterm
 from uw_arm_sim.scenario import RunParams
 from uw_arm_sim.supervision import SupervisionParams, safe_torque
 
@@ -56,11 +55,9 @@ class PlantNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("plant", **kwargs)
-        self.arm_name = self.declare_parameter(
-            ARM_PARAMETER, "", ParameterDescriptor(
-                description="an arm of config/arms by name, or an arm file; '': the paper "
-                "case's plant", read_only=True)).value
-        self.model = load_plant_model(self) if self.arm_name else \
+        self.input_error = TopicErrors(self.get_logger())
+        desc = declare_arm(self, "plant")
+        self.model = DescribedPlant(desc) if desc is not None else \
             PaperPlant(declare_dataclass(self, plant.ArmParams))
         self.n = n = self.model.dof
         self.run = declare_run(self, n)
@@ -152,8 +149,9 @@ class PlantNode(Node):
         if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
         self.started = True
-        arm = f"arm {self.arm_name!r} ({self.n} joints, {self.points.shape[0]} hydro points)" \
-            if self.arm_name else "the paper case's arm"
+        desc = self.model.description
+        arm = f"arm {desc.name!r} ({self.n} joints, {self.points.shape[0]} hydro points)" \
+            if desc is not None else "the paper case's arm"
         self.get_logger().info(
             f"peers matched; running {self.run.steps} steps of {self.run.dt} s "
             f"({self.sup.timing}) of {arm}")
@@ -168,16 +166,14 @@ class PlantNode(Node):
         try:
             value = self.checked_input(topic, msg)
         except ValueError as err:
-            self.get_logger().error(f"{topic}: dropped message: {err}",
-                                    throttle_duration_sec=1.0)
+            self.input_error(topic, f"dropped message: {err}")
             return
         if self.input_mode == "queue":
             self.queued[topic].append(value)
             self.step_queued()
             return
         if not self.started:
-            self.get_logger().error(f"{topic}: dropped a message that came before step 0",
-                                    throttle_duration_sec=1.0)
+            self.input_error(topic, "dropped a message that came before step 0")
             return
         step = None  # the controller answers the step it was last sent
         if topic in self.ocean_answers:  # the ocean answers every step, in order
@@ -191,12 +187,10 @@ class PlantNode(Node):
             return
         if step is not None and step != self.k:
             if step > self.k:  # the ocean cannot answer a step not yet published
-                self.get_logger().error(f"{topic}: dropped an answer for step {step} "
-                                        f"at step {self.k}", throttle_duration_sec=1.0)
+                self.input_error(topic, f"dropped an answer for step {step} at step {self.k}")
             return  # an answer to a step taken under the safe action
         if topic in self.inputs:
-            self.get_logger().error(f"{topic}: dropped a second message for step {self.k}",
-                                    throttle_duration_sec=1.0)
+            self.input_error(topic, f"dropped a second message for step {self.k}")
             return
         self.inputs[topic] = value
         if len(self.inputs) == len(INPUTS):
@@ -340,18 +334,6 @@ class PlantNode(Node):
                     self.pub_description):
             if pub is not None:
                 pub.wait_for_all_acked(rclpy.duration.Duration(seconds=self.ack_timeout))
-
-
-def load_plant_model(node: Node) -> PlantModel:
-    """The described arm the node's ``arm_description`` names; ValueError naming the file
-    and the field that is wrong (or the arms that are shipped, for an unknown name)."""
-    name = node.get_parameter(ARM_PARAMETER).value
-    try:
-        return DescribedPlant(load_description(name))
-    except FileNotFoundError as err:
-        raise ValueError(f"{ARM_PARAMETER}: {err}") from None
-    except ValueError as err:
-        raise ValueError(f"{ARM_PARAMETER} {name!r}: {err}") from None
 
 
 def declare_run(node: Node, n: int) -> RunParams:

@@ -14,6 +14,8 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from uw_arm_sim.arm import ArmDescription
+from uw_arm_sim.arm_scenario import ARM_PARAMETER, arm_from_parameter
 from uw_arm_sim.scenario import coerce_fields
 
 T = TypeVar("T")
@@ -39,29 +41,37 @@ def declare_dataclass(node: Node, cls: type[T], exclude: tuple[str, ...] = ()) -
     return dataclass_from_node(node, cls, names)
 
 
+def values_from_node(node: Node, names: list[str],
+                     changed: list[Parameter] | None = None) -> dict[str, Any]:
+    """The node's values of ``names``, with ``changed`` applied."""
+    values = {name: node.get_parameter(name).value for name in names}
+    values.update({p.name: p.value for p in changed or () if p.name in values})
+    return values
+
+
 def dataclass_from_node(node: Node, cls: type[T], names: list[str],
                         changed: list[Parameter] | None = None) -> T:
     """The instance of ``cls`` from the node's parameters, with ``changed`` applied."""
-    values = {name: node.get_parameter(name).value for name in names}
-    for p in changed or ():
-        if p.name in values:
-            values[p.name] = p.value
-    return coerce_fields(cls, values)
+    return coerce_fields(cls, values_from_node(node, names, changed))
 
 
-def on_valid_change(node: Node, cls: type[T], names: list[str],
-                    apply: Callable[[T], None],
+def on_valid_change(node: Node, cls: type[T] | Callable[[dict[str, Any]], T],
+                    names: list[str], apply: Callable[[T], None],
                     check: Callable[[T], None] = lambda _: None) -> None:
-    """Validate each parameter change through ``cls`` (and ``check``); refuse a bad one.
+    """Validate each change of ``names`` through ``cls`` (and ``check``); refuse a bad one.
 
-    The refusal carries the reason, and the node keeps its parameters as they were.
+    ``cls`` is a parameter dataclass, or a function building the parameters from
+    the values by name (raising ValueError or TypeError). The refusal carries the
+    reason, and the node keeps its parameters as they were.
     """
+    build = (lambda values: coerce_fields(cls, values)) if dataclasses.is_dataclass(cls) \
+        else cls
 
     def callback(params: list[Parameter]) -> SetParametersResult:
         if not any(p.name in names for p in params):
             return SetParametersResult(successful=True)
         try:
-            value = dataclass_from_node(node, cls, names, params)
+            value = build(values_from_node(node, names, params))
             check(value)
         except (ValueError, TypeError) as err:
             node.get_logger().error(f"refused parameter change: {err}")
@@ -70,3 +80,15 @@ def on_valid_change(node: Node, cls: type[T], names: list[str],
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(callback)
+
+
+def declare_arm(node: Node, owner: str) -> ArmDescription | None:
+    """Declare the read-only ``arm_description``; the arm it names, None if it is ''.
+
+    ``owner`` says what runs without it (the paper case's plant, or law). ValueError
+    names the parameter, the file and the field that is wrong.
+    """
+    name = node.declare_parameter(ARM_PARAMETER, "", ParameterDescriptor(
+        description=f"an arm of config/arms by name, or an arm file; '': the paper "
+        f"case's {owner}", read_only=True)).value
+    return arm_from_parameter(name) if name else None

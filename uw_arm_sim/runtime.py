@@ -84,3 +84,22 @@ class Progress:
             sys.stderr.write("\n")
             sys.stderr.flush()
             self.shown = False
+
+
+class TopicErrors:
+    """A node's errors about its inputs: at most one a second for each topic.
+
+    rclpy's ``throttle_duration_sec`` throttles a call site, so a flood of bad
+    messages on one topic would hide the first error about another for a second.
+    """
+
+    def __init__(self, logger: Any, period_s: float = 1.0) -> None:
+        self.logger, self.period_s = logger, period_s
+        self.last: dict[str, float] = {}
+
+    def __call__(self, topic: str, text: str) -> None:
+        """Log ``<topic>: <text>`` unless this topic had an error in the last period."""
+        now = time.monotonic()
+        if now - self.last.get(topic, -self.period_s - 1.0) >= self.period_s:
+            self.last[topic] = now
+            self.logger.error(f"{topic}: {text}")

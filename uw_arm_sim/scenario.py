@@ -113,8 +113,16 @@ def node_sections(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def load_scenario(path: Path | str, **controller_overrides: Any) -> Scenario:
-    """The scenario of a parameters file; ``controller_overrides`` as on a command line."""
+    """The scenario of a parameters file; ``controller_overrides`` as on a command line.
+
+    The paper case's plant only: a file whose ``/**`` names an ``arm_description`` is
+    refused (``arm_scenario.load_arm_scenario`` reads it), never run as the paper arm.
+    """
     sections = node_sections(Path(path))
+    arm = sections.get("**", {}).get("arm_description", "")
+    if arm:
+        raise ValueError(f"{path}: names arm_description {arm!r}, a described arm, not the "
+                         "paper case's plant (read it with arm_scenario.load_arm_scenario)")
     plant, ctrl = sections.get("plant", {}), sections.get("controller", {})
     return Scenario(
         ocean=coerce_fields(OceanParams, sections.get("ocean", {})),

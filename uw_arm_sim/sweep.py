@@ -6,8 +6,10 @@ runs every point with each controller mode side by side, and tabulates per run
 the RMS and largest Cartesian tracking error and the final estimates.
 
 Runs of one mode are stacked into batches (``scenario.stack_scenarios``) that the
-core steps in one call per step. The batches go to a scheduler: ``local`` runs
-them one after the other in this process; ``dask`` hands them to
+core steps in one call per step. A described arm's scenario (``arm_description``)
+runs through ``arm_loop`` the same way, the runs of a batch that share the true arm
+stepped together, and reports the arm's own estimates. The batches go to a
+scheduler: ``local`` runs them one after the other in this process; ``dask`` hands them to
 ``dask.distributed`` (a LocalCluster of worker processes). A run's numbers depend
 only on its batch, never on the scheduler, so both give the same table.
 
@@ -45,8 +47,15 @@ from typing import Any, TextIO
 import numpy as np
 import yaml
 
-from uw_arm_controller import law
-from uw_arm_sim import closed_loop, plant
+from uw_arm_controller import law, nlink
+from uw_arm_sim import arm_loop, closed_loop, dynamics, plant
+from uw_arm_sim.arm_scenario import (
+    ArmScenario,
+    arm_name_of,
+    load_arm_scenario,
+    speed_bound,
+    stack_arm_scenarios,
+)
 from uw_arm_sim.scenario import (
     Scenario,
     initial_states,
@@ -58,15 +67,15 @@ from uw_ocean_env import ocean
 
 #: What a sweep can vary: name -> meaning and unit.
 PARAMETERS: dict[str, str] = {
-    "K": "position gain K of both joints, 1/s",
-    "K_D": "damping gain K_D of both joints, N m s/rad",
-    "Gamma_scale": "factor on the adaptation gains Gamma",
+    "K": "position gain K of every joint, 1/s",
+    "K_D": "damping gain K_D of every joint, N m s/rad",
+    "Gamma_scale": "factor on the adaptation gains Gamma (an arm's gamma_*)",
     "current_speed": "current speed |u_c|, m/s",
     "current_direction": "current direction from +x about z, rad",
     "wave_amplitude": "wave amplitude xi_a, m",
     "wave_length": "wave length L_w, m",
-    "added_mass_scale": "factor on the true added mass and inertia (m_ad1, m_ad2, I_ad1, I_ad2)",
-    "drag_scale": "factor on the true drag coefficients (b1, b2)",
+    "added_mass_scale": "factor on the true added mass and inertia of every link",
+    "drag_scale": "factor on the true drag coefficient b of every link",
 }
 
 #: Ranges for a Monte Carlo over everything (the benchmark's batch); the waves stay
@@ -102,15 +111,7 @@ def scenario_for(point: Mapping[str, float], mode: str, base: Scenario | None = 
     """
     _check_names(point)
     base = Scenario() if base is None else base
-    sea, arm, ctrl = base.ocean, base.arm, base.controller
-    sea_changes: dict[str, Any] = {name: float(point[name])
-                                   for name in ("wave_amplitude", "wave_length") if name in point}
-    if "current_speed" in point or "current_direction" in point:
-        cx, cy, cz = (float(c) for c in np.asarray(sea.current))
-        speed = point.get("current_speed", math.hypot(cx, cy))
-        direction = point.get("current_direction", math.atan2(cy, cx))
-        sea_changes["current"] = (speed * math.cos(direction), speed * math.sin(direction), cz)
-    sea = dataclasses.replace(sea, **sea_changes)
+    sea, arm, ctrl = sea_for(point, base.ocean), base.arm, base.controller
     if "added_mass_scale" in point:
         f = point["added_mass_scale"]
         arm = dataclasses.replace(arm, m_ad1=arm.m_ad1 * f, m_ad2=arm.m_ad2 * f,
@@ -129,6 +130,57 @@ def scenario_for(point: Mapping[str, float], mode: str, base: Scenario | None = 
     ctrl = dataclasses.replace(ctrl, mode=mode, fluid_speed_bound=v_f, **gains)
     run = base.run if steps is None else dataclasses.replace(base.run, steps=steps)
     return Scenario(ocean=sea, arm=arm, run=run, controller=ctrl)
+
+
+def sea_for(point: Mapping[str, float], sea: ocean.OceanParams) -> ocean.OceanParams:
+    """The base sea with the point's waves and current (speed and direction) set."""
+    changes: dict[str, Any] = {name: float(point[name])
+                               for name in ("wave_amplitude", "wave_length") if name in point}
+    if "current_speed" in point or "current_direction" in point:
+        cx, cy, cz = (float(c) for c in np.asarray(sea.current))
+        speed = point.get("current_speed", math.hypot(cx, cy))
+        direction = point.get("current_direction", math.atan2(cy, cx))
+        changes["current"] = (speed * math.cos(direction), speed * math.sin(direction), cz)
+    return dataclasses.replace(sea, **changes)
+
+
+def arm_scenario_for(point: Mapping[str, float], mode: str, base: ArmScenario,
+                     steps: int | None = None) -> ArmScenario:
+    """A described arm's scenario with the point's parameters set, as :func:`scenario_for`.
+
+    K and K_D set every joint's gain; Gamma_scale multiplies gamma_inertial,
+    gamma_drag and gamma_friction; added_mass_scale and drag_scale multiply every
+    link's true added mass and inertia, and drag b. The law's regressor and its start
+    theta^(0) (the dry arm) depend on the geometry alone, so the controller keeps
+    its nominal model while the true arm changes.
+    """
+    _check_names(point)
+    assert base.controller is not None
+    sea = sea_for(point, base.ocean)
+    links = base.description.links
+    if "added_mass_scale" in point:
+        f = float(point["added_mass_scale"])
+        def scaled(v: tuple[float, float, float]) -> tuple[float, float, float]:
+            return (f * v[0], f * v[1], f * v[2])
+
+        links = tuple(dataclasses.replace(link, added_mass=scaled(link.added_mass),
+                                          added_inertia=scaled(link.added_inertia))
+                      for link in links)
+    if "drag_scale" in point:
+        f = float(point["drag_scale"])
+        links = tuple(dataclasses.replace(link, drag=f * link.drag) for link in links)
+    desc = dataclasses.replace(base.description, links=links)
+    ctrl = base.controller
+    n = desc.dof
+    gains: dict[str, Any] = {name: (float(point[name]),) * n
+                             for name in ("K", "K_D") if name in point}
+    if "Gamma_scale" in point:
+        gains.update({name: getattr(ctrl, name) * float(point["Gamma_scale"])
+                      for name in ("gamma_inertial", "gamma_drag", "gamma_friction")})
+    ctrl = dataclasses.replace(ctrl, mode=mode, fluid_speed_bound=speed_bound(desc, sea),
+                               **gains)
+    run = base.run if steps is None else dataclasses.replace(base.run, steps=steps)
+    return dataclasses.replace(base, description=desc, ocean=sea, run=run, controller=ctrl)
 
 
 @dataclass(frozen=True)
@@ -228,13 +280,19 @@ class Batch:
 
     mode: str
     runs: tuple[tuple[int, dict[str, float]], ...]
-    base: Scenario
+    base: Scenario | ArmScenario
     steps: int | None
 
 
-def batches(spec: SweepSpec, base: Scenario | None = None) -> list[Batch]:
+def base_scenario(name_or_path: str) -> Scenario | ArmScenario:
+    """The sweep's base: the paper case's scenario, or a described arm's."""
+    path = scenario_path(name_or_path)
+    return load_arm_scenario(path) if arm_name_of(path) else load_scenario(path)
+
+
+def batches(spec: SweepSpec, base: Scenario | ArmScenario | None = None) -> list[Batch]:
     """The sweep cut into batches; run id = point index * len(modes) + mode index."""
-    base = load_scenario(scenario_path(spec.scenario)) if base is None else base
+    base = base_scenario(spec.scenario) if base is None else base
     points = spec.points()
     out = []
     for m, mode in enumerate(spec.modes):
@@ -242,6 +300,11 @@ def batches(spec: SweepSpec, base: Scenario | None = None) -> list[Batch]:
         for start in range(0, len(runs), spec.batch_size):
             out.append(Batch(mode, tuple(runs[start:start + spec.batch_size]), base, spec.steps))
     return out
+
+
+def estimate_names(base: Scenario | ArmScenario) -> tuple[str, ...]:
+    """The estimated parameters a row reports: a1..b2, or the described arm's."""
+    return arm_loop.structure(base).names if isinstance(base, ArmScenario) else ESTIMATES
 
 
 def tracking_metrics(sc: Scenario, x0: np.ndarray) -> dict[str, np.ndarray]:
@@ -268,19 +331,66 @@ def tracking_metrics(sc: Scenario, x0: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+def arm_tracking_metrics(sc: ArmScenario, x0: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`tracking_metrics` for copies of a described arm (arm_loop.steps)."""
+    assert sc.controller is not None
+    model, n = sc.model, sc.description.dof
+    shape = x0.shape[:-1]
+    sum_sq, max_sq = np.zeros(shape), np.zeros(shape)
+    last = None
+    for st in arm_loop.steps(sc, x0):
+        qd = nlink.desired_trajectory(st.t, sc.controller)[0]
+        err = dynamics.end_effector(st.x[..., :n], model) - dynamics.end_effector(qd, model)
+        sq = np.sum(err * err, axis=-1)
+        sum_sq += sq
+        np.maximum(max_sq, sq, out=max_sq)
+        last = st
+    assert last is not None
+    return {
+        "rms_error_m": np.sqrt(sum_sq / (last.k + 1)),
+        "max_error_m": np.sqrt(max_sq),
+        "final_error_m": np.sqrt(sq),
+        "a_hat": last.theta_hat,
+        "actual": nlink.parameters(last.x[..., :n], model, arm_loop.structure(sc)),
+        "x": last.x,
+    }
+
+
+def arm_batch_metrics(scenarios: Sequence[ArmScenario]) -> dict[str, np.ndarray]:
+    """:func:`arm_tracking_metrics` of each scenario, those that share an arm stepped
+    together (a sweep over the true arm's added mass or drag has one arm per value)."""
+    groups: dict[Any, list[int]] = {}
+    for i, sc in enumerate(scenarios):
+        groups.setdefault(sc.description, []).append(i)
+    out: dict[str, np.ndarray] = {}
+    for index in groups.values():
+        group = [scenarios[i] for i in index]
+        x0 = np.stack([arm_loop.initial_state(sc) for sc in group])
+        for key, value in arm_tracking_metrics(stack_arm_scenarios(group), x0).items():
+            if key not in out:
+                out[key] = np.empty((len(scenarios),) + value.shape[1:])
+            out[key][index] = value
+    return out
+
+
 def run_batch(batch: Batch) -> list[dict[str, Any]]:
     """The table rows of one batch (a pure function of the batch: any scheduler)."""
-    scenarios = [scenario_for(point, batch.mode, batch.base, batch.steps)
-                 for _, point in batch.runs]
-    m = tracking_metrics(stack_scenarios(scenarios), initial_states(scenarios))
+    if isinstance(batch.base, ArmScenario):
+        base = batch.base
+        m = arm_batch_metrics([arm_scenario_for(point, batch.mode, base, batch.steps)
+                               for _, point in batch.runs])
+    else:
+        scenarios = [scenario_for(point, batch.mode, batch.base, batch.steps)
+                     for _, point in batch.runs]
+        m = tracking_metrics(stack_scenarios(scenarios), initial_states(scenarios))
+    names = estimate_names(batch.base)
     rows = []
     for i, (run_id, point) in enumerate(batch.runs):
         row: dict[str, Any] = {"run": run_id, "mode": batch.mode, **point}
         for key in ("rms_error_m", "max_error_m", "final_error_m"):
             row[key] = float(m[key][i])
-        row.update({f"a_hat_{n}": float(v) for n, v in zip(ESTIMATES, m["a_hat"][i],
-                                                              strict=True)})
-        row.update({f"actual_{n}": float(v) for n, v in zip(ESTIMATES, m["actual"][i],
+        row.update({f"a_hat_{n}": float(v) for n, v in zip(names, m["a_hat"][i], strict=True)})
+        row.update({f"actual_{n}": float(v) for n, v in zip(names, m["actual"][i],
                                                                strict=True)})
         row["finite"] = bool(np.all(np.isfinite(m["x"][i])) and np.all(np.isfinite(m["a_hat"][i])))
         rows.append(row)
@@ -377,7 +487,7 @@ def run_dask(work: Sequence[Batch], on_done: Callable[[int], None], workers: int
 
 def run_sweep(spec: SweepSpec, scheduler: str = "local", workers: int = 2,
               address: str | None = None, progress: Progress | None = None,
-              base: Scenario | None = None) -> list[dict[str, Any]]:
+              base: Scenario | ArmScenario | None = None) -> list[dict[str, Any]]:
     """Every run of the sweep, ordered by run id."""
     if scheduler not in SCHEDULERS:
         raise ValueError(f"scheduler must be one of {SCHEDULERS}, got {scheduler!r}")
@@ -395,18 +505,19 @@ def run_sweep(spec: SweepSpec, scheduler: str = "local", workers: int = 2,
 # -- outputs -----------------------------------------------------------------------------
 
 
-def columns(spec: SweepSpec) -> list[str]:
+def columns(spec: SweepSpec, estimates: Sequence[str] = ESTIMATES) -> list[str]:
     return (["run", "mode", *spec.names, "rms_error_m", "max_error_m", "final_error_m"]
-            + [f"a_hat_{n}" for n in ESTIMATES] + [f"actual_{n}" for n in ESTIMATES]
+            + [f"a_hat_{n}" for n in estimates] + [f"actual_{n}" for n in estimates]
             + ["finite"])
 
 
-def write_csv(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, path: Path) -> Path:
+def write_csv(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, path: Path,
+              estimates: Sequence[str] = ESTIMATES) -> Path:
     """The table; floats in repr, so that the file round-trips exactly."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
         writer = csv.writer(f)
-        names = columns(spec)
+        names = columns(spec, estimates)
         writer.writerow(names)
         for row in rows:
             writer.writerow([repr(row[n]) if isinstance(row[n], float) else row[n]
@@ -527,14 +638,16 @@ def spec_from_args(args: Any) -> SweepSpec:
 def cmd(args: Any) -> int:
     """``uwarm sweep``: run the spec, write the table and the plots, print a summary."""
     spec = spec_from_args(args)
+    base = base_scenario(spec.scenario)
     total = len(spec.points()) * len(spec.modes)
     scheduler = "dask" if args.dask else args.scheduler
-    print(f"sweep: {total} runs ({len(spec.points())} points x {len(spec.modes)} modes) "
+    arm = f" of arm {base.description.name!r}" if isinstance(base, ArmScenario) else ""
+    print(f"sweep{arm}: {total} runs ({len(spec.points())} points x {len(spec.modes)} modes) "
           f"over {', '.join(spec.names)}; scheduler {scheduler}", file=sys.stderr)
     rows = run_sweep(spec, scheduler=scheduler, workers=args.workers,
-                     progress=Progress(total, "sweep"))
+                     progress=Progress(total, "sweep"), base=base)
     out = Path(args.out)
-    print(f"wrote {write_csv(rows, spec, out / 'sweep.csv')}")
+    print(f"wrote {write_csv(rows, spec, out / 'sweep.csv', estimate_names(base))}")
     if not args.no_plots:
         for path in plot(rows, spec, out):
             print(f"wrote {path}")

@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from uw_arm_sim import convert, topics
 from uw_arm_sim.qos import graph_qos
 from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
-from uw_arm_sim.runtime import install_sigterm, spin_until
+from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until
 from uw_ocean_env import ocean
 
 #: Beyond this a hydro point is absurd, not a point of the arm (m).
@@ -39,6 +39,7 @@ class OceanNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("ocean", **kwargs)
+        self.input_error = TopicErrors(self.get_logger())
         self.params = declare_dataclass(self, ocean.OceanParams)
         ocean.check_unbroken(self.params)
         self.current = ocean.CurrentProcess(self.params)
@@ -69,7 +70,7 @@ class OceanNode(Node):
             if np.max(np.abs(points), initial=0.0) > MAX_DISTANCE:
                 raise ValueError(f"absurd point: beyond {MAX_DISTANCE:g} m from the origin")
         except ValueError as err:
-            self.get_logger().error(f"{topics.HYDRO_POINTS}: dropped message: {err}")
+            self.input_error(topics.HYDRO_POINTS, f"dropped message: {err}")
             return
         self.points.append(points)
         self.answer()
@@ -88,9 +89,8 @@ class OceanNode(Node):
                     self.current.advance((ns - self.last_ns) / 1e9)
                 self.last_ns = ns
             else:
-                self.get_logger().error(f"{topics.CLOCK}: time went back from {self.last_ns} "
-                                        f"to {ns} ns; the current holds its value",
-                                        throttle_duration_sec=1.0)
+                self.input_error(topics.CLOCK, f"time went back from {self.last_ns} to {ns} "
+                                 "ns; the current holds its value")
             self.pub_current.publish(convert.multiarray_from_points(
                 ocean.uniform_current(points, self.current.value()), Float64MultiArray))
             self.pub_wave.publish(convert.multiarray_from_points(
