@@ -84,3 +84,22 @@ def test_initial_state_must_have_one_value_per_joint(tmp_path):
     path.write_text(text)
     with pytest.raises(ValueError, match="initial_q must have 3 entries"):
         load_arm_scenario(path)
+
+
+def test_an_arm_whose_mass_matrix_is_not_positive_definite_is_refused(tmp_path):
+    """The paper's link 2 has its added mass scaled by cos q2: ten times it outweighs the
+    link at q2 = pi. A link with all its mass on its joint's axis moves nothing."""
+    data = arm.description_to_dict(arm.paper_description())
+    link2 = data["links"][1]
+    link2["added_mass"] = [10.0 * v for v in link2["added_mass"]]
+    link2["added_inertia"] = [10.0 * v for v in link2["added_inertia"]]
+    path = write(tmp_path, data)
+    with pytest.raises(ValueError, match=r"arm\.yaml: H\* .* not positive definite .*"
+                                         r"links\[1\] is scaled by cos q_j"):
+        load_description(str(path))
+    point = {"name": "point", "links": [{"name": "l1", "mass": 1.0, "centroid": [0, 0, 0],
+                                         "inertia": [0.0, 0.0, 0.0]}]}
+    with pytest.raises(ValueError, match="not positive definite .* moves no mass"):
+        load_description(str(write(tmp_path, point, "point.yaml")))
+    data["links"][1] = arm.description_to_dict(arm.paper_description())["links"][1]
+    assert load_description(str(write(tmp_path, data, "ok.yaml"))) == arm.paper_description()

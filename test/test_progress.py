@@ -1,4 +1,4 @@
-"""The progress line: rewritten in place on a terminal, silent elsewhere."""
+"""uw_arm_sim.runtime: the progress line, input errors per topic, the shutdown's ack wait."""
 from __future__ import annotations
 
 import io
@@ -72,3 +72,19 @@ def test_input_errors_are_throttled_per_topic(monkeypatch):
     now[0] += 0.001
     errors("/a", "bad 5")  # a second after /a's last error
     assert logger.lines == ["/a: bad 1", "/b: bad 3", "/a: bad 5"]
+
+
+def test_shutdown_waits_for_acks_once_for_all_publishers(monkeypatch):
+    """A dead reader never acknowledges: three publishers share one 5 s budget."""
+    now = [0.0]
+    monkeypatch.setattr(runtime.time, "monotonic", lambda: now[0])
+    given = []
+
+    class Publisher:
+        def wait_for_all_acked(self, timeout) -> bool:
+            given.append(timeout.nanoseconds / 1e9)
+            now[0] += given[-1]  # waits it all out
+            return False
+
+    runtime.wait_for_acks([Publisher(), None, Publisher(), Publisher()], timeout_s=5.0)
+    assert given == [5.0, 0.0, 0.0] and now[0] == 5.0

@@ -40,7 +40,7 @@ from uw_arm_sim.ros_params import (
     on_valid_change,
     values_from_node,
 )
-from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until
+from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
 from uw_arm_sim.scenario import RunParams
 from uw_ocean_env.ocean import OceanParams
 
@@ -142,8 +142,7 @@ class ControllerNode(Node):
         self.get_logger().info(f"controller parameters now {params}")
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
-        for pub in (self.pub_effort, self.pub_estimates, self.pub_desired):
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=timeout))
+        wait_for_acks((self.pub_effort, self.pub_estimates, self.pub_desired), timeout)
 
 
 #: Beyond these a joint state is absurd, not a state of this arm (rad, rad/s).

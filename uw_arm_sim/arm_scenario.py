@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 
 from uw_arm_controller.nlink import NLinkControllerParams
+from uw_arm_sim import dynamics
 from uw_arm_sim.arm import ArmDescription, ArmModel, description_from_dict, model_from_description
 from uw_arm_sim.scenario import CONFIG_DIRS, RunParams, coerce_fields, stack_params
 from uw_ocean_env.ocean import OceanParams, fluid_speed_bound
@@ -38,13 +39,27 @@ def arm_path(name_or_path: str) -> Path:
 
 
 def load_description(name_or_path: str) -> ArmDescription:
-    """The arm description of a YAML file; errors name the file and the field."""
+    """The arm description of a YAML file; errors name the file and the field.
+
+    Refused too: an arm whose H* is not positive definite at some q
+    (``dynamics.indefinite_inertia``), which no integrator could run.
+    """
     path = arm_path(name_or_path)
     try:
-        data = yaml.safe_load(path.read_text())
-        return description_from_dict(data)
+        desc = description_from_dict(yaml.safe_load(path.read_text()))
     except (ValueError, yaml.YAMLError) as err:
         raise ValueError(f"{path}: {err}") from None
+    bad = dynamics.indefinite_inertia(_model(desc))
+    if bad is not None:
+        q, ratio = bad
+        scaled = [f"links[{i}]" for i, link in enumerate(desc.links) if link.scale_joint]
+        hint = f"; the added mass of {', '.join(scaled)} is scaled by cos q_j and must not " \
+            "outweigh the link's rigid mass and inertia" if scaled else \
+            "; a joint that moves no mass or inertia about its axis makes H* singular"
+        raise ValueError(f"{path}: H* (mass matrix with added mass) is not positive definite "
+                         f"at q = {np.round(q, 3).tolist()} rad (smallest eigenvalue "
+                         f"{ratio:.3g} of the largest){hint}")
+    return desc
 
 
 def arm_from_parameter(name_or_path: str) -> ArmDescription:

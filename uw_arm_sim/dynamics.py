@@ -132,6 +132,28 @@ def inertia(q: ArrayLike, model: ArmModel) -> Array:
     return _inertia(fr)
 
 
+def indefinite_inertia(model: ArmModel, samples: int = 256,
+                       seed: int = 0) -> tuple[Array, float] | None:
+    """A q (rad) where H*(q) is not positive definite, with its smallest eigenvalue
+    over its largest; None if H* is positive definite at every q tried.
+
+    Tried: q = 0, each cos-scaled joint at pi (where the added mass it scales counts
+    against the rigid mass) and ``samples`` seeded draws in [-pi, pi]^n. A sample, not
+    a proof: it catches added mass that outweighs a link and joints that move nothing.
+    """
+    n = model.dof
+    q = [np.zeros(n)]
+    for j in sorted({int(j) for j in model.scale_joint if j >= 0}):
+        q.append(np.zeros(n))
+        q[-1][j] = np.pi
+    q_all = np.concatenate((np.stack(q), np.random.default_rng(seed).uniform(
+        -np.pi, np.pi, (samples, n))))
+    eig = np.linalg.eigvalsh(inertia(q_all, model))
+    ratio = eig[:, 0] / np.maximum(eig[:, -1], 1e-300)
+    worst = int(np.argmin(ratio))
+    return (q_all[worst], float(ratio[worst])) if ratio[worst] <= 1e-12 else None
+
+
 def _inertia(fr: Frames) -> Array:
     composite = _rcumsum(fr.inertia, axis=-3)
     n = fr.screw.shape[-2]

@@ -36,7 +36,7 @@ from uw_arm_sim.pacing import Pacer
 from uw_arm_sim.plant_model import DescribedPlant, PaperPlant, description_yaml
 from uw_arm_sim.qos import graph_qos, latched_qos
 from uw_arm_sim.ros_params import declare_arm, declare_dataclass
-from uw_arm_sim.runtime import Progress, TopicErrors, fast_executor, install_sigterm
+from uw_arm_sim.runtime import Progress, TopicErrors, fast_executor, install_sigterm, wait_for_acks
 from uw_arm_sim.scenario import RunParams
 from uw_arm_sim.supervision import SupervisionParams, safe_torque
 
@@ -330,10 +330,8 @@ class PlantNode(Node):
 
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""
-        for pub in (self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
-                    self.pub_description):
-            if pub is not None:
-                pub.wait_for_all_acked(rclpy.duration.Duration(seconds=self.ack_timeout))
+        wait_for_acks((self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
+                       self.pub_description), self.ack_timeout)
 
 
 def declare_run(node: Node, n: int) -> RunParams:

@@ -4,10 +4,11 @@ from __future__ import annotations
 import signal
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -103,3 +104,14 @@ class TopicErrors:
         if now - self.last.get(topic, -self.period_s - 1.0) >= self.period_s:
             self.last[topic] = now
             self.logger.error(f"{topic}: {text}")
+
+
+def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 5.0) -> None:
+    """Hold each publisher's last messages until every reader has them (reliable QoS),
+    ``timeout_s`` for all of them together: a reader that died never acknowledges, and
+    a wait per publisher would add up at shutdown."""
+    deadline = time.monotonic() + timeout_s
+    for pub in publishers:
+        if pub is not None:
+            left = max(0.0, deadline - time.monotonic())
+            pub.wait_for_all_acked(Duration(seconds=left))

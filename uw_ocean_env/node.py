@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from uw_arm_sim import convert, topics
 from uw_arm_sim.qos import graph_qos
 from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
-from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until
+from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
 from uw_ocean_env import ocean
 
 #: Beyond this a hydro point is absurd, not a point of the arm (m).
@@ -97,8 +97,7 @@ class OceanNode(Node):
                 ocean.wave_velocity(points, t, self.params), Float64MultiArray))
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
-        for pub in (self.pub_current, self.pub_wave):
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=timeout))
+        wait_for_acks((self.pub_current, self.pub_wave), timeout)
 
 
 def main(args=None) -> int:
