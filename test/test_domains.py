@@ -130,8 +130,16 @@ class Graph:
         others = [n for n in self.nodes if n != "plant"]
         for node in others:
             self.procs[node].send_signal(signal.SIGINT)
-        return {"plant": plant.returncode,
-                **{node: self.procs[node].wait(timeout=60) for node in others}}
+        status = {"plant": plant.returncode}
+        for node in others:
+            try:  # past runtime.SHUTDOWN_GRACE_S a node prints its stacks and exits 1
+                status[node] = self.procs[node].wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                raise AssertionError(f"{node} still running 60 s after SIGINT\n"
+                                     f"{self.logs_tail(40)}") from None
+        if any(status.values()):
+            print(self.logs_tail(40))  # pytest shows it with the failed assertion
+        return status
 
     def stop(self, grace: float = 15.0) -> list[str]:
         """End whatever still runs: Ctrl-C, then SIGKILL after ``grace`` s; the killed."""

@@ -3,6 +3,11 @@ from __future__ import annotations
 
 import io
 import logging
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -88,3 +93,33 @@ def test_shutdown_waits_for_acks_once_for_all_publishers(monkeypatch):
 
     runtime.wait_for_acks([Publisher(), None, Publisher(), Publisher()], timeout_s=5.0)
     assert given == [5.0, 0.0, 0.0] and now[0] == 5.0
+
+
+HUNG_SHUTDOWN = """
+import threading
+from uw_arm_sim import runtime
+runtime.SHUTDOWN_GRACE_S = 1.0
+runtime.install_sigterm()
+runtime.install_sigterm()  # once is enough: one watchdog
+print(sum(t.name == runtime.WATCHDOG for t in threading.enumerate()), flush=True)
+try:
+    threading.Event().wait()
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    lock = threading.Lock()
+    lock.acquire()
+    lock.acquire()  # a shutdown that never ends
+"""
+
+
+def test_a_node_whose_shutdown_hangs_is_ended_with_its_stacks(tmp_path):
+    """SIGINT starts the grace period; past it, every thread's stack and exit 1."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    proc = subprocess.Popen([sys.executable, "-c", HUNG_SHUTDOWN], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    assert proc.stdout.readline() == "1\n"
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert out == "interrupted\n" and proc.returncode == 1
+    # faulthandler's dump: the main thread where it hung (the script's line 14)
+    assert "most recent call first" in err and 'File "<string>", line 14' in err, err

@@ -1,8 +1,11 @@
 """What every node's main() shares: signals and a spin loop that can end."""
 from __future__ import annotations
 
+import faulthandler
+import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -12,18 +15,38 @@ from rclpy.duration import Duration
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
+#: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
+#: itself); then faulthandler prints every thread's stack and exits with 1, so that a
+#: hang in the middleware ends, and shows where it was.
+SHUTDOWN_GRACE_S = 30.0
+WATCHDOG = "shutdown-watchdog"
+
 
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _watch_for_signal(wakeup: int) -> None:
+    # The C-level handler writes to the wakeup fd even while the main thread is stuck in
+    # C code and cannot run _interrupt; this thread then starts the grace period.
+    os.read(wakeup, 1)
+    faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
+
+
 def install_sigterm() -> None:
-    """SIGINT and SIGTERM end a node as Ctrl-C does, so its finally block still runs.
+    """SIGINT and SIGTERM end a node as Ctrl-C does, so its finally block still runs,
+    within SHUTDOWN_GRACE_S.
 
     SIGINT is set too because a shell starts background jobs with it ignored.
     """
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
+    if not any(t.name == WATCHDOG for t in threading.enumerate()):
+        wakeup, notify = os.pipe()
+        os.set_blocking(notify, False)
+        signal.set_wakeup_fd(notify, warn_on_full_buffer=False)
+        threading.Thread(target=_watch_for_signal, args=(wakeup,), name=WATCHDOG,
+                         daemon=True).start()
 
 
 def spin_until(node: Node, stop: Callable[[], bool] = lambda: False) -> None:
