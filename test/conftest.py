@@ -20,7 +20,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 
 from uw_arm_sim import convert, topics
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.qos import peer_qos
 
 # Fast DDS maps domains 0..232 to ports; the run's ROS_DOMAIN_ID picks a block of 16.
 _BASE = 100 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) % 8) * 16
@@ -113,7 +113,9 @@ class Probe:
     def __init__(self, context) -> None:
         self.node = Node("probe", context=context)
         self.latest_ns = -1
-        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, graph_qos())
+        # Depth 1: the latest time at once, even when matched after the run began
+        # (a deep-history reader that matches late first catches up on the history).
+        self.node.create_subscription(Clock, topics.CLOCK, self.on_clock, peer_qos())
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
 

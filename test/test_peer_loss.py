@@ -103,6 +103,10 @@ def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     assert len(run["t"]) == 3001
     braked = braked_steps(run)
     assert braked.size >= 20  # until the new controller answered 10 steps, and 10 more
+    # The new controller is heard within seconds (its start-up): 300-500 steps of 10 ms
+    # measured. A late reader used to be sent the plant's history first (qos.peer_qos):
+    # some 2,000 steps, 20 s, of brake.
+    assert braked.size < 1200, log
     after = np.arange(braked[-1] + 1, 3001)
     assert after.size > 200, log  # and lockstep control again afterwards
     commanded = run["effort"][after]

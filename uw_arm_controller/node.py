@@ -76,7 +76,7 @@ class ControllerNode(Node):
         else:
             desc = self.description
             on_valid_change(self, lambda values: nlink_params(values, desc),
-                            nlink_parameter_names(), self.apply_params)
+                            dataclass_names(nlink.NLinkControllerParams), self.apply_params)
         #: why this controller does not command the plant (another arm), "" if it does
         self.mismatch = ""
 
@@ -171,10 +171,6 @@ def joint_arrays(msg: JointState, names: tuple[str, ...] = topics.JOINT_NAMES
     return q, dq
 
 
-def nlink_parameter_names() -> list[str]:
-    return [f.name for f in dataclasses.fields(nlink.NLinkControllerParams)]
-
-
 def nlink_params(values: dict[str, Any], desc: ArmDescription) -> nlink.NLinkControllerParams:
     """The n-link law's parameters from ROS parameter values.
 
@@ -204,7 +200,7 @@ def declare_nlink(node: Node, desc: ArmDescription) -> nlink.NLinkControllerPara
             default = [float(v) for v in default]
         node.declare_parameter(f.name, default, ParameterDescriptor(
             description=f"NLinkControllerParams.{f.name}"))
-    return nlink_params(values_from_node(node, nlink_parameter_names()), desc)
+    return nlink_params(values_from_node(node, dataclass_names(nlink.NLinkControllerParams)), desc)
 
 
 def main(args=None) -> int:

@@ -23,17 +23,19 @@ def graph_qos() -> QoSProfile:
 
 
 def peer_qos() -> QoSProfile:
-    """What the controller reads /joint_states with: reliable, volatile, same depth.
+    """What the controller reads /joint_states with: reliable, transient local, depth 1.
 
-    Volatile, so that a controller started in place of a dead one answers the
-    plant's next step, not the whole history (the plant's start waits for it to
-    match, so the first step is never missed).
+    Depth 1, so that a controller started in place of a dead one gets the plant's
+    latest state at once and answers it, not the history. A volatile reader on the
+    plant's deep transient-local writer was first sent the writer's whole history
+    (up to QOS_DEPTH samples) and heard nothing new until it had caught up: about
+    20 s after 1,700 steps, measured. In lockstep one state at most is ever unanswered.
     """
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=topics.QOS_DEPTH,
+        depth=1,
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
 
 

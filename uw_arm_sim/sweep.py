@@ -307,53 +307,47 @@ def estimate_names(base: Scenario | ArmScenario) -> tuple[str, ...]:
     return arm_loop.structure(base).names if isinstance(base, ArmScenario) else ESTIMATES
 
 
-def tracking_metrics(sc: Scenario, x0: np.ndarray) -> dict[str, np.ndarray]:
-    """Run the closed loop; per arm: RMS and max |end effector(q) - end effector(qd)| over
-    steps k = 0..N (m), and the final state, estimates and true parameters."""
-    shape = x0.shape[:-1]
-    sum_sq, max_sq = np.zeros(shape), np.zeros(shape)
+def error_metrics(steps: Iterable[Any], error: Callable[[Any], np.ndarray],
+                  shape: tuple[int, ...]) -> tuple[dict[str, np.ndarray], Any]:
+    """RMS, max and final |error(step)| over the steps, per arm of ``shape`` (m), and the
+    last step."""
+    sum_sq, max_sq, sq = np.zeros(shape), np.zeros(shape), np.zeros(shape)
     last = None
-    for st in closed_loop.steps(sc, x0):
-        qd = law.desired_trajectory(st.t)[0]
-        err = plant.end_effector(st.x[..., :2], sc.arm) - plant.end_effector(qd, sc.arm)
+    for last in steps:
+        err = error(last)
         sq = np.sum(err * err, axis=-1)
         sum_sq += sq
         np.maximum(max_sq, sq, out=max_sq)
-        last = st
     assert last is not None
-    return {
-        "rms_error_m": np.sqrt(sum_sq / (last.k + 1)),
-        "max_error_m": np.sqrt(max_sq),
-        "final_error_m": np.sqrt(sq),
-        "a_hat": last.a_hat,
-        "actual": plant.actual_parameters(last.x[..., :2], sc.arm),
-        "x": last.x,
-    }
+    return {"rms_error_m": np.sqrt(sum_sq / (last.k + 1)), "max_error_m": np.sqrt(max_sq),
+            "final_error_m": np.sqrt(sq)}, last
+
+
+def tracking_metrics(sc: Scenario, x0: np.ndarray) -> dict[str, np.ndarray]:
+    """Run the closed loop; per arm: RMS and max |end effector(q) - end effector(qd)| over
+    steps k = 0..N (m), and the final state, estimates and true parameters."""
+    def error(st: closed_loop.Step) -> np.ndarray:
+        qd = law.desired_trajectory(st.t)[0]
+        return plant.end_effector(st.x[..., :2], sc.arm) - plant.end_effector(qd, sc.arm)
+
+    out, last = error_metrics(closed_loop.steps(sc, x0), error, x0.shape[:-1])
+    return {**out, "a_hat": last.a_hat,
+            "actual": plant.actual_parameters(last.x[..., :2], sc.arm), "x": last.x}
 
 
 def arm_tracking_metrics(sc: ArmScenario, x0: np.ndarray) -> dict[str, np.ndarray]:
     """:func:`tracking_metrics` for copies of a described arm (arm_loop.steps)."""
-    assert sc.controller is not None
-    model, n = sc.model, sc.description.dof
-    shape = x0.shape[:-1]
-    sum_sq, max_sq = np.zeros(shape), np.zeros(shape)
-    last = None
-    for st in arm_loop.steps(sc, x0):
-        qd = nlink.desired_trajectory(st.t, sc.controller)[0]
-        err = dynamics.end_effector(st.x[..., :n], model) - dynamics.end_effector(qd, model)
-        sq = np.sum(err * err, axis=-1)
-        sum_sq += sq
-        np.maximum(max_sq, sq, out=max_sq)
-        last = st
-    assert last is not None
-    return {
-        "rms_error_m": np.sqrt(sum_sq / (last.k + 1)),
-        "max_error_m": np.sqrt(max_sq),
-        "final_error_m": np.sqrt(sq),
-        "a_hat": last.theta_hat,
-        "actual": nlink.parameters(last.x[..., :n], model, arm_loop.structure(sc)),
-        "x": last.x,
-    }
+    ctrl, model, n = sc.controller, sc.model, sc.description.dof
+    assert ctrl is not None
+
+    def error(st: arm_loop.ArmStep) -> np.ndarray:
+        qd = nlink.desired_trajectory(st.t, ctrl)[0]
+        return dynamics.end_effector(st.x[..., :n], model) - dynamics.end_effector(qd, model)
+
+    out, last = error_metrics(arm_loop.steps(sc, x0), error, x0.shape[:-1])
+    return {**out, "a_hat": last.theta_hat,
+            "actual": nlink.parameters(last.x[..., :n], model, arm_loop.structure(sc)),
+            "x": last.x}
 
 
 def arm_batch_metrics(scenarios: Sequence[ArmScenario]) -> dict[str, np.ndarray]:
