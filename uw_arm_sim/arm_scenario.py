@@ -7,6 +7,7 @@ shipped name (``config/arms/<name>.yaml``) or a path. ROS-free.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -150,13 +151,10 @@ def stack_arm_scenarios(scenarios: Sequence[ArmScenario]) -> ArmScenario:
                                controller=stack_params([sc.controller for sc in scenarios]))
 
 
-_MODELS: dict[ArmDescription, ArmModel] = {}
-
-
+@functools.lru_cache(maxsize=64)
 def _model(desc: ArmDescription) -> ArmModel:
-    if desc not in _MODELS:
-        _MODELS[desc] = model_from_description(desc)
-    return _MODELS[desc]
+    # Bounded: a Monte Carlo over the true arm makes one description per draw.
+    return model_from_description(desc)
 
 
 def name_or_arm(desc: ArmDescription) -> str:
