@@ -23,7 +23,7 @@ cd "$(dirname "$0")"
 source scripts/setup_venv.sh
 
 scenario_arg=${1:-paper_case}
-params=$(python -c 'import sys; from uw_arm_sim.scenario import scenario_path
+params=$(python -c 'import sys; from uw_arm_sim.experiment.scenario import scenario_path
 print(scenario_path(sys.argv[1]).resolve())' "$scenario_arg")
 scenario=$(basename "$params" .yaml)
 modes=(adaptive_robust baseline)

@@ -10,9 +10,9 @@ from setuptools import Distribution, find_packages, setup
 PACKAGE = "uw_arm"
 EXECUTABLES = {
     "ocean": "uw_ocean_env.node:main",
-    "plant": "uw_arm_sim.node:main",
+    "plant": "uw_arm_sim.plant.node:main",
     "controller": "uw_arm_controller.node:main",
-    "recorder": "uw_arm_sim.recorder:main",
+    "recorder": "uw_arm_sim.bag.recorder:main",
 }
 LAUNCHERS = [os.path.join("launchers", name) for name in EXECUTABLES]
 

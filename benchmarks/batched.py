@@ -36,8 +36,8 @@ MALLOC_ENV = {"MALLOC_TRIM_THRESHOLD_": str(1 << 30), "MALLOC_TOP_PAD_": str(1 <
 
 
 def batch(n: int, seed: int = 7):  # -> (Scenario, x0)
-    from uw_arm_sim import sweep
-    from uw_arm_sim.scenario import initial_states, stack_scenarios
+    from uw_arm_sim.experiment import sweep
+    from uw_arm_sim.experiment.scenario import initial_states, stack_scenarios
 
     spec = sweep.SweepSpec.monte_carlo(sweep.DEFAULT_RANGES, samples=n, seed=seed)
     scenarios = [sweep.scenario_for(point, "adaptive_robust") for point in spec.points()]
@@ -49,15 +49,15 @@ def worker(n: int, steps: int, chunks: int) -> dict[str, float]:
     parent says go (a line on stdin) after every worker has said it is ready."""
     import dataclasses
 
-    from uw_arm_sim import closed_loop
-    from uw_arm_sim.scenario import RunParams
+    from uw_arm_sim.experiment import closed_loop
+    from uw_arm_sim.model.config import RunParams
 
     sc, x0 = batch(n)
     sc = dataclasses.replace(sc, run=RunParams(steps=steps))
     if n == 1:  # one arm, unbatched: the single-arm path (float arithmetic), as a node runs it
         x0 = x0[0]
     if chunks > 1:
-        from uw_arm_sim.sweep import split_batch
+        from uw_arm_sim.experiment.sweep import split_batch
         parts = split_batch(sc, x0, chunks)
     else:
         parts = [(sc, x0)]
@@ -94,26 +94,27 @@ def breakdown(n: int, env_note: str) -> None:
     import numpy as np
 
     from uw_arm_controller import law
-    from uw_arm_sim import closed_loop, plant
+    from uw_arm_sim.experiment import closed_loop
+    from uw_arm_sim.model import paper_arm
 
     sc, x0 = batch(n)
     rng = np.random.default_rng(1)
     x = x0 + rng.uniform(-0.5, 0.5, x0.shape)
     q, dq = x[:, :2], x[:, 2:]
     a_hat = np.broadcast_to(np.asarray(sc.controller.a_hat0), (n, 5)).copy()
-    points = plant.hydro_points(q, sc.arm)
+    points = paper_arm.hydro_points(q, sc.arm)
     current, wave = closed_loop.fluid_at(points, 0.3, sc.ocean)
     tau, _ = law.step(a_hat, 0.3, q, dq, 1e-3, sc.controller)
     u = current + wave
-    h = plant.inertia(q, sc.arm)
+    h = paper_arm.inertia(q, sc.arm)
     rhs = rng.normal(size=(n, 2, 1))
     number = max(3, 20000 // n)
     parts = {
-        "plant.step (4 derivatives)": lambda: plant.step(x, tau, u, 1e-3, sc.arm),
+        "paper_arm.step (4 derivatives)": lambda: paper_arm.step(x, tau, u, 1e-3, sc.arm),
         "  of which 4 x np.linalg.solve": lambda: [np.linalg.solve(h, rhs) for _ in range(4)],
         "law.step": lambda: law.step(a_hat, 0.3, q, dq, 1e-3, sc.controller),
         "hydro_points + ocean": lambda: closed_loop.fluid_at(
-            plant.hydro_points(q, sc.arm), 0.3, sc.ocean),
+            paper_arm.hydro_points(q, sc.arm), 0.3, sc.ocean),
         "4 x np.cos on (N,)": lambda: [np.cos(q[:, 1]) for _ in range(4)],
     }
     total = None
@@ -123,7 +124,7 @@ def breakdown(n: int, env_note: str) -> None:
         t = statistics.median(timeit.repeat(f, number=number, repeat=7)) / number
         if name.startswith("plant"):
             total = t
-        share = f"  {100 * t / total:5.1f} % of plant.step" if name.startswith("  ") else ""
+        share = f"  {100 * t / total:5.1f} % of paper_arm.step" if name.startswith("  ") else ""
         print(f"  {name:32s} {t * 1e3:8.3f} ms  {t * 1e9 / n:7.1f} ns/arm{share}")
 
 

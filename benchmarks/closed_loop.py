@@ -1,6 +1,6 @@
 """Benchmark: the one-process paper case (3,001 steps, one arm), steps per second.
 
-The core (uw_arm_sim.closed_loop, numpy) against a straightforward pure-Python
+The core (uw_arm_sim.experiment.closed_loop, numpy) against a straightforward pure-Python
 implementation of the same step (math module, lists) written out below. The two
 are first checked to agree to 1e-9 over the whole run, then each is timed in
 alternation, REPEATS times; the medians and their ratio are printed.
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from uw_arm_controller import law  # noqa: E402
 from uw_arm_sim import closed_loop  # noqa: E402
-from uw_arm_sim.scenario import Scenario  # noqa: E402
+from uw_arm_sim.experiment.scenario import Scenario  # noqa: E402
 from uw_ocean_env import ocean  # noqa: E402
 
 # -- the same model in pure Python (MODEL.md 3-6, paper case constants) -----------------

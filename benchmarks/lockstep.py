@@ -10,7 +10,7 @@ Prints:
    (/proc/<pid>/stat), also without the recorder;
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
-   (uw_arm_sim.qos.graph_qos) and with rclpy's default QoS; rounds per second
+   (uw_arm_sim.graph.qos.graph_qos) and with rclpy's default QoS; rounds per second
    of the graph's message pattern with no work (three processes: the "hub"
    sends 4 messages, one peer answers 2 once it has 2, the other 3 once it has
    1); and the ratio of lockstep steps/s to ping-pong round trips/s (issue
@@ -125,8 +125,8 @@ def pingpong_main(role: str, qos_name: str, n: int) -> int:
     from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64MultiArray
 
-    from uw_arm_sim.qos import graph_qos
-    from uw_arm_sim.runtime import fast_executor
+    from uw_arm_sim.graph.qos import graph_qos
+    from uw_arm_sim.graph.runtime import fast_executor
 
     rclpy.init()
     node = Node(f"bench_{role}")
@@ -212,8 +212,8 @@ def shape_main(role: str, n: int) -> int:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from uw_arm_sim.qos import graph_qos
-    from uw_arm_sim.runtime import fast_executor
+    from uw_arm_sim.graph.qos import graph_qos
+    from uw_arm_sim.graph.runtime import fast_executor
 
     rclpy.init()
     node = Node(f"shape_{role}")
@@ -311,15 +311,16 @@ def step_parts() -> dict[str, float]:
     from std_msgs.msg import Float64MultiArray
 
     from uw_arm_controller import law
-    from uw_arm_sim import convert, plant, topics
-    from uw_arm_sim.scenario import load_scenario
+    from uw_arm_sim.experiment.scenario import load_scenario
+    from uw_arm_sim.graph import convert, topics
+    from uw_arm_sim.model import paper_arm
     from uw_ocean_env import ocean
 
     sc = load_scenario(REPO / "config" / "paper_case.yaml")
     x = np.array([0.1, 0.2, 0.3, 0.4])
     tau, u = np.array([1.0, 2.0]), np.full((2, 3), 0.1)
     a_hat = np.asarray(sc.controller.a_hat0, dtype=float)
-    pts = plant.hydro_points(x[:2], sc.arm)
+    pts = paper_arm.hydro_points(x[:2], sc.arm)
 
     def joint_state() -> JointState:
         js = JointState(name=list(topics.JOINT_NAMES))
@@ -331,9 +332,10 @@ def step_parts() -> dict[str, float]:
     fa = convert.multiarray_from_points(pts, Float64MultiArray)
     js_bytes, fa_bytes = serialize_message(js), serialize_message(fa)
     return {
-        "plant: RK4 step": per_call_us(lambda: plant.step(x, tau, u, 0.001, sc.arm)),
+        "plant: RK4 step": per_call_us(lambda: paper_arm.step(x, tau, u, 0.001, sc.arm)),
         "plant: hydro points + actual parameters": per_call_us(
-            lambda: (plant.hydro_points(x[:2], sc.arm), plant.actual_parameters(x[:2], sc.arm))),
+            lambda: (paper_arm.hydro_points(x[:2], sc.arm),
+                     paper_arm.actual_parameters(x[:2], sc.arm))),
         "plant: build its 4 messages": per_call_us(lambda: (
             Clock(clock=convert.stamp_from_ns(5_000_000, Time)), joint_state(),
             convert.multiarray_from_points(pts, Float64MultiArray),
@@ -354,7 +356,7 @@ def step_parts() -> dict[str, float]:
 
 
 PROFILED_PLANT = (
-    "import cProfile, sys; sys.argv[0] = 'plant'; from uw_arm_sim.node import main; "
+    "import cProfile, sys; sys.argv[0] = 'plant'; from uw_arm_sim.plant.node import main; "
     "p = cProfile.Profile(); p.enable(); rc = main(); p.disable(); "
     "p.dump_stats(sys.argv.pop(1)); sys.exit(rc)"
 )
@@ -363,9 +365,9 @@ KINDS = (  # (kind, fragments of "file:line(function)" whose own time it sums), 
     ("end-of-run wait for acks (not per step)", ("wait_for_all_acked",)),
     ("waiting in spin_once (peers' turn; take, deserialize)", ("_rclpy_pybind11.spin_once",)),
     ("publish (serialize + DDS write, C++)", ("_rclpy_pybind11.publish",)),
-    ("math (uw_arm_sim/plant.py, numpy)", ("uw_arm_sim/plant.py", "numpy")),
-    ("messages (rosidl classes, convert.py)", ("_msg/_", "/msg/_", "uw_arm_sim/convert.py")),
-    ("node logic (node.py, supervision, pacing)", ("uw_arm_sim/node.py", "supervision.py",
+    ("math (uw_arm_sim/model/paper_arm.py, numpy)", ("uw_arm_sim/model/paper_arm.py", "numpy")),
+    ("messages (rosidl classes, convert.py)", ("_msg/_", "/msg/_", "uw_arm_sim/graph/convert.py")),
+    ("node logic (node.py, supervision, pacing)", ("uw_arm_sim/plant/node.py", "supervision.py",
                                                    "pacing.py", "runtime.py")),
     ("rclpy Python (publisher, executor glue)", ("rclpy/",)),
 )
@@ -373,7 +375,7 @@ KINDS = (  # (kind, fragments of "file:line(function)" whose own time it sums), 
 
 def plant_profile(tmp: Path, domain: int, steps: int) -> tuple[float, list[tuple[str, float]],
                                                                  list[str]]:
-    prof = tmp / "plant.prof"
+    prof = tmp / "paper_arm.prof"
     run = lockstep_run(tmp, domain, steps, executables={
         "plant": [sys.executable, "-c", PROFILED_PLANT, str(prof)]})
     stats = pstats.Stats(str(prof))

@@ -1,9 +1,9 @@
 """Benchmark: the n-link core per call, for each shipped arm, beside the paper case's own core.
 
-For each arm of config/arms/: one RK4 step of uw_arm_sim.dynamics (one arm, and a batch
+For each arm of config/arms/: one RK4 step of uw_arm_sim.model.dynamics (one arm, and a batch
 of N states in one call), one step of the n-link law (uw_arm_controller.nlink), and the
 hydro points, in microseconds per call (median of REPEATS timings); the baseline in the
-same run is the paper case's plant.step and law.step (uw_arm_sim.plant,
+same run is the paper case's plant.step and law.step (uw_arm_sim.model.paper_arm,
 uw_arm_controller.law) on the same state. Then the whole closed loop as
 ``uwarm sweep`` runs it, B runs at once.
 
@@ -25,8 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from uw_arm_controller import law, nlink  # noqa: E402
 from uw_arm_sim import arm, dynamics, plant  # noqa: E402
-from uw_arm_sim.arm_scenario import load_arm_scenario  # noqa: E402
-from uw_arm_sim.scenario import scenario_path  # noqa: E402
+from uw_arm_sim.experiment.arm_scenario import load_arm_scenario  # noqa: E402
+from uw_arm_sim.experiment.scenario import scenario_path  # noqa: E402
+from uw_arm_sim.model import linear_params
 
 SCENARIOS = ("paper_arm", "vertical_two_link", "three_link")
 
@@ -66,11 +67,11 @@ def main() -> int:
         sc = load_arm_scenario(scenario_path(name))
         model, ctrl = sc.model, sc.controller
         assert ctrl is not None
-        st = nlink.structure(model)
+        st = linear_params.structure(model)
         n = model.dof
         x = np.concatenate((rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)))
         tau, u = rng.uniform(-1, 1, n), np.zeros((model.n_points, 3))
-        theta = nlink.parameters(x[:n], model, st, dry=True)
+        theta = linear_params.parameters(x[:n], model, st, dry=True)
         call = functools.partial
         step_us = per_call_us(call(dynamics.step, x, tau, u, 1e-3, model), args.repeats)
         law_us = per_call_us(call(nlink.step, theta, 0.5, x[:n], x[n:], 1e-3, model, st, ctrl),
@@ -99,8 +100,8 @@ def main() -> int:
 def closed_loop_rates(sizes: list[int], steps: int) -> None:
     """The whole closed loop (arm_loop.steps: the fluid, the law, RK4) as a sweep runs
     it: B runs of each arm, differing in K, stepped together."""
-    from uw_arm_sim import arm_loop, sweep
-    from uw_arm_sim.arm_scenario import stack_arm_scenarios
+    from uw_arm_sim.experiment import arm_loop, sweep
+    from uw_arm_sim.experiment.arm_scenario import stack_arm_scenarios
 
     print(f"closed loop, {steps} steps (uwarm sweep's path), arm-steps/s:")
     print(f"{'arm':18s}" + "".join(f" {'B=' + str(b):>10s}" for b in sizes))

@@ -39,9 +39,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.recorder import message_class
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.bag.recorder import message_class
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
 
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 CLK_TCK = os.sysconf("SC_CLK_TCK")

@@ -1,6 +1,6 @@
 """Benchmark: the per-call cost of the core for ONE arm (what each node pays per step).
 
-plant.step (one RK4 step), law.step (one control step), plant.hydro_points, the
+paper_arm.step (one RK4 step), law.step (one control step), paper_arm.hydro_points, the
 ocean at two points and a whole closed-loop step of the paper case (closed_loop.simulate
 / 3,001), in microseconds per call, for this tree and for a baseline
 revision of the same modules (default: fa0ec23, the core before the batched
@@ -28,18 +28,19 @@ PACKAGES = ("uw_ocean_env", "uw_arm_sim", "uw_arm_controller")
 TIMING = r"""
 import json, sys, timeit
 import numpy as np
-from uw_arm_sim import plant, closed_loop
+from uw_arm_sim.experiment import closed_loop
+from uw_arm_sim.model import paper_arm
 from uw_arm_controller import law
 from uw_ocean_env import ocean
-from uw_arm_sim.scenario import Scenario
+from uw_arm_sim.experiment.scenario import Scenario
 sc = Scenario()
 arm, p, sea = sc.arm, sc.controller, sc.ocean
 x = np.array([0.1, 0.2, 0.3, 0.4]); tau = np.array([1.0, 2.0]); u = np.full((2, 3), 0.1)
-a = np.array(p.a_hat0); pts = plant.hydro_points(x[:2], arm)
+a = np.array(p.a_hat0); pts = paper_arm.hydro_points(x[:2], arm)
 calls = {
-    "plant.step": lambda: plant.step(x, tau, u, 1e-3, arm),
+    "paper_arm.step": lambda: paper_arm.step(x, tau, u, 1e-3, arm),
     "law.step": lambda: law.step(a, 0.5, x[:2], x[2:], 1e-3, p),
-    "plant.hydro_points": lambda: plant.hydro_points(x[:2], arm),
+    "paper_arm.hydro_points": lambda: paper_arm.hydro_points(x[:2], arm),
     "ocean (current + wave)": lambda: (ocean.current_velocity(pts, 0.5, sea),
                                        ocean.wave_velocity(pts, 0.5, sea)),
 }

@@ -19,8 +19,8 @@ from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 
-from uw_arm_sim import convert, topics
-from uw_arm_sim.qos import peer_qos
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import peer_qos
 
 # Fast DDS maps domains 0..232 to ports; the run's ROS_DOMAIN_ID picks a block of 16.
 _BASE = 100 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) % 8) * 16

@@ -2,7 +2,7 @@
 
 The installed executables as processes on the test's domain, as run.sh starts them,
 with a scenario that names an arm (``arm_description`` in its ``/**`` section): the
-recorded run equals the one-process n-link reference (uw_arm_sim.arm_loop) to 1e-12,
+recorded run equals the one-process n-link reference (uw_arm_sim.experiment.arm_loop) to 1e-12,
 every graph topic carries N + 1 messages and /plant/arm_description one, and the
 figures and the table come from the bag alone. A bad arm file stops the plant with
 the file and the field named; a controller for another arm does not command the plant.
@@ -21,10 +21,15 @@ import yaml
 from numpy.testing import assert_allclose, assert_array_equal
 from test_graph_processes import run_graph
 
-from uw_arm_sim import arm_loop, bagio, cli, figures, topics
-from uw_arm_sim.arm_scenario import arm_name_of, load_arm_scenario, load_description
-from uw_arm_sim.plant_model import DescribedPlant, description_from_yaml, description_yaml
-from uw_arm_sim.scenario import node_sections
+from uw_arm_sim import cli
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.experiment import arm_loop, figures
+from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
+from uw_arm_sim.experiment.scenario import node_sections
+from uw_arm_sim.graph import topics
+from uw_arm_sim.model import linear_params
+from uw_arm_sim.model.arm_files import description_from_yaml, description_yaml, load_description
+from uw_arm_sim.plant.model import DescribedPlant
 
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 CONFIG = Path(__file__).resolve().parent.parent / "config"
@@ -153,7 +158,7 @@ def test_arm_scenarios_give_node_and_reference_the_same_law(context, name):
             expected = dataclasses.replace(expected, q0=(0.0,) * sc.description.dof)
         assert node.params == expected
         assert node.description == sc.description
-        assert_array_equal(node.a_hat, arm_loop.nlink.parameters(
+        assert_array_equal(node.a_hat, linear_params.parameters(
             np.zeros(sc.description.dof), sc.model, arm_loop.structure(sc), dry=True))
     finally:
         node.destroy_node()
@@ -167,8 +172,8 @@ def test_description_round_trips_through_its_topic_text(name):
 
 def test_paper_arm_baseline_is_the_paper_baseline():
     """The paper's arm as a description under the dry-model law is the paper's baseline."""
-    from uw_arm_sim.closed_loop import simulate
-    from uw_arm_sim.scenario import load_scenario
+    from uw_arm_sim.experiment.closed_loop import simulate
+    from uw_arm_sim.experiment.scenario import load_scenario
 
     steps = 300
     nl = reference("paper_arm", "baseline", steps)
@@ -182,7 +187,7 @@ def test_uwarm_plot_draws_an_n_link_run(tmp_path, capsys):
     """A bag of a described arm written from the reference: `uwarm plot` reads it."""
     from test_bagio import T
 
-    from uw_arm_sim import convert
+    from uw_arm_sim.graph import convert
 
     name, steps = "three_link", 20
     ref = reference(name, "adaptive_robust", steps)
@@ -234,7 +239,7 @@ def test_n_link_plant_refuses_inputs_for_another_arm_and_keeps_stepping(context)
     from std_msgs.msg import Float64MultiArray
     from test_bad_input import points, started_plant, vector
 
-    from uw_arm_sim import convert
+    from uw_arm_sim.graph import convert
 
     h = started_plant(context, Parameter("arm_description", value="three_link"))
     plant = h.node

@@ -1,4 +1,4 @@
-"""Arm files and arm scenarios (uw_arm_sim/arm_scenario.py): loading, errors, V_f."""
+"""Arm files and arm scenarios (uw_arm_sim/experiment/arm_scenario.py): loading, errors, V_f."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,15 +6,10 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from uw_arm_sim import arm, dynamics
-from uw_arm_sim.arm_scenario import (
-    arm_name_of,
-    highest_point,
-    load_arm_scenario,
-    load_description,
-    speed_bound,
-)
-from uw_arm_sim.scenario import scenario_path
+from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
+from uw_arm_sim.experiment.scenario import scenario_path
+from uw_arm_sim.model import arm, dynamics
+from uw_arm_sim.model.arm_files import highest_point, load_description, speed_bound
 
 ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm")
 

@@ -21,9 +21,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from uw_arm_controller.node import ControllerNode
-from uw_arm_sim import convert, topics
-from uw_arm_sim.node import PlantNode
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.plant.node import PlantNode
 from uw_ocean_env.node import OceanNode
 
 ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,

@@ -20,7 +20,10 @@ from numpy.testing import assert_array_equal
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from ruamel.yaml import YAML
 
-from uw_arm_sim import bagio, cli, convert, figures, topics
+from uw_arm_sim import cli
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.experiment import figures
+from uw_arm_sim.graph import convert, topics
 
 TS = bagio.TYPESTORE
 T = TS.types
@@ -246,7 +249,8 @@ def test_bag_is_closed_properly_when_the_block_raises(tmp_path):
 
 _KILLED_WRITER = """
 import sys, time
-from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import convert, topics
 T = bagio.TYPESTORE.types
 Clock, Time = T["rosgraph_msgs/msg/Clock"], T["builtin_interfaces/msg/Time"]
 bag = bagio.BagWriter(sys.argv[1], flush_period_s=float(sys.argv[2])).open()

@@ -13,15 +13,16 @@ import pytest
 from numpy.testing import assert_allclose
 
 from uw_arm_controller import law
-from uw_arm_sim import closed_loop, plant
-from uw_arm_sim.scenario import (
-    RunParams,
+from uw_arm_sim.experiment import closed_loop
+from uw_arm_sim.experiment.scenario import (
     Scenario,
     batch_shape,
     initial_states,
     stack_params,
     stack_scenarios,
 )
+from uw_arm_sim.model import paper_arm
+from uw_arm_sim.model.config import RunParams
 from uw_ocean_env import ocean
 
 N = 8
@@ -82,27 +83,27 @@ def test_batched_core_functions_equal_single_calls() -> None:
     q, dq = x[:, :2], x[:, 2:]
     tau = rng.uniform(-5.0, 5.0, (N, 2))
     a_hat = rng.uniform(0.0, 3.0, (N, 5))
-    points = plant.hydro_points(q, batch.arm)
+    points = paper_arm.hydro_points(q, batch.arm)
     fluid = (ocean.current_velocity(points, 0.7, batch.ocean)
              + ocean.wave_velocity(points, 0.7, batch.ocean))
     results = {
         "wave": ocean.wave_velocity(points, 0.7, batch.ocean),
         "bound": ocean.fluid_speed_bound(batch.ocean, -5.0),
-        "acc": plant.joint_acceleration(q, dq, tau, fluid, batch.arm),
-        "step": plant.step(x, tau, fluid, 1e-3, batch.arm),
-        "actual": plant.actual_parameters(q, batch.arm),
+        "acc": paper_arm.joint_acceleration(q, dq, tau, fluid, batch.arm),
+        "step": paper_arm.step(x, tau, fluid, 1e-3, batch.arm),
+        "actual": paper_arm.actual_parameters(q, batch.arm),
         "control": np.concatenate(law.control(0.7, q, dq, a_hat, batch.controller), -1),
     }
     for i, sc in enumerate(scenarios):
-        single_points = plant.hydro_points(q[i], sc.arm)
+        single_points = paper_arm.hydro_points(q[i], sc.arm)
         single_fluid = (ocean.current_velocity(single_points, 0.7, sc.ocean)
                         + ocean.wave_velocity(single_points, 0.7, sc.ocean))
         expected = {
             "wave": ocean.wave_velocity(single_points, 0.7, sc.ocean),
             "bound": ocean.fluid_speed_bound(sc.ocean, -5.0),
-            "acc": plant.joint_acceleration(q[i], dq[i], tau[i], single_fluid, sc.arm),
-            "step": plant.step(x[i], tau[i], single_fluid, 1e-3, sc.arm),
-            "actual": plant.actual_parameters(q[i], sc.arm),
+            "acc": paper_arm.joint_acceleration(q[i], dq[i], tau[i], single_fluid, sc.arm),
+            "step": paper_arm.step(x[i], tau[i], single_fluid, 1e-3, sc.arm),
+            "actual": paper_arm.actual_parameters(q[i], sc.arm),
             "control": np.concatenate(law.control(0.7, q[i], dq[i], a_hat[i], sc.controller)),
         }
         assert_allclose(single_points, points[i], rtol=0, atol=1e-12)
@@ -131,7 +132,7 @@ def test_stack_params_keeps_shared_values_and_refuses_mixed_modes() -> None:
 def test_batched_parameters_are_validated_elementwise() -> None:
     """A batch with one non-physical arm is refused, as a single such arm would be."""
     with pytest.raises(ValueError):
-        plant.ArmParams(b1=np.array([1.0, -1.0]))
+        paper_arm.ArmParams(b1=np.array([1.0, -1.0]))
     with pytest.raises(ValueError):
         ocean.OceanParams(wave_length=np.array([10.0, 0.0]))
     with pytest.raises(ValueError):

@@ -18,8 +18,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
 
 pytestmark = pytest.mark.integration
 
@@ -32,9 +33,9 @@ STEPS = 50
 PUBLISHER = """
 import rclpy, rclpy.signals
 from std_msgs.msg import Float64MultiArray
-from uw_arm_sim import convert, topics
-from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.runtime import install_sigterm
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.graph.runtime import install_sigterm
 rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 install_sigterm()
 node = rclpy.create_node("estimates_source")

@@ -9,8 +9,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from uw_arm_controller import law
-from uw_arm_sim import closed_loop, plant
-from uw_arm_sim.scenario import RunParams, Scenario, load_scenario
+from uw_arm_sim.experiment import closed_loop
+from uw_arm_sim.experiment.scenario import Scenario, load_scenario
+from uw_arm_sim.model import paper_arm
+from uw_arm_sim.model.config import RunParams
 from uw_ocean_env import ocean
 
 PAPER_CASE = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
@@ -29,7 +31,7 @@ def paper_runs() -> dict[str, tuple[Scenario, Run]]:
 
 def _cartesian_rms_error(sc: Scenario, out: Run) -> float:
     """RMS over the run of |end effector(q) - end effector(qd)|, m."""
-    err = plant.end_effector(out["q"], sc.arm) - plant.end_effector(out["qd"], sc.arm)
+    err = paper_arm.end_effector(out["q"], sc.arm) - paper_arm.end_effector(out["qd"], sc.arm)
     return float(np.sqrt(np.mean(np.sum(err**2, axis=-1))))
 
 
@@ -83,7 +85,7 @@ def test_effort_is_the_previous_command(paper_runs: dict[str, tuple[Scenario, Ru
 def test_recorded_quantities_are_consistent(paper_runs: dict[str, tuple[Scenario, Run]]) -> None:
     """points are the centroids at q_k; current, wave the ocean there at t_k; qd, actual match."""
     sc, out = paper_runs["adaptive_robust"]
-    assert_allclose(out["points"], plant.hydro_points(out["q"], sc.arm), rtol=0, atol=1e-15)
+    assert_allclose(out["points"], paper_arm.hydro_points(out["q"], sc.arm), rtol=0, atol=1e-15)
     t = out["t"]
     wave = ocean.wave_velocity(out["points"], t, sc.ocean)
     assert_allclose(out["wave"], wave, rtol=0, atol=1e-15)
@@ -93,7 +95,7 @@ def test_recorded_quantities_are_consistent(paper_runs: dict[str, tuple[Scenario
     qd, dqd, _ = law.desired_trajectory(t)
     assert_allclose(out["qd"], qd, rtol=0, atol=1e-15)
     assert_allclose(out["dqd"], dqd, rtol=0, atol=1e-15)
-    assert_allclose(out["actual"], plant.actual_parameters(out["q"], sc.arm), rtol=0, atol=0)
+    assert_allclose(out["actual"], paper_arm.actual_parameters(out["q"], sc.arm), rtol=0, atol=0)
 
 
 def test_simulate_follows_the_step_order_of_model_section_6() -> None:
@@ -107,13 +109,13 @@ def test_simulate_follows_the_step_order_of_model_section_6() -> None:
         t = k * dt
         assert_allclose(x, np.concatenate((out["q"][k], out["dq"][k])), rtol=0, atol=1e-12)
         assert_allclose(a_hat, out["a_hat"][k], rtol=0, atol=1e-12)
-        points = plant.centroids(x[:2], sc.arm)
+        points = paper_arm.centroids(x[:2], sc.arm)
         fluid = (ocean.current_velocity(points, t, sc.ocean)
                  + ocean.wave_velocity(points, t, sc.ocean))
         tau, da = law.control(t, x[:2], x[2:], a_hat, sc.controller)
         assert_allclose(tau, out["tau"][k], rtol=0, atol=1e-12)
         a_hat = a_hat + dt * da
-        x = plant.step(x, tau, fluid, dt, sc.arm)
+        x = paper_arm.step(x, tau, fluid, dt, sc.arm)
 
 
 def test_batched_simulate_equals_single_runs() -> None:

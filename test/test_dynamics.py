@@ -1,10 +1,10 @@
-"""Invariants of the n-link undersea arm (uw_arm_sim.arm, uw_arm_sim.dynamics; issue 4).
+"""Invariants of the n-link undersea arm (uw_arm_sim.model.arm and .dynamics; issue 4).
 
 With the fluid on (added mass, buoyancy, drag, friction; lumped and strip; the paper
 case and random 3-D arms): H* symmetric positive definite, C* the Christoffel
 factorization of H* (checked by finite differences of H*), G* the gradient of U,
 energy conserved by RK4 without drag, friction and torque, and never rising with them;
-the paper case equal to uw_arm_sim.plant; added mass ten times the dry mass stable
+the paper case equal to uw_arm_sim.model.paper_arm; added mass ten times the dry mass stable
 (and why: the same added mass applied as a force from the last acceleration is not);
 strip theory; parsing of descriptions.
 
@@ -24,7 +24,7 @@ import yaml
 from numpy.testing import assert_allclose
 from scipy.integrate import quad_vec
 
-from uw_arm_sim import arm, dynamics, plant
+from uw_arm_sim.model import arm, dynamics, paper_arm
 
 DT = 1e-3
 FD = 1e-3  #: step of the fourth-order central difference
@@ -320,7 +320,7 @@ def test_energy_never_rises_with_drag_and_friction() -> None:
     assert np.all(energy[-1] < 0.5 * energy[0])  # it is not conserved: it is dissipated
 
 
-# -- the paper case as a description equals uw_arm_sim.plant -------------------------------
+# -- the paper case as a description equals uw_arm_sim.model.paper_arm --------------------
 
 
 @pytest.mark.parametrize("configuration_dependent", [True, False])
@@ -329,7 +329,7 @@ def test_paper_description_equals_plant(configuration_dependent: bool) -> None:
     1e-12; gravity is zero (vertical axes)."""
     model = arm.model_from_description(
         arm.paper_description(configuration_dependent=configuration_dependent))
-    params = plant.ArmParams(configuration_dependent=configuration_dependent)
+    params = paper_arm.ArmParams(configuration_dependent=configuration_dependent)
     rng = np.random.default_rng(10)
     count = 200
     q = rng.uniform(-math.pi, math.pi, (count, 2))
@@ -338,16 +338,16 @@ def test_paper_description_equals_plant(configuration_dependent: bool) -> None:
     u[..., 2] = 0.0
     x = np.concatenate((q, dq), axis=1)
     pairs = [
-        (dynamics.inertia(q, model), plant.inertia(q, params)),
-        (dynamics.coriolis(q, dq, model), plant.coriolis(q, dq, params)),
-        (dynamics.drag(q, dq, u, model), plant.drag(q, dq, u, params)),
+        (dynamics.inertia(q, model), paper_arm.inertia(q, params)),
+        (dynamics.coriolis(q, dq, model), paper_arm.coriolis(q, dq, params)),
+        (dynamics.drag(q, dq, u, model), paper_arm.drag(q, dq, u, params)),
         (dynamics.joint_acceleration(q, dq, tau, u, model),
-         plant.joint_acceleration(q, dq, tau, u, params)),
-        (dynamics.step(x, tau, u, DT, model), plant.step(x, tau, u, DT, params)),
-        (dynamics.kinetic_energy(q, dq, model), plant.kinetic_energy(q, dq, params)),
-        (dynamics.hydro_points(q, model), plant.hydro_points(q, params)),
-        (dynamics.centroids(q, model), plant.centroids(q, params)),
-        (dynamics.end_effector(q, model), plant.end_effector(q, params)),
+         paper_arm.joint_acceleration(q, dq, tau, u, params)),
+        (dynamics.step(x, tau, u, DT, model), paper_arm.step(x, tau, u, DT, params)),
+        (dynamics.kinetic_energy(q, dq, model), paper_arm.kinetic_energy(q, dq, params)),
+        (dynamics.hydro_points(q, model), paper_arm.hydro_points(q, params)),
+        (dynamics.centroids(q, model), paper_arm.centroids(q, params)),
+        (dynamics.end_effector(q, model), paper_arm.end_effector(q, params)),
         (dynamics.gravity(q, model), np.zeros((count, 2))),
     ]
     for i, (ours, theirs) in enumerate(pairs):
@@ -358,16 +358,16 @@ def test_paper_description_equals_plant(configuration_dependent: bool) -> None:
     for k in range(100):
         tau_k = np.array([20.0 * math.sin(3e-3 * k), -8.0 * math.cos(5e-3 * k)])
         xa = dynamics.step(xa, tau_k, current, DT, model)
-        xb = plant.step(xb, tau_k, current, DT, params)
+        xb = paper_arm.step(xb, tau_k, current, DT, params)
     assert_allclose(xa, xb, rtol=0, atol=1e-12)
 
 
 def test_vertical_flow_changes_only_the_3d_model() -> None:
     """The 3-D cross-flow includes the water's z velocity, the paper's in-plane normal does
-    not: with u_z != 0 plant.drag is unchanged, and dynamics.drag is
+    not: with u_z != 0 paper_arm.drag is unchanged, and dynamics.drag is
     sum J_in^T b v_n sqrt(v_n^2 + u_z^2), v_n = n . (dp - u)."""
     model = arm.model_from_description(arm.paper_description())
-    params = plant.ArmParams()
+    params = paper_arm.ArmParams()
     rng = np.random.default_rng(11)
     q = rng.uniform(-math.pi, math.pi, (200, 2))
     dq = rng.uniform(-2.0, 2.0, (200, 2))
@@ -375,14 +375,14 @@ def test_vertical_flow_changes_only_the_3d_model() -> None:
     flat[..., 2] = 0.0
     lifted = flat.copy()
     lifted[..., 2] = rng.uniform(0.2, 1.0, (200, 2)) * rng.choice([-1.0, 1.0], (200, 2))
-    assert_allclose(plant.drag(q, dq, lifted, params), plant.drag(q, dq, flat, params),
+    assert_allclose(paper_arm.drag(q, dq, lifted, params), paper_arm.drag(q, dq, flat, params),
                     rtol=0, atol=0)
     d_flat, d_lifted = dynamics.drag(q, dq, flat, model), dynamics.drag(q, dq, lifted, model)
     assert np.abs(d_lifted - d_flat).max(axis=-1).min() > 1e-5  # every sample changed
-    jn = plant.normal_jacobian(q, params)
+    jn = paper_arm.normal_jacobian(q, params)
     v_n = (np.einsum("kij,kj->ki", jn, dq)
-           - np.einsum("kia,kia->ki", plant.link_normals(q), lifted))
-    b = plant.actual_parameters(q, params)[:, 3:]
+           - np.einsum("kia,kia->ki", paper_arm.link_normals(q), lifted))
+    b = paper_arm.actual_parameters(q, params)[:, 3:]
     expected = np.einsum("kij,ki->kj", jn, b * v_n * np.hypot(v_n, lifted[..., 2]))
     assert_allclose(d_lifted, expected, rtol=0, atol=1e-12)
 
@@ -690,11 +690,11 @@ def test_drag_split_bounded(name: str) -> None:
 def test_paper_bound_is_model_md() -> None:
     """For the paper arm the n-link rho is MODEL.md 5's: (Lc1 g1 + |L1 c2 + Lc2| g2, Lc2 g2)
     with g_i = b_i (2 |v_i| V_f + V_f^2), v_i the normal speed of centroid i."""
-    model, params = _model("paper"), plant.ArmParams()
+    model, params = _model("paper"), paper_arm.ArmParams()
     for q, dq in _states(21, 2, count=20, speed=2.0):
         v_f = 0.6
-        jn = plant.normal_jacobian(q, params)
-        b = plant.actual_parameters(q, params)[3:]
+        jn = paper_arm.normal_jacobian(q, params)
+        b = paper_arm.actual_parameters(q, params)[3:]
         g = b * (2.0 * np.abs(jn @ dq) * v_f + v_f**2)
         expected = np.array([params.Lc1 * g[0] + abs(jn[1, 0]) * g[1], params.Lc2 * g[1]])
         assert_allclose(_rho(dynamics.frames(q, model), dq, model, v_f), expected,

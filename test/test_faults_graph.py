@@ -27,8 +27,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from test_domains import Graph, assert_bag_is_reference, reference, topic_counts
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
 
 pytestmark = pytest.mark.integration
 
@@ -159,7 +160,7 @@ def test_recorder_waits_for_repairs_while_publishers_remain(tmp_path, context):
     """Quiet ends the drain at once only when the publishers are gone (they may yet resend)."""
     from rclpy.parameter import Parameter
 
-    from uw_arm_sim.recorder import Recorder
+    from uw_arm_sim.bag.recorder import Recorder
 
     recorder = Recorder(context=context, parameter_overrides=[
         Parameter("bag_path", value=str(tmp_path / "bag")),

@@ -16,9 +16,10 @@ import pytest
 from mcap.reader import make_reader
 from numpy.testing import assert_allclose, assert_array_equal
 
-from uw_arm_sim import bagio, topics
-from uw_arm_sim.closed_loop import simulate
-from uw_arm_sim.scenario import load_scenario
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.experiment.closed_loop import simulate
+from uw_arm_sim.experiment.scenario import load_scenario
+from uw_arm_sim.graph import topics
 
 pytestmark = pytest.mark.integration
 

@@ -18,9 +18,9 @@ LIB = PREFIX / "lib" / "uw_arm"
 
 LAUNCHERS = {
     "ocean": "uw_ocean_env.node",
-    "plant": "uw_arm_sim.node",
+    "plant": "uw_arm_sim.plant.node",
     "controller": "uw_arm_controller.node",
-    "recorder": "uw_arm_sim.recorder",
+    "recorder": "uw_arm_sim.bag.recorder",
 }
 
 EXEC_DEPENDS = {

@@ -8,14 +8,17 @@ import pytest
 from numpy.testing import assert_allclose
 
 from uw_arm_controller import law
-from uw_arm_sim import closed_loop, plant
-from uw_arm_sim.scenario import RunParams, Scenario
+from uw_arm_sim.experiment import closed_loop
+from uw_arm_sim.experiment.scenario import Scenario
+from uw_arm_sim.model import paper_arm
+from uw_arm_sim.model.config import RunParams
 from uw_ocean_env import ocean
 
 PAPER = law.ControllerParams()
-OTHER_ARM = plant.ArmParams(L1=0.6, L2=0.5, Lc1=0.3, Lc2=0.22)
+OTHER_ARM = paper_arm.ArmParams(L1=0.6, L2=0.5, Lc1=0.3, Lc2=0.22)
 OTHER = law.ControllerParams(L1=0.6, Lc1=0.3, Lc2=0.22)
-GEOMETRIES = pytest.mark.parametrize(("arm", "p"), [(plant.PAPER_ARM, PAPER), (OTHER_ARM, OTHER)],
+GEOMETRIES = pytest.mark.parametrize(("arm", "p"),
+                                     [(paper_arm.PAPER_ARM, PAPER), (OTHER_ARM, OTHER)],
                                      ids=["paper", "other"])
 
 
@@ -26,7 +29,7 @@ def _random_inputs(rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
 
 
 @GEOMETRIES
-def test_regressor_times_parameters_is_the_model(arm: plant.ArmParams,
+def test_regressor_times_parameters_is_the_model(arm: paper_arm.ArmParams,
                                                  p: law.ControllerParams) -> None:
     """W a = H(a, q) u_r'' + C(a, q, dq) u_r' + D(b, q, dq) for constant parameters a (eq. 22)."""
     rng = np.random.default_rng(100)
@@ -35,10 +38,10 @@ def test_regressor_times_parameters_is_the_model(arm: plant.ArmParams,
     a = rng.uniform(0.05, 3.0, (n, 5))
     w = law.regressor(q, dq, du, ddu, p)
     assert w.shape == (n, 2, 5)
-    expected = (np.einsum("kij,kj->ki", plant.inertia_from_parameters(a, q), ddu)
+    expected = (np.einsum("kij,kj->ki", paper_arm.inertia_from_parameters(a, q), ddu)
                 + np.einsum("kij,kj->ki",
-                            plant.coriolis_from_parameters(a, np.zeros((n, 3)), q, dq), du)
-                + plant.drag_from_parameters(a[:, 3:], q, dq, np.zeros((n, 2, 3)), arm))
+                            paper_arm.coriolis_from_parameters(a, np.zeros((n, 3)), q, dq), du)
+                + paper_arm.drag_from_parameters(a[:, 3:], q, dq, np.zeros((n, 2, 3)), arm))
     # Terms reach 54 N m; measured difference 2.1e-14 (a handful of float operations).
     # C with dq in place of u_r', or h12 = a2 + 2 a3 cos q2, misses by O(1).
     assert_allclose(np.einsum("kij,kj->ki", w, a), expected, rtol=0, atol=1e-12)
@@ -47,7 +50,7 @@ def test_regressor_times_parameters_is_the_model(arm: plant.ArmParams,
 def test_nominal_estimates() -> None:
     """a^(0) is the dry nominal model: (2.189, 0.267, 0.5, 0, 0), exactly as printed."""
     expected = (2.189, 0.267, 0.5, 0.0, 0.0)
-    assert_allclose(law.nominal_estimates(plant.PAPER_ARM), expected, rtol=0, atol=1e-12)
+    assert_allclose(law.nominal_estimates(paper_arm.PAPER_ARM), expected, rtol=0, atol=1e-12)
     assert_allclose(PAPER.a_hat0, expected, rtol=0, atol=1e-12)
 
 
@@ -175,13 +178,13 @@ def test_rho_bounds_the_fluid_drag() -> None:
     """With b^ = b, ||D(q, dq, u) - D(q, dq, 0)|| <= rho whenever each |u_i| <= V_f."""
     rng = np.random.default_rng(106)
     n = 2000
-    arm = plant.ArmParams(configuration_dependent=False)  # b2 constant, as the estimate
+    arm = paper_arm.ArmParams(configuration_dependent=False)  # b2 constant, as the estimate
     q, dq = rng.uniform(-math.pi, math.pi, (n, 2)), rng.uniform(-2.0, 2.0, (n, 2))
     dq[: n // 4] = 0.0  # at rest the fluid's drag is b u^2: needs the V_f^2 term
     direction = rng.normal(size=(n, 2, 3))
     direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
     fluid = direction * PAPER.fluid_speed_bound * rng.uniform(0.0, 1.0, (n, 2, 1)) ** 0.3
-    d_wc = plant.drag(q, dq, fluid, arm) - plant.drag(q, dq, np.zeros((n, 2, 3)), arm)
+    d_wc = paper_arm.drag(q, dq, fluid, arm) - paper_arm.drag(q, dq, np.zeros((n, 2, 3)), arm)
     rho = _rho(q, dq, np.tile([arm.b1, arm.b2], (n, 1)), PAPER)
     ratio = np.linalg.norm(d_wc, axis=-1) / rho
     assert np.max(ratio) <= 1.0 + 1e-12
@@ -227,14 +230,14 @@ def test_lyapunov_function_decreases_in_still_water() -> None:
     """
     sc = Scenario(
         ocean=ocean.OceanParams(current=(0.0, 0.0, 0.0), wave_amplitude=0.0),
-        arm=plant.ArmParams(configuration_dependent=False),
+        arm=paper_arm.ArmParams(configuration_dependent=False),
         run=RunParams(steps=3000),
         controller=law.ControllerParams(mode="adaptive"),
     )
     out = closed_loop.simulate(sc)
     _, _, s = law.reference_velocities(out["t"], out["q"], out["dq"], sc.controller)
     a_err = out["a_hat"] - out["actual"]
-    h = plant.inertia(out["q"], sc.arm)
+    h = paper_arm.inertia(out["q"], sc.arm)
     v = (0.5 * np.einsum("ki,kij,kj->k", s, h, s)
          + 0.5 * np.sum(a_err**2 / np.asarray(sc.controller.Gamma), -1))
     dissipated = sc.run.dt * np.einsum("ki,i,ki->k", s, np.asarray(sc.controller.K_D), s)

@@ -29,7 +29,7 @@ from collections.abc import Iterator
 import pytest
 from test_domains import Graph, assert_bag_is_reference, reference, topic_counts
 
-from uw_arm_sim import topics
+from uw_arm_sim.graph import topics
 
 pytestmark = pytest.mark.integration
 

@@ -9,8 +9,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from uw_arm_controller import nlink
-from uw_arm_sim import arm, dynamics
-from uw_arm_sim.arm_scenario import load_arm_scenario, load_description
+from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
+from uw_arm_sim.model import arm, dynamics, linear_params
+from uw_arm_sim.model.arm_files import load_description
 
 SHIPPED = ("paper", "vertical_two_link", "three_link")
 
@@ -67,24 +68,24 @@ def test_regressor_times_parameters_is_the_dynamics(name, model):
     rng = np.random.default_rng(7)
     q, dq, du, ddu = (rng.uniform(-2.0, 2.0, (16, model.dof)) for _ in range(4))
     expected = right_hand_side(q, dq, du, ddu, model)
-    full = np.einsum("...ij,...j->...i", nlink.full_regressor(q, dq, du, ddu, model),
-                     nlink.full_parameters(q, model))
+    full = np.einsum("...ij,...j->...i", linear_params.full_regressor(q, dq, du, ddu, model),
+                     linear_params.full_parameters(q, model))
     assert_allclose(full, expected, rtol=0, atol=1e-11)
-    st = nlink.structure(model)
-    base = np.einsum("...ij,...j->...i", nlink.regressor(q, dq, du, ddu, model, st),
-                     nlink.parameters(q, model, st))
+    st = linear_params.structure(model)
+    base = np.einsum("...ij,...j->...i", linear_params.regressor(q, dq, du, ddu, model, st),
+                     linear_params.parameters(q, model, st))
     assert_allclose(base, expected, rtol=0, atol=1e-11)
 
 
 @pytest.mark.parametrize("name,model", models(), ids=lambda v: v if isinstance(v, str) else "")
 def test_base_parameters_are_identifiable_and_do_not_depend_on_the_samples(name, model):
     """The base regressor has full column rank; another seed finds the same parameters."""
-    st = nlink.structure(model)
+    st = linear_params.structure(model)
     rng = np.random.default_rng(11)
     q, dq, du, ddu = (rng.uniform(-3.0, 3.0, (60, model.dof)) for _ in range(4))
-    y = nlink.regressor(q, dq, du, ddu, model, st).reshape(-1, len(st.names))
+    y = linear_params.regressor(q, dq, du, ddu, model, st).reshape(-1, len(st.names))
     assert np.linalg.matrix_rank(y) == len(st.names)
-    assert nlink.structure(model, seed=5).names == st.names
+    assert linear_params.structure(model, seed=5).names == st.names
     # the dry initial estimates differ from the truth only where the water acts
     assert len(st.names) == st.n_base + st.n_drag + 2 * len(st.friction_joints)
 
@@ -92,17 +93,17 @@ def test_base_parameters_are_identifiable_and_do_not_depend_on_the_samples(name,
 def test_paper_arm_base_parameters_hold_the_papers_a1_a2_a3():
     """For the paper's arm (constant parameters) a1, a2, a3 of MODEL.md 5 are functions of the
     base parameters: H computed from them equals (33) with the true a."""
-    from uw_arm_sim import plant
+    from uw_arm_sim.model import paper_arm
 
     model = arm.model_from_description(arm.paper_description(configuration_dependent=False))
-    st = nlink.structure(model)
+    st = linear_params.structure(model)
     assert st.n_base == 6 and st.n_drag == 2 and not st.friction_joints
-    theta = nlink.parameters(np.zeros(2), model, st)
+    theta = linear_params.parameters(np.zeros(2), model, st)
     assert_allclose(theta[-2:], [1.17, 0.34], rtol=0, atol=1e-12)
     rng = np.random.default_rng(3)
     q = rng.uniform(-3, 3, (8, 2))
-    a = plant.actual_parameters(q, plant.ArmParams(configuration_dependent=False))
-    assert_allclose(dynamics.inertia(q, model), plant.inertia_from_parameters(a, q),
+    a = paper_arm.actual_parameters(q, paper_arm.ArmParams(configuration_dependent=False))
+    assert_allclose(dynamics.inertia(q, model), paper_arm.inertia_from_parameters(a, q),
                     rtol=0, atol=1e-12)
 
 
@@ -110,7 +111,7 @@ def test_paper_arm_base_parameters_hold_the_papers_a1_a2_a3():
 def test_robust_bound_bounds_the_drag_of_the_water(name, model):
     """rho >= ||D(q, dq, u) - D_m(q, dq)|| (25), (28) for fluid speeds up to V_f."""
     rng = np.random.default_rng(13)
-    st = nlink.structure(model)
+    st = linear_params.structure(model)
     v_f = 0.8
     for _ in range(20):
         q, dq = rng.uniform(-2.0, 2.0, (2, 32, model.dof))
@@ -118,7 +119,7 @@ def test_robust_bound_bounds_the_drag_of_the_water(name, model):
         u *= v_f * rng.uniform(0.0, 1.0, (32, model.n_points, 1)) / np.linalg.norm(
             u, axis=-1, keepdims=True)
         d_wc = dynamics.drag(q, dq, u, model) - dynamics.drag(q, dq, 0.0 * u, model)
-        b = nlink.parameters(q, model, st)[..., st.n_base:st.n_base + st.n_drag]
+        b = linear_params.parameters(q, model, st)[..., st.n_base:st.n_base + st.n_drag]
         rho = nlink.robust_bound(q, dq, b, model, v_f)
         assert np.all(np.linalg.norm(d_wc, axis=-1) <= rho * (1 + 1e-12) + 1e-12)
     # and the bound is not vacuous: the worst fluid comes within a factor of the bound
@@ -141,12 +142,12 @@ def test_lyapunov_function_falls_in_still_water(name):
     equals the integral of s^T K_D s (to 2 %)."""
     sc = load_arm_scenario(f"config/{name}.yaml", mode="adaptive")
     model = arm.model_from_description(constant(sc.description))
-    st = nlink.structure(model)
+    st = linear_params.structure(model)
     p = sc.controller
     n, dt = model.dof, 2e-4
     x = np.zeros(2 * n)
-    theta = nlink.parameters(x[:n], model, st)
-    theta_hat = nlink.parameters(x[:n], model, st, dry=True)
+    theta = linear_params.parameters(x[:n], model, st)
+    theta_hat = linear_params.parameters(x[:n], model, st, dry=True)
     still = np.zeros((model.n_points, 3))
     values, dissipated = [], [0.0]
     k_d = np.asarray(p.K_D)
@@ -170,7 +171,7 @@ def test_shipped_arms_with_adaptation_track_better_than_without():
     for mode in ("adaptive_robust", "baseline"):
         sc = load_arm_scenario("config/vertical_two_link.yaml", mode=mode)
         sc = dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=1000))
-        from uw_arm_sim import arm_loop
+        from uw_arm_sim.experiment import arm_loop
 
         out = arm_loop.simulate(sc)
         errors[mode] = np.sqrt(np.mean(np.sum((out["ee"] - out["ee_d"]) ** 2, axis=-1)))

@@ -13,11 +13,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from uw_arm_controller.node import ControllerNode
-from uw_arm_sim import convert, topics
-from uw_arm_sim.closed_loop import simulate
-from uw_arm_sim.node import PlantNode
-from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.scenario import RunParams, Scenario
+from uw_arm_sim.experiment.closed_loop import simulate
+from uw_arm_sim.experiment.scenario import Scenario
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.model.config import RunParams
+from uw_arm_sim.plant.node import PlantNode
 from uw_ocean_env.node import OceanNode
 
 STEPS = 60

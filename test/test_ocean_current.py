@@ -20,9 +20,10 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.closed_loop import simulate
-from uw_arm_sim.scenario import Scenario, load_scenario
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.experiment.closed_loop import simulate
+from uw_arm_sim.experiment.scenario import Scenario, load_scenario
+from uw_arm_sim.graph import convert, topics
 from uw_ocean_env import ocean
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from uw_arm_sim import bagio, topics
-from uw_arm_sim.node import EXIT_DIVERGED, EXIT_DONE, EXIT_PEER_LOST
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import topics
+from uw_arm_sim.plant.node import EXIT_DIVERGED, EXIT_DONE, EXIT_PEER_LOST
 
 pytestmark = pytest.mark.integration
 

@@ -1,4 +1,4 @@
-"""The n-link dynamics (uw_arm_sim.dynamics) against Pinocchio, an independent library.
+"""The n-link dynamics (uw_arm_sim.model.dynamics) against Pinocchio, an independent library.
 
 Random arms of 2 to 7 links, seeded: random joint origins and rpy in the parent link
 frame, unit joint axes in any direction, masses, centroids and full (6-number)
@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from uw_arm_sim import arm, dynamics
+from uw_arm_sim.model import arm, dynamics
 
 TOL = 1e-10  #: absolute; the arms are O(1): lengths < 1 m, masses < 3 kg, |dq| < 1.5 rad/s
 LINKS = pytest.mark.parametrize("n", range(2, 8))

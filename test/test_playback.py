@@ -19,10 +19,11 @@ from rosbags.interfaces import QosDurability, QosReliability
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import bagio, convert, msg_text, topics
-from uw_arm_sim.introspect import choose_qos, full_topic_name
-from uw_arm_sim.playback import BagPlayback, offered_qos, play
-from uw_arm_sim.player import qos_profile
+from uw_arm_sim.bag import bagio, msg_text
+from uw_arm_sim.bag.introspect import choose_qos, full_topic_name
+from uw_arm_sim.bag.playback import BagPlayback, offered_qos, play
+from uw_arm_sim.bag.player import qos_profile
+from uw_arm_sim.graph import convert, topics
 
 T = bagio.TYPESTORE.types
 

@@ -1,4 +1,4 @@
-"""uw_arm_sim.runtime: the progress line, input errors per topic, the shutdown's ack wait."""
+"""uw_arm_sim.graph.runtime: the progress line, input errors per topic, the shutdown's ack wait."""
 from __future__ import annotations
 
 import io
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from uw_arm_sim import runtime
+from uw_arm_sim.graph import runtime
 
 
 class Terminal(io.StringIO):
@@ -97,7 +97,7 @@ def test_shutdown_waits_for_acks_once_for_all_publishers(monkeypatch):
 
 HUNG_SHUTDOWN = """
 import threading
-from uw_arm_sim import runtime
+from uw_arm_sim.graph import runtime
 runtime.SHUTDOWN_GRACE_S = 1.0
 runtime.install_sigterm()
 runtime.install_sigterm()  # once is enough: one watchdog

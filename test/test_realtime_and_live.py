@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.node import EXIT_DONE
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.plant.node import EXIT_DONE
 
 pytestmark = pytest.mark.integration
 

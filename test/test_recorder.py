@@ -19,9 +19,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.recorder import Recorder, message_class
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.bag.recorder import Recorder, message_class
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDED = [
@@ -245,7 +246,8 @@ def test_recorder_keeps_an_existing_bag_unless_overwrite(context, tmp_path):
         Recorder(context=context, parameter_overrides=params)
 
 
-_RECORDER_MAIN = "import sys; from uw_arm_sim.recorder import main; sys.exit(main(sys.argv[1:]))"
+_RECORDER_MAIN = ("import sys; from uw_arm_sim.bag.recorder import main; "
+                  "sys.exit(main(sys.argv[1:]))")
 
 
 def recorder_command(how: str, bag_path: Path) -> list[str]:

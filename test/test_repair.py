@@ -14,7 +14,9 @@ from numpy.testing import assert_array_equal
 from rosbags.rosbag2 import Reader, ReaderError
 from ruamel.yaml import YAML
 
-from uw_arm_sim import bagio, cli, convert, repair, topics
+from uw_arm_sim import cli
+from uw_arm_sim.bag import bagio, repair
+from uw_arm_sim.graph import convert, topics
 
 REPO = Path(__file__).resolve().parents[1]
 T = bagio.TYPESTORE.types
@@ -27,7 +29,8 @@ PYMCAP = Path(sys.executable).parent / "pymcap-cli"
 _CUT_WRITER = """
 import sys, time
 import numpy as np
-from uw_arm_sim import bagio, convert, topics
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import convert, topics
 T = bagio.TYPESTORE.types
 path, period, steps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
 bag = bagio.BagWriter(path, flush_period_s=period).open()

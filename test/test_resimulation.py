@@ -23,10 +23,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import bagio, convert, topics
-from uw_arm_sim.playback import BagPlayback
-from uw_arm_sim.player import Player
-from uw_arm_sim.qos import graph_qos
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.bag.playback import BagPlayback
+from uw_arm_sim.bag.player import Player
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import graph_qos
 
 pytestmark = pytest.mark.integration
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from uw_arm_sim import topics
+from uw_arm_sim.graph import topics
 
 pytestmark = [
     pytest.mark.integration,

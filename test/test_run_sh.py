@@ -126,7 +126,7 @@ def test_one_ctrl_c_reaching_the_recorder_twice_does_not_cut_its_drain(tmp_path,
     """A terminal's Ctrl-C reaches the recorder and run.sh, which passes it on: one stop."""
     from rclpy.parameter import Parameter
 
-    from uw_arm_sim import recorder as recorder_module
+    from uw_arm_sim.bag import recorder as recorder_module
 
     node = recorder_module.Recorder(
         context=context, parameter_overrides=[Parameter("bag_path", value=str(tmp_path / "b"))])

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from uw_arm_sim import arm_loop, bagio
-from uw_arm_sim.arm_scenario import load_arm_scenario
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.experiment import arm_loop
+from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
 
 pytestmark = pytest.mark.integration
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uw_arm_sim.arm_scenario import arm_name_of
-from uw_arm_sim.closed_loop import simulate
-from uw_arm_sim.scenario import load_scenario, scenario_path
+from uw_arm_sim.experiment.arm_scenario import arm_name_of
+from uw_arm_sim.experiment.closed_loop import simulate
+from uw_arm_sim.experiment.scenario import load_scenario, scenario_path
 from uw_ocean_env.ocean import fluid_speed_bound
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"

@@ -1,4 +1,4 @@
-"""Sweeps (uw_arm_sim.sweep, uwarm sweep): points, per-run metrics, schedulers, outputs."""
+"""Sweeps (uw_arm_sim.experiment.sweep, uwarm sweep): points, metrics, schedulers, outputs."""
 from __future__ import annotations
 
 import csv
@@ -11,8 +11,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from uw_arm_controller import law
-from uw_arm_sim import cli, closed_loop, plant, sweep
-from uw_arm_sim.scenario import Scenario
+from uw_arm_sim import cli
+from uw_arm_sim.experiment import closed_loop, sweep
+from uw_arm_sim.experiment.scenario import Scenario
+from uw_arm_sim.model import paper_arm
 
 SMALL = sweep.SweepSpec(grid={"K": (6.0, 12.0)},
                         ranges={"current_speed": (0.0, 1.0), "drag_scale": (0.5, 2.0)},
@@ -22,7 +24,7 @@ SMALL = sweep.SweepSpec(grid={"K": (6.0, 12.0)},
 def _direct_rms(sc: Scenario) -> tuple[float, float]:
     """RMS and max over k = 0..N of |end effector(q_k) - end effector(qd_k)|, from simulate."""
     out = closed_loop.simulate(sc)
-    err = plant.end_effector(out["q"], sc.arm) - plant.end_effector(out["qd"], sc.arm)
+    err = paper_arm.end_effector(out["q"], sc.arm) - paper_arm.end_effector(out["qd"], sc.arm)
     norm = np.sqrt(np.sum(err**2, axis=-1))
     return float(np.sqrt(np.mean(norm**2))), float(np.max(norm))
 

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from uw_arm_controller import nlink
-from uw_arm_sim import arm_loop, cli, sweep
-from uw_arm_sim.arm_scenario import load_arm_scenario, speed_bound, stack_arm_scenarios
-from uw_arm_sim.scenario import load_scenario
+from uw_arm_sim import cli
+from uw_arm_sim.experiment import arm_loop, sweep
+from uw_arm_sim.experiment.arm_scenario import load_arm_scenario, stack_arm_scenarios
+from uw_arm_sim.experiment.scenario import load_scenario
+from uw_arm_sim.model import linear_params
+from uw_arm_sim.model.arm_files import speed_bound
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 
@@ -87,14 +89,14 @@ def test_arm_scenario_for_changes_the_true_arm_and_the_gains_not_the_laws_model(
         assert new.added_inertia == tuple(1.5 * v for v in old.added_inertia)
         assert new.drag == 0.5 * old.drag and new.mass == old.mass
     # The law sees the geometry: the same base parameters and the same dry start.
-    st_new, st_old = nlink.structure(sc.model), nlink.structure(base.model)
+    st_new, st_old = linear_params.structure(sc.model), linear_params.structure(base.model)
     assert st_new.names == st_old.names
     assert_array_equal(st_new.fold, st_old.fold)
     q = np.zeros(3)
-    assert_array_equal(nlink.parameters(q, sc.model, st_new, dry=True),
-                       nlink.parameters(q, base.model, st_old, dry=True))
-    assert not np.array_equal(nlink.parameters(q, sc.model, st_new),
-                              nlink.parameters(q, base.model, st_old))
+    assert_array_equal(linear_params.parameters(q, sc.model, st_new, dry=True),
+                       linear_params.parameters(q, base.model, st_old, dry=True))
+    assert not np.array_equal(linear_params.parameters(q, sc.model, st_new),
+                              linear_params.parameters(q, base.model, st_old))
 
 
 def test_uwarm_sweep_of_a_three_link_arm_writes_its_estimates(

@@ -7,7 +7,7 @@ The controller knows the arm's geometry (L1, Lc1, Lc2), not its masses or drag.
 Parameters batch too: ``K``, ``K_D``, ``Gamma`` and ``a_hat0`` may hold arrays of
 shape ``(..., 2)`` / ``(..., 5)`` and the float fields arrays of shape ``(...)``,
 one value per arm. The equations are written once, on components (parts), as in
-:mod:`uw_arm_sim.plant`.
+:mod:`uw_arm_sim.model.paper_arm`.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uw_arm_sim.plant import (
+from uw_arm_sim.model.paper_arm import (
     PAPER_ARM,
     ArmParams,
     FloatField,
@@ -32,7 +32,7 @@ from uw_arm_sim.plant import (
     rmatvec,
     sin,
 )
-from uw_ocean_env.ocean import OceanParams, fluid_speed_bound
+from uw_arm_sim.model.sea import OceanParams, fluid_speed_bound
 
 Array = NDArray[np.float64]
 

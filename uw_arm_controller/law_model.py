@@ -1,7 +1,7 @@
 """What the controller node calls: the paper case's law, or the n-link law of a described arm.
 
 ROS-free. Both offer the same two calls, so the node converts messages and calls one
-of them without knowing which law it runs (as uw_arm_sim.plant_model does for the
+of them without knowing which law it runs (as uw_arm_sim.plant.model does for the
 plant); a live parameter change replaces ``params``.
 """
 from __future__ import annotations
@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uw_arm_controller import law, nlink
-from uw_arm_sim.arm import ArmModel
+from uw_arm_sim.model import linear_params
+from uw_arm_sim.model.arm import ArmModel
 
 Array = NDArray[np.float64]
 
@@ -39,7 +40,7 @@ class NLinkLaw:
     """The n-link law of a described arm (uw_arm_controller.nlink)."""
 
     model: ArmModel
-    structure: nlink.Structure
+    structure: linear_params.Structure
     params: nlink.NLinkControllerParams
 
     def step(self, a_hat: Array, t: float, q: Array, dq: Array,

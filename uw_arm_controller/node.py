@@ -28,21 +28,21 @@ from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_controller import law, nlink
 from uw_arm_controller.law_model import NLinkLaw, PaperLaw
-from uw_arm_sim import convert, topics
-from uw_arm_sim.arm import ArmDescription, model_from_description
-from uw_arm_sim.arm_scenario import ARM_PARAMETER, nlink_controller
-from uw_arm_sim.plant_model import description_from_yaml
-from uw_arm_sim.qos import graph_qos, latched_qos, peer_qos
-from uw_arm_sim.ros_params import (
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_arm,
     declare_dataclass,
     on_valid_change,
     values_from_node,
 )
-from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
-from uw_arm_sim.scenario import RunParams
-from uw_ocean_env.ocean import OceanParams
+from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos
+from uw_arm_sim.graph.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
+from uw_arm_sim.model import linear_params
+from uw_arm_sim.model.arm import ArmDescription, model_from_description
+from uw_arm_sim.model.arm_files import ARM_PARAMETER, description_from_yaml
+from uw_arm_sim.model.config import RunParams
+from uw_arm_sim.model.sea import OceanParams
 
 
 class ControllerNode(Node):
@@ -55,11 +55,11 @@ class ControllerNode(Node):
         self.law: PaperLaw | NLinkLaw
         if self.description is not None:
             model = model_from_description(self.description)
-            structure = nlink.structure(model)
+            structure = linear_params.structure(model)
             self.n = model.dof
             self.law = NLinkLaw(model, structure, declare_nlink(self, self.description))
             self.estimates_label = convert.label(structure.names)
-            a_hat0 = nlink.parameters(np.zeros(self.n), model, structure, dry=True)
+            a_hat0 = linear_params.parameters(np.zeros(self.n), model, structure, dry=True)
         else:
             self.n = 2
             self.law = PaperLaw(declare_dataclass(self, law.ControllerParams))
@@ -183,12 +183,12 @@ def nlink_params(values: dict[str, Any], desc: ArmDescription) -> nlink.NLinkCon
         if name in plain and len(plain[name]) != desc.dof:
             raise ValueError(f"{name} must have {desc.dof} entries (one per joint of arm "
                              f"{desc.name!r}), got {plain[name]}")
-    return nlink_controller(plain, desc, OceanParams())
+    return nlink.nlink_controller(plain, desc, OceanParams())
 
 
 def declare_nlink(node: Node, desc: ArmDescription) -> nlink.NLinkControllerParams:
     """Declare the fields of NLinkControllerParams (vectors of one entry per joint)."""
-    defaults = nlink_controller({}, desc, OceanParams())
+    defaults = nlink.nlink_controller({}, desc, OceanParams())
     n = desc.dof
     for f in dataclasses.fields(defaults):
         default: Any = getattr(defaults, f.name)

@@ -1,0 +1,16 @@
+"""The undersea arm's simulation, and what every node and tool of the project shares.
+
+Layers, each a subpackage; an import may only point down this list (test/test_layers.py):
+
+- ``cli``: the ``uwarm`` command line; may import anything.
+- ``experiment``: scenarios, the one-process reference loops, sweeps, figures; may import
+  the model, the graph, the bag tools, the controller's law and the ocean's core.
+- ``plant``: the plant node and what it steps; the model and the graph.
+- ``bag``: record, play, read, repair, echo; the model and the graph.
+- ``graph``: the topic contract in code (names, QoS, conversions, parameters, the node
+  runtime); the model only.
+- ``model``: the arm and the sea as math, pure numpy; nothing of the project outside it.
+
+``uw_arm_controller`` and ``uw_ocean_env`` stand beside ``plant``: they import the model
+and the graph only, never each other or the plant.
+"""

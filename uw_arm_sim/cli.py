@@ -15,14 +15,14 @@ from pathlib import Path
 from rosbags.highlevel import AnyReaderError
 from rosbags.rosbag2 import ReaderError
 
-from uw_arm_sim import topics
+from uw_arm_sim.graph import topics
 
 #: What a verb reports as "uwarm VERB: error: ..." rather than a traceback.
 USER_ERRORS = (OSError, ValueError, ReaderError, AnyReaderError)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from uw_arm_sim.bagio import bag_info, format_bag_info
+    from uw_arm_sim.bag.bagio import bag_info, format_bag_info
 
     print(format_bag_info(bag_info(args.bag)))
     return 0
@@ -33,7 +33,7 @@ def setup_info(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from uw_arm_sim.figures import figures, load_runs, summary_table
+    from uw_arm_sim.experiment.figures import figures, load_runs, summary_table
 
     labels = args.label or [Path(bag).name for bag in args.bags]
     if len(labels) != len(args.bags):
@@ -58,7 +58,7 @@ def setup_plot(parser: argparse.ArgumentParser) -> None:
 def cmd_record(args: argparse.Namespace) -> int:
     from rclpy.parameter import Parameter
 
-    from uw_arm_sim import recorder
+    from uw_arm_sim.bag import recorder
 
     overrides = [
         Parameter("bag_path", value=args.output),
@@ -88,7 +88,7 @@ def setup_record(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_repair(args: argparse.Namespace) -> int:
-    from uw_arm_sim.repair import format_result, repair
+    from uw_arm_sim.bag.repair import format_result, repair
 
     print(format_result(repair(args.bag, keep_original=args.keep_original, force=args.force)))
     return 0
@@ -106,7 +106,7 @@ def setup_repair(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_topics(args: argparse.Namespace) -> int:
-    from uw_arm_sim import introspect
+    from uw_arm_sim.bag import introspect
 
     with introspect.graph_node(args.ros_args) as node:
         rows = introspect.discover_topics(node, args.wait, args.include_hidden_topics)
@@ -131,7 +131,7 @@ def setup_topics(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_echo(args: argparse.Namespace) -> int:
-    from uw_arm_sim import introspect, msg_text
+    from uw_arm_sim.bag import introspect, msg_text
 
     topic = introspect.full_topic_name(args.topic)
     length = None if args.full_length else args.truncate_length
@@ -189,7 +189,7 @@ def setup_echo(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    from uw_arm_sim import player
+    from uw_arm_sim.bag import player
 
     return player.main(
         args.bag, args.topics, rate=args.rate, loop=args.loop, clock=args.clock,
@@ -237,7 +237,7 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from uw_arm_sim import sweep
+    from uw_arm_sim.experiment import sweep
 
     return sweep.cmd(args)
 

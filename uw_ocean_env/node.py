@@ -6,7 +6,7 @@ message per step, in order) and answers with /ocean/current and
 
 The current is that of an ``ocean.CurrentProcess``, advanced once per answered
 step by the step's sim time (t_k - t_{k-1}, from the /clock nanoseconds), as the
-one-process reference (uw_arm_sim.closed_loop) advances it; steady by default.
+one-process reference (uw_arm_sim.experiment.closed_loop) advances it; steady by default.
 A live parameter change keeps the process's state: the new mean, time constant,
 sigma and clip act from the next step on, and a new seed restarts the noise from
 that seed (ocean.CurrentProcess.set_params).
@@ -24,10 +24,10 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim import convert, topics
-from uw_arm_sim.qos import graph_qos
-from uw_arm_sim.ros_params import dataclass_names, declare_dataclass, on_valid_change
-from uw_arm_sim.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.params import dataclass_names, declare_dataclass, on_valid_change
+from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.graph.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
 from uw_ocean_env import ocean
 
 #: Beyond this a hydro point is absurd, not a point of the arm (m).

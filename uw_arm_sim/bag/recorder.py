@@ -36,10 +36,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from uw_arm_sim import topics
-from uw_arm_sim.bagio import BagWriter, cdr_stamp_ns, offered_qos
-from uw_arm_sim.qos import qos_for
-from uw_arm_sim.runtime import fast_executor
+from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
+from uw_arm_sim.graph import topics
+from uw_arm_sim.graph.qos import qos_for
+from uw_arm_sim.graph.runtime import fast_executor
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5

@@ -14,9 +14,9 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from uw_arm_sim.arm import ArmDescription
-from uw_arm_sim.arm_scenario import ARM_PARAMETER, arm_from_parameter
-from uw_arm_sim.scenario import coerce_fields
+from uw_arm_sim.model.arm import ArmDescription
+from uw_arm_sim.model.arm_files import ARM_PARAMETER, arm_from_parameter
+from uw_arm_sim.model.config import coerce_fields
 
 T = TypeVar("T")
 

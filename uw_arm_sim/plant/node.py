@@ -1,8 +1,8 @@
-"""The plant node: owns simulated time and integrates the arm (uw_arm_sim.plant_model).
+"""The plant node: owns simulated time and integrates the arm (uw_arm_sim.plant.model).
 
 With ``arm_description`` empty (the default) it is the paper case's plant
-(uw_arm_sim.plant, its constants as parameters); with a shipped arm's name
-(config/arms/<name>.yaml) or a path to an arm file, that arm (uw_arm_sim.dynamics:
+(uw_arm_sim.model.paper_arm, its constants as parameters); with a shipped arm's name
+(config/arms/<name>.yaml) or a path to an arm file, that arm (uw_arm_sim.model.dynamics:
 n joints joint1..jointn, one hydro point per link, or strip_points per link), whose
 description it publishes once on /plant/arm_description.
 
@@ -31,14 +31,22 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from uw_arm_sim import convert, plant, topics
-from uw_arm_sim.pacing import Pacer
-from uw_arm_sim.plant_model import DescribedPlant, PaperPlant, description_yaml
-from uw_arm_sim.qos import graph_qos, latched_qos
-from uw_arm_sim.ros_params import declare_arm, declare_dataclass
-from uw_arm_sim.runtime import Progress, TopicErrors, fast_executor, install_sigterm, wait_for_acks
-from uw_arm_sim.scenario import RunParams
-from uw_arm_sim.supervision import SupervisionParams, safe_torque
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.params import declare_arm, declare_dataclass
+from uw_arm_sim.graph.qos import graph_qos, latched_qos
+from uw_arm_sim.graph.runtime import (
+    Progress,
+    TopicErrors,
+    fast_executor,
+    install_sigterm,
+    wait_for_acks,
+)
+from uw_arm_sim.model import paper_arm
+from uw_arm_sim.model.arm_files import description_yaml
+from uw_arm_sim.model.config import RunParams
+from uw_arm_sim.plant.model import DescribedPlant, PaperPlant
+from uw_arm_sim.plant.pacing import Pacer
+from uw_arm_sim.plant.supervision import SupervisionParams, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
 
@@ -58,7 +66,7 @@ class PlantNode(Node):
         self.input_error = TopicErrors(self.get_logger())
         desc = declare_arm(self, "plant")
         self.model = DescribedPlant(desc) if desc is not None else \
-            PaperPlant(declare_dataclass(self, plant.ArmParams))
+            PaperPlant(declare_dataclass(self, paper_arm.ArmParams))
         self.n = n = self.model.dof
         self.run = declare_run(self, n)
         self.sup = declare_dataclass(self, SupervisionParams)

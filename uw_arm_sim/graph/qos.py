@@ -9,7 +9,7 @@ from rclpy.qos import (
     qos_profile_parameter_events,
 )
 
-from uw_arm_sim import topics
+from uw_arm_sim.graph import topics
 
 
 def graph_qos() -> QoSProfile:

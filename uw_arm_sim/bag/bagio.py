@@ -30,7 +30,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
-from uw_arm_sim import convert, topics
+from uw_arm_sim.graph import convert, topics
 
 #: The message definitions the graph uses are those of ROS 2 Jazzy.
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -280,7 +280,7 @@ def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
     their layout's label gives; ``hydro_points``, ``current``, ``wave`` (N+1, P, 3);
     ``clock`` (s); ``arm_description``, a 0-d string array, the YAML text of
     /plant/arm_description (present for a described arm only:
-    ``uw_arm_sim.plant_model.description_from_yaml`` reads it).
+    ``uw_arm_sim.plant.model.description_from_yaml`` reads it).
     A run cut short may leave topics with different lengths.
     """
     msgs = {topic: [m for _, m in items] for topic, items in read_bag(path).items()}

@@ -1,6 +1,6 @@
 """The one-process closed loop for a described arm (MODEL.md 6): the n-link reference.
 
-Pure numpy. The same sequence as ``uw_arm_sim.closed_loop`` for the paper case: at
+Pure numpy. The same sequence as ``uw_arm_sim.experiment.closed_loop`` for the paper case: at
 t_k the fluid at the hydro points, tau_k and theta^_{k+1} from the n-link law, then
 one RK4 step of the arm. The node graph must reproduce these numbers.
 """
@@ -13,8 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uw_arm_controller import nlink
-from uw_arm_sim import dynamics
-from uw_arm_sim.arm_scenario import ArmScenario
+from uw_arm_sim.experiment.arm_scenario import ArmScenario
+from uw_arm_sim.model import dynamics, linear_params
 from uw_ocean_env import ocean
 
 Array = NDArray[np.float64]
@@ -35,9 +35,9 @@ class ArmStep:
     wave: Array  #: (..., P, 3)
 
 
-def structure(sc: ArmScenario) -> nlink.Structure:
+def structure(sc: ArmScenario) -> linear_params.Structure:
     """The estimated parameters of the scenario's arm (the controller's base parameters)."""
-    return nlink.structure(sc.model)
+    return linear_params.structure(sc.model)
 
 
 def initial_state(sc: ArmScenario) -> Array:
@@ -57,7 +57,7 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
     st = structure(sc)
     n, dt = model.dof, sc.run.dt_ns / 1e9
     x = initial_state(sc) if x0 is None else np.asarray(x0, dtype=np.float64)
-    theta = nlink.parameters(x[..., :n], model, st, dry=True)
+    theta = linear_params.parameters(x[..., :n], model, st, dry=True)
     effort = np.zeros(x.shape[:-1] + (n,))
     currents = ocean.CurrentProcess(sc.ocean, x.shape[:-1])
     for k in range(sc.run.steps + 1):
@@ -92,7 +92,7 @@ def simulate(sc: ArmScenario) -> dict[str, Array]:
         qd, dqd, _ = nlink.desired_trajectory(s.t, sc.controller)
         for key, value in (("t", np.float64(s.t)), ("q", q), ("dq", dq), ("effort", s.effort),
                            ("tau", s.tau), ("theta_hat", s.theta_hat), ("qd", qd),
-                           ("dqd", dqd), ("actual", nlink.parameters(q, model, st)),
+                           ("dqd", dqd), ("actual", linear_params.parameters(q, model, st)),
                            ("points", s.points), ("current", s.current), ("wave", s.wave),
                            ("ee", dynamics.end_effector(q, model)),
                            ("ee_d", dynamics.end_effector(qd, model))):

@@ -18,8 +18,8 @@ from pathlib import Path
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
 
-from uw_arm_sim import topics
-from uw_arm_sim.bagio import contract_qos
+from uw_arm_sim.bag.bagio import contract_qos
+from uw_arm_sim.graph import topics
 
 _NS_PER_S = 1_000_000_000
 

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from uw_arm_sim import topics
+from uw_arm_sim.graph import topics
 
 POINT_LABEL = "point"
 AXIS_LABEL = "axis"

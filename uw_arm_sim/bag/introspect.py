@@ -29,7 +29,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from uw_arm_sim.runtime import install_sigterm
+from uw_arm_sim.graph.runtime import install_sigterm
 
 #: Quiet time after which ``topics`` takes discovery as done.
 SETTLE_S = 0.5

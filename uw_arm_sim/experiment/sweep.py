@@ -48,21 +48,22 @@ import numpy as np
 import yaml
 
 from uw_arm_controller import law, nlink
-from uw_arm_sim import arm_loop, closed_loop, dynamics, plant
-from uw_arm_sim.arm_scenario import (
+from uw_arm_sim.experiment import arm_loop, closed_loop
+from uw_arm_sim.experiment.arm_scenario import (
     ArmScenario,
     arm_name_of,
     load_arm_scenario,
-    speed_bound,
     stack_arm_scenarios,
 )
-from uw_arm_sim.scenario import (
+from uw_arm_sim.experiment.scenario import (
     Scenario,
     initial_states,
     load_scenario,
     scenario_path,
     stack_scenarios,
 )
+from uw_arm_sim.model import dynamics, linear_params, paper_arm
+from uw_arm_sim.model.arm_files import speed_bound
 from uw_ocean_env import ocean
 
 #: What a sweep can vary: name -> meaning and unit.
@@ -328,11 +329,11 @@ def tracking_metrics(sc: Scenario, x0: np.ndarray) -> dict[str, np.ndarray]:
     steps k = 0..N (m), and the final state, estimates and true parameters."""
     def error(st: closed_loop.Step) -> np.ndarray:
         qd = law.desired_trajectory(st.t)[0]
-        return plant.end_effector(st.x[..., :2], sc.arm) - plant.end_effector(qd, sc.arm)
+        return paper_arm.end_effector(st.x[..., :2], sc.arm) - paper_arm.end_effector(qd, sc.arm)
 
     out, last = error_metrics(closed_loop.steps(sc, x0), error, x0.shape[:-1])
     return {**out, "a_hat": last.a_hat,
-            "actual": plant.actual_parameters(last.x[..., :2], sc.arm), "x": last.x}
+            "actual": paper_arm.actual_parameters(last.x[..., :2], sc.arm), "x": last.x}
 
 
 def arm_tracking_metrics(sc: ArmScenario, x0: np.ndarray) -> dict[str, np.ndarray]:
@@ -346,7 +347,7 @@ def arm_tracking_metrics(sc: ArmScenario, x0: np.ndarray) -> dict[str, np.ndarra
 
     out, last = error_metrics(arm_loop.steps(sc, x0), error, x0.shape[:-1])
     return {**out, "a_hat": last.theta_hat,
-            "actual": nlink.parameters(last.x[..., :n], model, arm_loop.structure(sc)),
+            "actual": linear_params.parameters(last.x[..., :n], model, arm_loop.structure(sc)),
             "x": last.x}
 
 

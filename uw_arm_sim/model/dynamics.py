@@ -1,7 +1,7 @@
 """The n-link undersea arm by recursive Newton-Euler (paper eq. 1-13; MODEL.md 8).
 
 Pure numpy. H*(q) ddq + C*(q, dq) dq + G*(q) + F(dq) + D = tau (13), for any
-:class:`uw_arm_sim.arm.ArmModel`: H* and C* include the added mass and inertia (5)-(7)
+:class:`uw_arm_sim.model.arm.ArmModel`: H* and C* include the added mass and inertia (5)-(7)
 as part of each link's 6x6 inertia, G* is gravity less buoyancy (4), F the joint
 friction (8), D the drag from the velocity relative to the water (9)-(12).
 
@@ -25,7 +25,7 @@ from typing import cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uw_arm_sim.arm import ArmModel, cross3, skew
+from uw_arm_sim.model.arm import ArmModel, cross3, skew
 
 Array = NDArray[np.float64]
 

@@ -2,7 +2,7 @@
 
 It republishes a bag's CDR messages as they are (no deserialization), each topic
 with the QoS its recording offered (metadata.yaml: reliable, transient local,
-depth 10000 for the graph), on the recorded timing (uw_arm_sim.playback). With
+depth 10000 for the graph), on the recorded timing (uw_arm_sim.bag.playback). With
 ``clock`` it also publishes /clock, so nodes on sim time follow the replay.
 """
 
@@ -25,9 +25,9 @@ from rclpy.qos import (
 from rosbags.interfaces import Qos, QosTime
 from rosgraph_msgs.msg import Clock
 
-from uw_arm_sim import convert, topics
-from uw_arm_sim.introspect import message_class
-from uw_arm_sim.playback import BagPlayback, play
+from uw_arm_sim.bag.introspect import message_class
+from uw_arm_sim.bag.playback import BagPlayback, play
+from uw_arm_sim.graph import convert, topics
 
 # rmw's "infinite" duration, as metadata.yaml writes it; rclpy's default means the same.
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)
@@ -129,8 +129,8 @@ def main(
     """
     from rclpy.signals import SignalHandlerOptions
 
-    from uw_arm_sim.introspect import check_seconds
-    from uw_arm_sim.runtime import install_sigterm
+    from uw_arm_sim.bag.introspect import check_seconds
+    from uw_arm_sim.graph.runtime import install_sigterm
 
     if not 0.0 < rate < float("inf"):
         raise ValueError(f"--rate must be a number > 0, got {rate!r}")

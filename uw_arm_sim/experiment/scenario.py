@@ -7,8 +7,6 @@ one-process reference read the very same numbers. ROS-free.
 from __future__ import annotations
 
 import dataclasses
-import math
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,39 +16,11 @@ import numpy as np
 import yaml
 
 from uw_arm_controller.law import ControllerParams
-from uw_arm_sim.plant import ArmParams
+from uw_arm_sim.model.config import CONFIG_DIRS, RunParams, coerce_fields
+from uw_arm_sim.model.paper_arm import ArmParams
 from uw_ocean_env.ocean import OceanParams
 
 T = TypeVar("T")
-
-#: Where shipped scenarios live: the source tree, else the install's share/.
-CONFIG_DIRS = (
-    Path(__file__).resolve().parent.parent / "config",
-    Path(sys.prefix) / "share" / "uw_arm" / "config",
-)
-
-
-@dataclass(frozen=True)
-class RunParams:
-    """The plant's run settings."""
-
-    dt: float = 0.001  #: s, the RK4 step
-    steps: int = 3000  #: N: steps k = 0..N are published
-    initial_q: tuple[float, ...] = (0.0, 0.0)  #: rad, one per joint
-    initial_dq: tuple[float, ...] = (0.0, 0.0)  #: rad/s
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.dt) and 0.0 < self.dt <= 0.1):
-            raise ValueError(f"dt must be in (0, 0.1] s, got {self.dt!r}")
-        if round(self.dt * 1e9) != self.dt * 1e9:
-            raise ValueError(f"dt must be a whole number of nanoseconds, got {self.dt!r}")
-        if self.steps < 0:
-            raise ValueError(f"steps must be >= 0, got {self.steps!r}")
-
-    @property
-    def dt_ns(self) -> int:
-        return round(self.dt * 1e9)
-
 
 #: Run settings that one batch must share (the batch steps in lockstep).
 SHARED_RUN_FIELDS = ("dt", "steps")
@@ -70,29 +40,6 @@ NODE_PARAMS: dict[str, tuple[type, ...]] = {
     "plant": (ArmParams, RunParams),
     "controller": (ControllerParams, RunParams),
 }
-
-
-def coerce_fields(cls: type[T], values: dict[str, Any]) -> T:
-    """Build dataclass ``cls`` from ``values`` (lists become tuples); unknown keys are ignored."""
-    kwargs: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
-        if f.name not in values:
-            continue
-        value = values[f.name]
-        default = getattr(cls(), f.name)
-        if isinstance(default, tuple):
-            value = tuple(float(v) for v in value)
-        elif isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ValueError(f"{f.name} must be true or false, got {value!r}")
-        elif isinstance(default, int):
-            if isinstance(value, bool) or int(value) != value:
-                raise ValueError(f"{f.name} must be an integer, got {value!r}")
-            value = int(value)
-        elif isinstance(default, float):
-            value = float(value)
-        kwargs[f.name] = value
-    return cls(**kwargs)
 
 
 def node_sections(path: Path) -> dict[str, dict[str, Any]]:

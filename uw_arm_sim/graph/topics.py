@@ -16,7 +16,7 @@ EFFORT_COMMANDS = "/arm/effort_commands"
 ESTIMATES = "/controller/estimates"
 DESIRED_JOINT_STATES = "/controller/desired_joint_states"
 ACTUAL_PARAMETERS = "/plant/actual_parameters"
-#: The plant's arm as YAML (uw_arm_sim.arm.description_to_dict), once per run, latched
+#: The plant's arm as YAML (uw_arm_sim.model.arm.description_to_dict), once per run, latched
 #: (as /robot_description is): published only when the plant runs a described arm.
 ARM_DESCRIPTION = "/plant/arm_description"
 

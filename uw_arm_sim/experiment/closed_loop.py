@@ -2,7 +2,7 @@
 
 Pure numpy. The node graph must reproduce these numbers. Leading batch
 dimensions of the initial state broadcast through every step, and so do those of
-batched parameters (``uw_arm_sim.scenario.stack_scenarios``): one run steps N arms
+batched parameters (``uw_arm_sim.experiment.scenario.stack_scenarios``): one run steps N arms
 with different gains, seas and arms.
 """
 from __future__ import annotations
@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uw_arm_controller import law
-from uw_arm_sim import plant
-from uw_arm_sim.scenario import Scenario, batch_shape
+from uw_arm_sim.experiment.scenario import Scenario, batch_shape
+from uw_arm_sim.model import paper_arm
 from uw_ocean_env import ocean
 
 Array = NDArray[np.float64]
@@ -72,12 +72,12 @@ def steps(sc: Scenario, x0: ArrayLike | None = None) -> Iterator[Step]:
         if k > 0:
             water.advance(dt)
         q, dq = x[..., :2], x[..., 2:]
-        points = plant.hydro_points(q, sc.arm)
+        points = paper_arm.hydro_points(q, sc.arm)
         current, wave = fluid_at(points, t, sc.ocean, water.value())
         tau, a_next = law.step(a_hat, t, q, dq, dt, sc.controller)
         yield Step(k, t, x, a_hat, effort, tau, points, current, wave)
         if k < n:
-            x = plant.step(x, tau, current + wave, dt, sc.arm)
+            x = paper_arm.step(x, tau, current + wave, dt, sc.arm)
             effort, a_hat = tau, a_next
 
 
@@ -97,7 +97,7 @@ def simulate(sc: Scenario, x0: ArrayLike | None = None) -> dict[str, Array]:
         for key, value in (("t", np.float64(st.t)), ("q", q), ("dq", dq),
                            ("effort", st.effort), ("tau", st.tau), ("a_hat", st.a_hat),
                            ("qd", qd), ("dqd", dqd),
-                           ("actual", plant.actual_parameters(q, sc.arm)),
+                           ("actual", paper_arm.actual_parameters(q, sc.arm)),
                            ("points", st.points), ("current", st.current), ("wave", st.wave)):
             out[key].append(np.asarray(value))
     return {k: np.stack(v) for k, v in out.items()}

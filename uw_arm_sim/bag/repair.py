@@ -38,7 +38,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 
-from uw_arm_sim.bagio import TYPESTORE
+from uw_arm_sim.bag.bagio import TYPESTORE
 
 #: What rosbags' writer (so the recorder) puts as ros_distro in metadata.yaml.
 ROS_DISTRO = "rosbags"

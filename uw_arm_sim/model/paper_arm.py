@@ -8,7 +8,7 @@ joint axes are vertical.
 
 Parameters batch too: a float field of :class:`ArmParams` may hold an array of
 shape ``(...)``, one value per arm, and ``base`` one of shape ``(..., 3)``; the
-state then carries the same batch (``uw_arm_sim.scenario.stack_params``).
+state then carries the same batch (``uw_arm_sim.experiment.scenario.stack_params``).
 
 Each equation is written once, on components: a "part" is a float or an array
 of the batch shape, a small matrix a tuple of rows of parts, ``None`` for an

@@ -1,11 +1,11 @@
 """The paper's Figs. 3-8 and a summary table, from recorded bags alone (MODEL.md 7).
 
-No ROS needed: bags are read with uw_arm_sim.bagio, the end effector comes
+No ROS needed: bags are read with uw_arm_sim.bag.bagio, the end effector comes
 from the plant's forward kinematics, plots are drawn with matplotlib's Agg
 canvas (no display, no pyplot global state).
 
 A run of a described arm (its bag holds /plant/arm_description) gets the same Fig. 3,
-with the end effector of the recorded description (uw_arm_sim.dynamics), and one
+with the end effector of the recorded description (uw_arm_sim.model.dynamics), and one
 figure of every estimated parameter against its actual value in a grid of subplots
 (``fig4_estimates.png``) in place of Figs. 4-8; its table lists the final estimates
 below the errors, one parameter a line.
@@ -23,11 +23,12 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from uw_arm_sim import dynamics, topics
-from uw_arm_sim.arm import ArmModel, model_from_description
-from uw_arm_sim.bagio import bag_arrays
-from uw_arm_sim.plant import PAPER_ARM, ArmParams, end_effector
-from uw_arm_sim.plant_model import description_from_yaml
+from uw_arm_sim.bag.bagio import bag_arrays
+from uw_arm_sim.graph import topics
+from uw_arm_sim.model import dynamics
+from uw_arm_sim.model.arm import ArmModel, model_from_description
+from uw_arm_sim.model.arm_files import description_from_yaml
+from uw_arm_sim.model.paper_arm import PAPER_ARM, ArmParams, end_effector
 
 #: Figure number and unit of each estimated parameter (section 5, MODEL.md 4).
 PARAMETER_FIGURES = {

@@ -1,0 +1,89 @@
+"""Scenarios for described arms: the arm file, the ocean, the n-link law, the run.
+
+A scenario is a ROS 2 parameters file, as for the paper case; it names its arm with
+``arm_description`` in the ``/**`` section (so every node reads the same arm): a
+shipped name (``config/arms/<name>.yaml``) or a path. ROS-free.
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from uw_arm_controller.nlink import NLinkControllerParams, nlink_controller
+from uw_arm_sim.experiment.scenario import stack_params
+from uw_arm_sim.model.arm import ArmDescription, ArmModel
+from uw_arm_sim.model.arm_files import ARM_PARAMETER, arm_model, load_description
+from uw_arm_sim.model.config import RunParams, coerce_fields
+from uw_arm_sim.model.sea import OceanParams
+
+
+@dataclass(frozen=True)
+class ArmScenario:
+    description: ArmDescription
+    ocean: OceanParams = field(default_factory=OceanParams)
+    run: RunParams = field(default_factory=RunParams)
+    controller: NLinkControllerParams | None = None
+    arm_name: str = ""
+
+    @property
+    def model(self) -> ArmModel:
+        return arm_model(self.description)
+
+
+def stack_arm_scenarios(scenarios: Sequence[ArmScenario]) -> ArmScenario:
+    """One scenario that runs B copies of one arm at once: its ocean and controller hold
+    an array (first axis B) in each field that differs (``scenario.stack_params``).
+
+    The copies must share the arm and the run; give ``arm_loop.steps`` x0 of shape
+    (B, 2n) so that the batch is B even where all the parameters are equal.
+    """
+    if not scenarios:
+        raise ValueError("an empty batch")
+    first = scenarios[0]
+    for sc in scenarios[1:]:
+        if sc.description != first.description:
+            raise ValueError("the runs of a batch must share the arm description")
+        if sc.run != first.run:
+            raise ValueError("the runs of a batch must share their run parameters")
+    return dataclasses.replace(first, ocean=stack_params([sc.ocean for sc in scenarios]),
+                               controller=stack_params([sc.controller for sc in scenarios]))
+
+
+def name_or_arm(desc: ArmDescription) -> str:
+    return repr(desc.name)
+
+
+def arm_name_of(path: Path | str) -> str:
+    """The ``arm_description`` a parameters file names, "" for the paper case's plant."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    common = (data.get("/**") or {}).get("ros__parameters", {}) if isinstance(data, dict) else {}
+    return str(common.get(ARM_PARAMETER, ""))
+
+
+def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScenario:
+    """The :class:`ArmScenario` of a parameters file that names an arm."""
+    from uw_arm_sim.experiment.scenario import node_sections
+
+    name = arm_name_of(path)
+    if not name:
+        raise ValueError(f"{path}: no {ARM_PARAMETER} in its /** section")
+    sections = node_sections(Path(path))
+    desc = load_description(name)
+    ocean = coerce_fields(OceanParams, sections.get("ocean", {}))
+    plant = sections.get("plant", {})
+    run = coerce_fields(RunParams, plant)
+    for key in ("initial_q", "initial_dq"):
+        if key not in plant:
+            zeros: tuple[float, ...] = (0.0,) * desc.dof
+            run = dataclasses.replace(run, initial_q=zeros) if key == "initial_q" \
+                else dataclasses.replace(run, initial_dq=zeros)
+        elif len(getattr(run, key)) != desc.dof:
+            raise ValueError(f"{path}: plant.{key} must have {desc.dof} entries for arm "
+                             f"{name_or_arm(desc)}, got {list(getattr(run, key))}")
+    ctrl = {**sections.get("controller", {}), **controller_overrides}
+    return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean), name)
