@@ -38,7 +38,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 
-from test_domains import Graph  # noqa: E402  (the tests' process-graph helper)
+from graph_harness import Graph  # noqa: E402  (the tests' process-graph harness)
 
 PLANT_STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant\]: (peers matched|finished)")
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -116,98 +116,29 @@ def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
             "graph": graph}
 
 
-# --- ping-pong ---------------------------------------------------------------------------
+# --- rounds of messages between processes: a bare ping-pong, and the graph's pattern ----
 
-def pingpong_main(role: str, qos_name: str, n: int) -> int:
-    """One side of the ping-pong (run as a process of its own)."""
+#: pattern -> role -> (topics it takes before answering, topics it answers with); the
+#: hub starts each round and needs every answer before the next.
+PATTERNS = {
+    # a bare ping-pong between two processes
+    "pingpong": {"hub": (("/bench/pong",), ("/bench/ping",)),
+                 "pong": (("/bench/ping",), ("/bench/pong",))},
+    # the lockstep's messages, no work: the hub is the plant's part
+    "shape": {"hub": (("/bench/current", "/bench/wave", "/bench/effort"),
+                      ("/bench/clock", "/bench/joints", "/bench/points", "/bench/actual")),
+              "ocean": (("/bench/clock", "/bench/points"), ("/bench/current", "/bench/wave")),
+              "controller": (("/bench/joints",),
+                             ("/bench/effort", "/bench/estimates", "/bench/desired"))},
+}
+ROLES = sorted({role for pattern in PATTERNS.values() for role in pattern})
+
+
+def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
+    """One process of a pattern (run as a process of its own); the hub prints the rate."""
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
-    from std_msgs.msg import Float64MultiArray
-
-    from uw_arm_sim.graph.qos import graph_qos
-    from uw_arm_sim.graph.runtime import fast_executor
-
-    rclpy.init()
-    node = Node(f"bench_{role}")
-    qos = graph_qos() if qos_name == "graph" else QoSProfile(depth=10)
-    out_topic, in_topic = ("/bench/ping", "/bench/pong") if role == "ping" else \
-        ("/bench/pong", "/bench/ping")
-    pub = node.create_publisher(Float64MultiArray, out_topic, qos)
-    state = {"k": 0, "t0": 0.0, "t1": 0.0, "in_publish": 0.0}
-    msg = Float64MultiArray(data=[0.0, 0.0])
-
-    def on_message(m: Float64MultiArray) -> None:
-        if role == "pong":
-            pub.publish(m)
-            return
-        state["k"] += 1
-        if state["k"] == n:
-            state["t1"] = time.perf_counter()
-            return
-        msg.data = [float(state["k"]), 0.0]
-        t = time.perf_counter()
-        pub.publish(msg)
-        state["in_publish"] += time.perf_counter() - t
-
-    node.create_subscription(Float64MultiArray, in_topic, on_message, qos)
-    executor = fast_executor()
-    executor.add_node(node)
-    try:
-        if role == "ping":
-            while pub.get_subscription_count() < 1 or node.count_publishers(in_topic) < 1:
-                executor.spin_once(timeout_sec=0.01)
-            state["t0"] = time.perf_counter()
-            pub.publish(msg)
-            while state["t1"] == 0.0:
-                executor.spin_once(timeout_sec=1.0)
-            print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} "
-                  f"publish_us {state['in_publish'] / (n - 1) * 1e6:.1f}", flush=True)
-        else:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-def pingpong(domain: int, qos_name: str, n: int) -> tuple[float, float]:
-    """(round trips/s, us in one publish() call)."""
-    env = bench_env(domain)
-    me = [sys.executable, __file__, "--role"]
-    pong = subprocess.Popen([*me, "pong", "--qos", qos_name, "--round-trips", str(n)], env=env)
-    try:
-        out = subprocess.run([*me, "ping", "--qos", qos_name, "--round-trips", str(n)],
-                             env=env, capture_output=True, text=True, timeout=300)
-    finally:
-        pong.send_signal(2)
-        pong.wait(timeout=30)
-    match = re.search(r"round_trips_per_s ([\d.]+) publish_us ([\d.]+)", out.stdout)
-    if not match:
-        raise RuntimeError(f"ping failed: {out.stdout}{out.stderr}")
-    return float(match.group(1)), float(match.group(2))
-
-
-# --- the graph's message pattern, no work -------------------------------------------------
-
-#: role -> (topics it takes before answering, topics it answers with); the hub
-#: (the plant's part) starts each round and needs every answer before the next.
-SHAPE = {
-    "hub": (("/bench/current", "/bench/wave", "/bench/effort"),
-            ("/bench/clock", "/bench/joints", "/bench/points", "/bench/actual")),
-    "ocean": (("/bench/clock", "/bench/points"), ("/bench/current", "/bench/wave")),
-    "controller": (("/bench/joints",), ("/bench/effort", "/bench/estimates", "/bench/desired")),
-}
-
-
-def shape_main(role: str, n: int) -> int:
-    """One process of the lockstep's message pattern: the contract's messages, no math."""
-    import rclpy
-    from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
@@ -216,21 +147,23 @@ def shape_main(role: str, n: int) -> int:
     from uw_arm_sim.graph.runtime import fast_executor
 
     rclpy.init()
-    node = Node(f"shape_{role}")
-    qos = graph_qos()
+    node = Node(f"bench_{pattern}_{role}")
+    qos = graph_qos() if qos_name == "graph" else QoSProfile(depth=10)
     types = {"/bench/clock": Clock, "/bench/joints": JointState, "/bench/desired": JointState}
     sample = {Clock: Clock(), JointState: JointState(
         name=["joint1", "joint2"], position=[0.1, 0.2], velocity=[0.3, 0.4], effort=[0.0, 0.0]),
-        Float64MultiArray: Float64MultiArray(data=[0.5] * 6)}
-    takes, answers = SHAPE[role]
+        Float64MultiArray: Float64MultiArray(data=[0.5] * (2 if pattern == "pingpong" else 6))}
+    takes, answers = PATTERNS[pattern][role]
     pubs = [node.create_publisher(types.get(t, Float64MultiArray), t, qos) for t in answers]
     msgs = [sample[types.get(t, Float64MultiArray)] for t in answers]
     got: set[str] = set()
-    state = {"k": 0, "t0": 0.0, "t1": 0.0}
+    state = {"k": 0, "t0": 0.0, "t1": 0.0, "in_publish": 0.0}
 
     def answer() -> None:
+        t = time.perf_counter()
         for pub, msg in zip(pubs, msgs, strict=True):
             pub.publish(msg)
+        state["in_publish"] += time.perf_counter() - t
 
     def on_message(topic: str) -> None:
         got.add(topic)
@@ -251,16 +184,19 @@ def shape_main(role: str, n: int) -> int:
     executor.add_node(node)
     try:
         if role == "hub":
-            taken = {t for r, (peer_takes, _) in SHAPE.items() if r != "hub" for t in peer_takes}
+            taken = {t for r, (peer_takes, _) in PATTERNS[pattern].items() if r != "hub"
+                     for t in peer_takes}
             while (min(node.count_subscribers(t) for t in answers if t in taken) < 1
                    or min(node.count_publishers(t) for t in takes) < 1):
                 executor.spin_once(timeout_sec=0.01)
             state["t0"] = time.perf_counter()
             answer()
+            state["in_publish"] = 0.0
             while state["t1"] == 0.0:
                 executor.spin_once(timeout_sec=1.0)
-            print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} publish_us 0",
-                  flush=True)
+            per_publish = state["in_publish"] / max(1, (n - 1) * len(pubs)) * 1e6
+            print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} "
+                  f"publish_us {per_publish:.1f}", flush=True)
         else:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
@@ -273,11 +209,12 @@ def shape_main(role: str, n: int) -> int:
     return 0
 
 
-def shape_rounds(domain: int, n: int) -> float:
-    """Rounds/s of the lockstep's message pattern across three processes."""
+def rounds(pattern: str, domain: int, n: int, qos_name: str = "graph") -> tuple[float, float]:
+    """(rounds/s, us in one publish() call of the hub) of a pattern across processes."""
     env = bench_env(domain)
-    me = [sys.executable, __file__, "--round-trips", str(n), "--role"]
-    peers = [subprocess.Popen([*me, role], env=env) for role in ("ocean", "controller")]
+    me = [sys.executable, __file__, "--pattern", pattern, "--qos", qos_name,
+          "--round-trips", str(n), "--role"]
+    peers = [subprocess.Popen([*me, role], env=env) for role in PATTERNS[pattern] if role != "hub"]
     try:
         out = subprocess.run([*me, "hub"], env=env, capture_output=True, text=True,
                              timeout=300)
@@ -285,10 +222,10 @@ def shape_rounds(domain: int, n: int) -> float:
         for peer in peers:
             peer.send_signal(2)
             peer.wait(timeout=30)
-    match = re.search(r"round_trips_per_s ([\d.]+)", out.stdout)
+    match = re.search(r"round_trips_per_s ([\d.]+) publish_us ([\d.]+)", out.stdout)
     if not match:
-        raise RuntimeError(f"hub failed: {out.stdout}{out.stderr}")
-    return float(match.group(1))
+        raise RuntimeError(f"{pattern} hub failed: {out.stdout}{out.stderr}")
+    return float(match.group(1)), float(match.group(2))
 
 
 # --- the parts of a step -------------------------------------------------------------------
@@ -407,14 +344,13 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--round-trips", type=int, default=3000)
     parser.add_argument("--domain", type=int, default=230, help="ROS domain (default 230)")
-    parser.add_argument("--role", choices=["ping", "pong", *SHAPE], help=argparse.SUPPRESS)
+    parser.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
+    parser.add_argument("--pattern", choices=sorted(PATTERNS), help=argparse.SUPPRESS)
     parser.add_argument("--qos", default="graph", help=argparse.SUPPRESS)
     parser.add_argument("--no-profile", action="store_true", help="skip the cProfile run")
     args = parser.parse_args()
-    if args.role in SHAPE:
-        return shape_main(args.role, args.round_trips)
     if args.role:
-        return pingpong_main(args.role, args.qos, args.round_trips)
+        return rounds_main(args.pattern, args.role, args.qos, args.round_trips)
 
     with tempfile.TemporaryDirectory(prefix="uwarm-bench-") as tmpdir:
         tmp = Path(tmpdir)
@@ -439,12 +375,13 @@ def main() -> int:
         print(f"ping-pong, {args.round_trips} round trips, 2 processes")
         pp = {}
         for qos_name in ("graph", "default"):
-            runs = [pingpong(args.domain, qos_name, args.round_trips) for _ in range(args.runs)]
+            runs = [rounds("pingpong", args.domain, args.round_trips, qos_name)
+                    for _ in range(args.runs)]
             pp[qos_name] = statistics.median(r for r, _ in runs)
             publish_us = statistics.median(u for _, u in runs)
             print(f"  {qos_name:8s} QoS {pp[qos_name]:7.0f} round trips/s "
                   f"({1e6 / pp[qos_name]:5.0f} us each; {publish_us:.0f} us in publish())")
-        shaped = statistics.median(shape_rounds(args.domain, args.round_trips)
+        shaped = statistics.median(rounds("shape", args.domain, args.round_trips)[0]
                                    for _ in range(args.runs))
         print(f"  the graph's pattern (3 processes: 4 messages out, 2 + 3 back a round, "
               f"graph QoS, no math) {shaped:7.0f} rounds/s")

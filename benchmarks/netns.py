@@ -30,8 +30,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
+from graph_harness import Graph  # noqa: E402  (the tests' process-graph harness)
 from lockstep import bench_env, lockstep_run  # noqa: E402
-from test_domains import Graph  # noqa: E402
 from test_netns import HOSTS, Netns, discovery_env, netns_unavailable  # noqa: E402
 
 

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import rclpy
+from graph_harness import Processes
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
@@ -80,31 +80,26 @@ def context(domain_id: int):
     rclpy.try_shutdown(context=ctx)
 
 
-LIB = Path(sys.prefix) / "lib" / "uw_arm"
 PAPER_PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
 
 
 @pytest.fixture
 def launch(ros_env: dict[str, str]):
-    """Start installed executables as processes on the test's domain; all killed at the end.
+    """Start installed executables as processes on the test's domain (graph_harness);
+    whatever still runs at the end is Ctrl-C'd, then killed, group by group.
 
     ``launch("plant", "-p", "plant:steps:=10")`` runs ``lib/uw_arm/plant --ros-args
     --params-file config/paper_case.yaml -p plant:steps:=10``.
     """
-    procs: list[subprocess.Popen] = []
+    processes = Processes(ros_env)
 
     def start(executable: str, *ros_args: str, params: Path | None = PAPER_PARAMS,
               **popen: object) -> subprocess.Popen:
         args = ["--ros-args", *(["--params-file", str(params)] if params else []), *ros_args]
-        proc = subprocess.Popen([LIB / executable, *args], env=ros_env, **popen)
-        procs.append(proc)
-        return proc
+        return processes.start(executable, *args, **popen)
 
     yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    processes.stop(grace=5.0)
 
 
 class Probe:

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from graph_harness import interrupt, run_graph, signal_group
 from numpy.testing import assert_allclose, assert_array_equal
-from test_graph_processes import run_graph
 
 from uw_arm_sim import cli
 from uw_arm_sim.bag import bagio
@@ -126,10 +126,9 @@ def test_a_controller_for_another_arm_does_not_command_the_plant(launch):
     plant = launch("plant", "-p", "plant:peer_timeout:=1.0", "-p", "plant:safe_duration:=0.1",
                    params=params)
     assert plant.wait(timeout=90) == 3  # EXIT_PEER_LOST: no command for step 0
-    for proc in (controller, ocean):
-        proc.send_signal(signal.SIGINT)
+    interrupt(ocean, timeout=60)
+    signal_group(controller, signal.SIGINT)
     _, err = controller.communicate(timeout=60)
-    ocean.wait(timeout=60)
     assert "arm mismatch: the plant runs arm 'three_link' (3 joints), this controller arm " \
            "'vertical_two_link' (2 joints)" in err, err
 

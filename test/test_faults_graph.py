@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from graph_harness import Graph, assert_bag_is_reference, reference, topic_counts
 from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
@@ -25,7 +26,6 @@ from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from test_domains import Graph, assert_bag_is_reference, reference, topic_counts
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
@@ -134,7 +134,7 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
         watch.wait_for(int(0.3e9), graph)
         graph.procs["controller"].send_signal(signal.SIGKILL)
         for node in ("plant", "ocean", "recorder"):
-            graph.procs[node].send_signal(signal.SIGINT)
+            graph.signal(node, signal.SIGINT)
         status = {node: graph.procs[node].wait(timeout=60)
                   for node in ("plant", "ocean", "recorder")}
     finally:

@@ -6,13 +6,13 @@ on the test's own ROS domain.
 from __future__ import annotations
 
 import dataclasses
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_harness import PARAMS, run_graph
 from mcap.reader import make_reader
 from numpy.testing import assert_allclose, assert_array_equal
 
@@ -23,36 +23,7 @@ from uw_arm_sim.graph import topics
 
 pytestmark = pytest.mark.integration
 
-LIB = Path(sys.prefix) / "lib" / "uw_arm"
-PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
 STEPS = 300
-
-
-def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS,
-              params: Path = PARAMS, timeout: float = 120.0) -> None:
-    """One lockstep run of the four executables (as run.sh); asserts every one exits 0."""
-    common = ["--ros-args", "--params-file", str(params)]
-    recorder = subprocess.Popen(
-        [LIB / "recorder", "--ros-args", "-p", f"recorder:bag_path:={bag}"], env=env)
-    peers = [
-        subprocess.Popen([LIB / "ocean", *common], env=env),
-        subprocess.Popen([LIB / "controller", *common, "-p", f"controller:mode:={mode}"],
-                         env=env),
-    ]
-    plant = subprocess.Popen(
-        [LIB / "plant", *common, "-p", f"plant:steps:={steps}",
-         "-p", "plant:min_subscriptions:=2"], env=env)
-    procs = [plant, *peers, recorder]
-    try:
-        assert plant.wait(timeout=timeout) == 0
-        for proc in (*peers, recorder):
-            proc.send_signal(signal.SIGINT)
-        assert [proc.wait(timeout=60) for proc in (*peers, recorder)] == [0, 0, 0]
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
 
 
 @pytest.fixture(scope="module")

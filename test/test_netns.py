@@ -27,7 +27,7 @@ import uuid
 from collections.abc import Iterator
 
 import pytest
-from test_domains import Graph, assert_bag_is_reference, reference, topic_counts
+from graph_harness import Graph, assert_bag_is_reference, reference, topic_counts
 
 from uw_arm_sim.graph import topics
 

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import signal
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from graph_harness import interrupt
 from numpy.testing import assert_allclose, assert_array_equal
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -285,9 +285,7 @@ def test_process_graph_with_gauss_markov_current_equals_the_reference(tmp_path, 
     plant = launch("plant", "-p", f"plant:steps:={STEPS}", "-p", "plant:min_subscriptions:=2",
                    params=GM_PARAMS)
     assert plant.wait(timeout=120) == 0
-    for proc in (*peers, recorder):
-        proc.send_signal(signal.SIGINT)
-    assert [proc.wait(timeout=60) for proc in (*peers, recorder)] == [0, 0, 0]
+    assert interrupt(*peers, recorder) == [0, 0, 0]
 
     sc = load_scenario(GM_PARAMS)
     ref = simulate(dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=STEPS)))

@@ -5,13 +5,13 @@ in-process probe watches /clock. The recording is checked afterwards.
 """
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_harness import interrupt
 from numpy.testing import assert_allclose
 
 from uw_arm_sim.bag import bagio
@@ -22,12 +22,6 @@ pytestmark = pytest.mark.integration
 
 BRAKE_GAIN = 20.0  # SupervisionParams' default
 KILL_AT_NS = 300_000_000  # sim time at which the peer dies
-
-
-def stop(*procs: subprocess.Popen) -> list[int]:
-    for proc in procs:
-        proc.send_signal(signal.SIGINT)
-    return [proc.wait(timeout=60) for proc in procs]
 
 
 def doctor_ok(bag: Path) -> bool:
@@ -66,7 +60,7 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
     assert f"no {missing}" in log or f"no {topics.OCEAN_WAVE_VELOCITY}" in log
     assert "applying brake at 1x real time" in log
     live = [p for p in (ocean, controller) if p is not dead]
-    assert stop(*live, recorder) == [0, 0]
+    assert interrupt(*live, recorder) == [0, 0]
 
     assert doctor_ok(bag)
     run = bagio.bag_arrays(bag)
@@ -98,7 +92,7 @@ def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     _, log = plant.communicate(timeout=120)
     assert plant.returncode == EXIT_DONE, log
     assert "peers back" in log, log
-    assert stop(ocean, replacement, recorder) == [0, 0, 0]
+    assert interrupt(ocean, replacement, recorder) == [0, 0, 0]
 
     run = bagio.bag_arrays(bag)
     assert len(run["t"]) == 3001
@@ -126,7 +120,7 @@ def test_divergence_stops_the_run_with_the_step_and_a_closed_bag(launch, tmp_pat
     _, log = plant.communicate(timeout=60)
     assert plant.returncode == EXIT_DIVERGED
     assert "diverged in the step from" in log and "beyond max_joint_speed" in log
-    assert stop(ocean, controller, recorder) == [0, 0, 0]
+    assert interrupt(ocean, controller, recorder) == [0, 0, 0]
     assert doctor_ok(bag)
     run = bagio.bag_arrays(bag)
     assert np.all(np.abs(run["dq"]) <= 1.0)

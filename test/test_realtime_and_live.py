@@ -5,6 +5,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from graph_harness import interrupt
 from rclpy.parameter import Parameter
 
 from uw_arm_sim.bag import bagio
@@ -14,12 +15,6 @@ from uw_arm_sim.plant.node import EXIT_DONE
 pytestmark = pytest.mark.integration
 
 BRAKE_GAIN = 20.0
-
-
-def stop_all(*procs):
-    for proc in procs:
-        proc.send_signal(2)
-    return [proc.wait(timeout=60) for proc in procs]
 
 
 def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch, probe,
@@ -41,7 +36,7 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     _, log = plant.communicate(timeout=60)
     assert plant.returncode == EXIT_DONE, log
     assert "lateness p50" in log and "late steps" in log
-    assert stop_all(ocean, recorder) == [0, 0]
+    assert interrupt(ocean, recorder) == [0, 0]
 
     run = bagio.bag_arrays(bag)
     assert len(run["t"]) == 601
@@ -82,7 +77,7 @@ def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, pr
     (gains,) = probe.set_parameters("controller", [Parameter("K_D", value=[80.0, 80.0])])
     assert gains.successful
     assert plant.wait(timeout=120) == EXIT_DONE
-    assert stop_all(ocean, controller, recorder) == [0, 0, 0]
+    assert interrupt(ocean, controller, recorder) == [0, 0, 0]
 
     run = bagio.bag_arrays(bag)
     current = run["current"][:, 0, :]

@@ -8,15 +8,14 @@ recorded /joint_states bit for bit: the plant's step depends on nothing else.
 
 from __future__ import annotations
 
-import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_harness import PARAMS, Processes, run_graph
 from numpy.testing import assert_array_equal
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -31,37 +30,13 @@ from uw_arm_sim.graph.qos import graph_qos
 
 pytestmark = pytest.mark.integration
 
-LIB = Path(sys.prefix) / "lib" / "uw_arm"
-PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
 STEPS = 300
 INPUTS = [topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY]
 
 
-def stop(procs: list[subprocess.Popen]) -> list[int]:
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-    return [proc.wait(timeout=60) for proc in procs]
-
-
 def record_run(bag: Path, env: dict[str, str]) -> None:
     """One lockstep run of STEPS steps through the four executables."""
-    common = ["--ros-args", "--params-file", str(PARAMS)]
-    procs = [subprocess.Popen([LIB / "recorder", "--ros-args", "-p",
-                               f"recorder:bag_path:={bag}"], env=env),
-             subprocess.Popen([LIB / "ocean", *common], env=env),
-             subprocess.Popen([LIB / "controller", *common], env=env)]
-    plant = subprocess.Popen([LIB / "plant", *common, "-p", f"plant:steps:={STEPS}",
-                              "-p", "plant:min_subscriptions:=2"], env=env)
-    try:
-        assert plant.wait(timeout=120) == 0
-        assert stop(procs[1:]) == [0, 0]
-        assert stop(procs[:1]) == [0]
-    finally:
-        for proc in (*procs, plant):
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+    run_graph(bag, "adaptive_robust", env, STEPS)
 
 
 class Resim:
@@ -82,12 +57,13 @@ class Resim:
         self.player = Player(self.playback, context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.probe)
+        self.processes = Processes(env)
         self.plant: subprocess.Popen | None = None
 
     def start_plant(self) -> None:
-        self.plant = subprocess.Popen(
-            [LIB / "plant", "--ros-args", "--params-file", str(PARAMS),
-             "-p", f"plant:steps:={self.steps}", "-p", "plant:input_mode:=queue"], env=self.env)
+        self.plant = self.processes.start(
+            "plant", "--ros-args", "--params-file", PARAMS,
+            "-p", f"plant:steps:={self.steps}", "-p", "plant:input_mode:=queue")
 
     def spin_until(self, condition, deadline_s: float) -> None:
         deadline = time.monotonic() + deadline_s
@@ -102,9 +78,7 @@ class Resim:
         assert self.plant.returncode == 0
 
     def close(self) -> None:
-        if self.plant is not None and self.plant.poll() is None:
-            self.plant.kill()
-            self.plant.wait()
+        self.processes.stop(grace=5.0)
         self.player.destroy_node()
         self.playback.close()
         self.executor.shutdown()

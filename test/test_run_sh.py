@@ -18,10 +18,10 @@ import uuid
 from pathlib import Path
 
 import pytest
+from graph_harness import PARAMS, assert_bag_is_reference, reference, topic_counts
 from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
-from test_domains import PARAMS, assert_bag_is_reference, reference, topic_counts
 
 pytestmark = pytest.mark.integration
 

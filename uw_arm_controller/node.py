@@ -14,15 +14,11 @@ runs another arm.
 from __future__ import annotations
 
 import dataclasses
-import sys
 from typing import Any
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -37,7 +33,7 @@ from uw_arm_sim.graph.params import (
     values_from_node,
 )
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos
-from uw_arm_sim.graph.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
+from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks
 from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm import ArmDescription, model_from_description
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, description_from_yaml
@@ -204,20 +200,4 @@ def declare_nlink(node: Node, desc: ArmDescription) -> nlink.NLinkControllerPara
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    install_sigterm()
-    node = None
-    try:
-        node = ControllerNode()
-        spin_until(node)
-        return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    except ValueError as err:
-        print(f"controller: {err}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.wait_for_acks()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node("controller", ControllerNode, args)

@@ -13,21 +13,17 @@ that seed (ocean.CurrentProcess.set_params).
 """
 from __future__ import annotations
 
-import sys
 from collections import deque
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.params import dataclass_names, declare_dataclass, on_valid_change
 from uw_arm_sim.graph.qos import graph_qos
-from uw_arm_sim.graph.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
+from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks
 from uw_ocean_env import ocean
 
 #: Beyond this a hydro point is absurd, not a point of the arm (m).
@@ -101,20 +97,4 @@ class OceanNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    install_sigterm()
-    node = None
-    try:
-        node = OceanNode()
-        spin_until(node)
-        return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    except ValueError as err:
-        print(f"ocean: {err}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.wait_for_acks()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node("ocean", OceanNode, args)

@@ -1,4 +1,4 @@
-"""What every node's main() shares: signals and a spin loop that can end."""
+"""What every node's main() shares: one runner, signals and a spin loop that can end."""
 from __future__ import annotations
 
 import faulthandler
@@ -8,18 +8,61 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, TypeVar
 
+import rclpy
 from rclpy.context import Context
 from rclpy.duration import Duration
-from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
 #: itself); then faulthandler prints every thread's stack and exits with 1, so that a
 #: hang in the middleware ends, and shows where it was.
 SHUTDOWN_GRACE_S = 30.0
 WATCHDOG = "shutdown-watchdog"
+#: exit status of a node whose parameters were refused at start
+EXIT_BAD_PARAMETER = 2
+
+N = TypeVar("N", bound=Node)
+
+
+def spin(node: Node) -> int:
+    """The default spin of :func:`run_node`: until the context ends; a clean stop is 0."""
+    spin_until(node)
+    return 0
+
+
+def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
+             spin: Callable[[N], int] = spin,
+             interrupted: Callable[[N | None], int] = lambda node: 0,
+             close: Callable[[N], None] = lambda node: None) -> int:
+    """The ``main`` of every node (ros2/demos' shape): init, make, spin, clean up.
+
+    ``make`` builds the node after rclpy.init (a ValueError from it is a refused
+    parameter: one line on stderr, exit EXIT_BAD_PARAMETER); ``spin`` runs it and gives the
+    exit status; Ctrl-C, SIGINT or SIGTERM give ``interrupted(node)``. Then ``close``,
+    the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
+    that order, whatever happened.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    install_sigterm()
+    node = None
+    try:
+        node = make()
+        return spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return interrupted(node)
+    except ValueError as err:
+        print(f"{name}: {err}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+    finally:
+        if node is not None:
+            close(node)
+            node.wait_for_acks()  # type: ignore[attr-defined]
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def _interrupt(signum: int, frame: object) -> None:

@@ -16,17 +16,13 @@ diverging state each end in the configured safe action (msg_defs/CONTRACT.md).
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from collections import deque
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -35,10 +31,11 @@ from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.params import declare_arm, declare_dataclass
 from uw_arm_sim.graph.qos import graph_qos, latched_qos
 from uw_arm_sim.graph.runtime import (
+    EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
     Progress,
     TopicErrors,
     fast_executor,
-    install_sigterm,
+    run_node,
     wait_for_acks,
 )
 from uw_arm_sim.model import paper_arm
@@ -55,7 +52,7 @@ INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCI
 RESUME_SETTLE_STEPS = 10
 
 #: Exit statuses of main().
-EXIT_DONE, EXIT_ERROR, EXIT_BAD_PARAMETER, EXIT_PEER_LOST, EXIT_DIVERGED = 0, 1, 2, 3, 4
+EXIT_DONE, EXIT_ERROR, EXIT_PEER_LOST, EXIT_DIVERGED = 0, 1, 3, 4  # 2: EXIT_BAD_PARAMETER
 
 
 class PlantNode(Node):
@@ -351,25 +348,15 @@ def declare_run(node: Node, n: int) -> RunParams:
     return dataclasses.replace(run, **initial)
 
 
+def _spin(node: PlantNode) -> int:
+    executor = fast_executor(node.context)
+    executor.add_node(node)
+    while node.context.ok() and not node.done:
+        executor.spin_once(timeout_sec=node.tick())
+    return node.exit_status
+
+
 def main(args=None) -> int:
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    install_sigterm()
-    node = None
-    try:
-        node = PlantNode()
-        executor = fast_executor(node.context)
-        executor.add_node(node)
-        while node.context.ok() and not node.done:
-            executor.spin_once(timeout_sec=node.tick())
-        return node.exit_status
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return EXIT_DONE if node is not None and node.done else 130
-    except ValueError as err:
-        print(f"plant: bad parameter: {err}", file=sys.stderr)
-        return EXIT_BAD_PARAMETER
-    finally:
-        if node is not None:
-            node.progress.close()
-            node.wait_for_acks()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node("plant: bad parameter", PlantNode, args, spin=_spin,
+                    interrupted=lambda node: EXIT_DONE if node is not None and node.done else 130,
+                    close=lambda node: node.progress.close())

@@ -1,0 +1,252 @@
+"""The one way tests (and benchmarks) start the project's executables as processes.
+
+:class:`Processes` starts installed executables (``<prefix>/lib/uw_arm/<node>``, or
+``ros2 run uw_arm <node>`` where asked) each in a process group of its own, and signals
+each group as a terminal's Ctrl-C does, so a ``ros2 run`` wrapper and its node both get
+the signal. :class:`Graph` is one lockstep run (recorder, ocean, controller, plant, as
+run.sh starts them) built on it; :func:`run_graph` runs one to the end. Also here: the
+one-process :func:`reference` and :func:`assert_bag_is_reference`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
+
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.experiment.closed_loop import simulate
+from uw_arm_sim.experiment.scenario import load_scenario
+from uw_arm_sim.graph import topics
+
+LIB = Path(sys.prefix) / "lib" / "uw_arm"
+REPO = Path(__file__).resolve().parent.parent
+PARAMS = REPO / "config" / "paper_case.yaml"
+STEPS = 300
+NODES = ("recorder", "ocean", "controller", "plant")
+
+#: bag_arrays key -> simulate key
+REFERENCE_KEYS = {"q": "q", "dq": "dq", "effort": "effort", "commands": "tau",
+                  "estimates": "a_hat", "actual": "actual", "qd": "qd", "dqd": "dqd",
+                  "hydro_points": "points", "current": "current", "wave": "wave"}
+
+
+def ros2() -> str | None:
+    """The real ros2cli's ``ros2`` on PATH (or in this venv), None where it is absent."""
+    found = shutil.which("ros2")
+    if found is None and (Path(sys.prefix) / "bin" / "ros2").exists():
+        found = str(Path(sys.prefix) / "bin" / "ros2")
+    return found
+
+
+def command(executable: str, ros2_run: bool = False) -> list[str]:
+    """How to start ``executable``: lib/uw_arm/<executable>, or ``ros2 run uw_arm ...``."""
+    if ros2_run:
+        exe = ros2()
+        if exe is None:
+            raise RuntimeError("ros2 is not installed here")
+        return [exe, "run", "uw_arm", executable]
+    return [str(LIB / executable)]
+
+
+def signal_group(proc: subprocess.Popen, sig: int) -> None:
+    """Send ``sig`` to the process group ``proc`` leads (as a terminal's Ctrl-C does)."""
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def interrupt(*procs: subprocess.Popen, timeout: float = 60.0) -> list[int]:
+    """Ctrl-C each process's group, then every exit status (in order)."""
+    for proc in procs:
+        signal_group(proc, signal.SIGINT)
+    return [proc.wait(timeout=timeout) for proc in procs]
+
+
+class Processes:
+    """Executables started as processes, each leading its own process group.
+
+    ``start`` returns the Popen; ``stop`` Ctrl-Cs every group still running and SIGKILLs
+    a group that outlives ``grace``; ``pids`` are all those started, to check none is left.
+    """
+
+    def __init__(self, env: dict[str, str], ros2_run: bool = False) -> None:
+        self.env, self.ros2_run = env, ros2_run
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, executable: str | Sequence[str], *args: str, **popen: Any) -> subprocess.Popen:
+        cmd = command(executable, self.ros2_run) if isinstance(executable, str) \
+            else list(map(str, executable))
+        proc = subprocess.Popen([*cmd, *map(str, args)], env=self.env, start_new_session=True,
+                                **popen)
+        self.procs.append(proc)
+        return proc
+
+    def stop(self, grace: float = 15.0) -> list[subprocess.Popen]:
+        """End whatever still runs: Ctrl-C each group, SIGKILL it after ``grace`` s."""
+        alive = [p for p in self.procs if p.poll() is None]
+        for proc in alive:
+            signal_group(proc, signal.SIGINT)
+        deadline = time.monotonic() + grace
+        killed = []
+        for proc in alive:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                signal_group(proc, signal.SIGKILL)
+                proc.wait()
+                killed.append(proc)
+        return killed
+
+    def left_running(self) -> list[int]:
+        """PIDs of started processes, or members of their groups, still alive."""
+        alive = []
+        for proc in self.procs:
+            try:
+                os.killpg(proc.pid, 0)
+                alive.append(proc.pid)
+            except ProcessLookupError:
+                pass
+            except PermissionError:
+                alive.append(proc.pid)
+        return alive
+
+
+class Graph:
+    """One lockstep run: recorder, ocean, controller and plant as processes.
+
+    Started as run.sh starts them; ``prefix(node)`` is put before a node's command line
+    (``ip netns exec NS``). Each node's output goes to ``<logs>/<node>.log``.
+    """
+
+    def __init__(self, bag: Path, mode: str, env: dict[str, str], steps: int = STEPS, *,
+                 params: Path = PARAMS, prefix: Callable[[str], Sequence[str]] = lambda node: (),
+                 recorder_params: Sequence[str] = (), plant_params: Sequence[str] = (),
+                 logs: Path | None = None, recorder: bool = True,
+                 executables: dict[str, Sequence[str]] | None = None,
+                 ros2_run: bool = False) -> None:
+        """``recorder=False``: the three nodes alone; ``executables``: node -> the
+        command to start instead of lib/uw_arm/<node> (its ROS arguments follow)."""
+        self.bag, self.mode, self.env, self.steps = Path(bag), mode, env, steps
+        self.prefix = prefix
+        self.logs = Path(logs) if logs is not None else self.bag.parent / f"{self.bag.name}.logs"
+        exe = {node: command(node, ros2_run) for node in NODES} | dict(executables or {})
+        common = ["--ros-args", "--params-file", str(params)]
+        self.commands = {
+            "recorder": [*exe["recorder"], "--ros-args", "-p", f"recorder:bag_path:={self.bag}",
+                         *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
+            "ocean": [*exe["ocean"], *common],
+            "controller": [*exe["controller"], *common, "-p", f"controller:mode:={mode}"],
+            "plant": [*exe["plant"], *common, "-p", f"plant:steps:={steps}",
+                      "-p", f"plant:min_subscriptions:={2 if recorder else 1}",
+                      *(a for p in plant_params for a in ("-p", f"plant:{p}"))],
+        }
+        if not recorder:
+            del self.commands["recorder"]
+        self.nodes = [node for node in NODES if node in self.commands]
+        self.processes = Processes(env)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.started_at = 0.0
+
+    def start(self) -> Graph:
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.started_at = time.monotonic()
+        for node in self.nodes:
+            with (self.logs / f"{node}.log").open("wb") as log:
+                self.procs[node] = self.processes.start(
+                    [*self.prefix(node), *self.commands[node]], stdout=log,
+                    stderr=subprocess.STDOUT)
+        return self
+
+    def signal(self, node: str, sig: int) -> None:
+        """``sig`` to the node's process group (SIGINT: as Ctrl-C in its terminal)."""
+        signal_group(self.procs[node], sig)
+
+    def log(self, node: str) -> str:
+        path = self.logs / f"{node}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def logs_tail(self, lines: int = 15) -> str:
+        return "\n".join(f"--- {node} ---\n" + "\n".join(self.log(node).splitlines()[-lines:])
+                         for node in self.nodes)
+
+    def wait_for_log(self, node: str, text: str, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while text not in self.log(node):
+            proc = self.procs[node]
+            assert proc.poll() is None, f"{node} exited {proc.returncode}\n{self.logs_tail()}"
+            assert time.monotonic() < deadline, f"no {text!r} from {node}\n{self.logs_tail()}"
+            time.sleep(0.02)
+
+    def finish(self, timeout: float = 120.0) -> dict[str, int]:
+        """Wait for the plant, then Ctrl-C the others; every exit status."""
+        plant = self.procs["plant"]
+        try:
+            plant.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"plant still running after {timeout} s\n"
+                                 f"{self.logs_tail()}") from None
+        others = [n for n in self.nodes if n != "plant"]
+        for node in others:
+            self.signal(node, signal.SIGINT)
+        status = {"plant": plant.returncode}
+        for node in others:
+            try:  # past runtime.SHUTDOWN_GRACE_S a node prints its stacks and exits 1
+                status[node] = self.procs[node].wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                raise AssertionError(f"{node} still running 60 s after SIGINT\n"
+                                     f"{self.logs_tail(40)}") from None
+        if any(status.values()):
+            print(self.logs_tail(40))  # pytest shows it with the failed assertion
+        return status
+
+    def stop(self, grace: float = 15.0) -> list[str]:
+        """End whatever still runs: Ctrl-C, then SIGKILL after ``grace`` s; the killed."""
+        killed = self.processes.stop(grace)
+        return [node for node, proc in self.procs.items() if proc in killed]
+
+    def __enter__(self) -> Graph:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS,
+              params: Path = PARAMS, timeout: float = 120.0) -> None:
+    """One lockstep run to its end; asserts every node exits 0."""
+    with Graph(bag, mode, env, steps, params=params) as graph:
+        status = graph.finish(timeout)
+        assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail(40)
+
+
+def reference(mode: str, steps: int, params: Path = PARAMS) -> dict[str, np.ndarray]:
+    """The one-process run of a paper-plant scenario in ``mode``, cut to ``steps``."""
+    sc = load_scenario(params, mode=mode)
+    return simulate(dataclasses.replace(sc, run=dataclasses.replace(sc.run, steps=steps)))
+
+
+def assert_bag_is_reference(bag: Path, ref: dict[str, np.ndarray], steps: int | None = None,
+                            atol: float = 1e-12) -> None:
+    """The bag holds steps 0..steps of every graph topic (all N+1 if None) equal to ``ref``."""
+    run = bagio.bag_arrays(bag)
+    n = len(ref["t"]) if steps is None else steps + 1
+    assert_array_equal(run["t"][:n], ref["t"][:n])
+    for key, ref_key in REFERENCE_KEYS.items():
+        assert len(run[key]) >= n, f"{key}: {len(run[key])} rows, expected {n}"
+        assert_allclose(run[key][:n], ref[ref_key][:n], rtol=0, atol=atol, err_msg=key)
+
+
+def topic_counts(bag: Path) -> dict[str, int]:
+    counts = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}
+    return {topic: counts.get(topic, 0) for topic in topics.GRAPH_TOPICS}
