@@ -24,12 +24,17 @@ USER_ERRORS = (OSError, ValueError, ReaderError, AnyReaderError)
 def cmd_info(args: argparse.Namespace) -> int:
     from uw_arm_sim.bag.bagio import bag_info, format_bag_info
 
-    print(format_bag_info(bag_info(args.bag)))
+    print(format_bag_info(bag_info(args.bag, allow_damaged=args.allow_damaged)))
     return 0
+
+
+ALLOW_DAMAGED_HELP = ("read a damaged bag's intact messages (default: refuse it, naming the "
+                      "damage; `uwarm repair` keeps them in a readable copy)")
 
 
 def setup_info(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="bag directory (or .mcap file)")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -40,11 +45,27 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise ValueError(f"{len(labels)} --label given for {len(args.bags)} bags")
     if len(set(labels)) != len(labels):
         raise ValueError(f"run labels must differ, got {labels}")
-    runs = load_runs(dict(zip(labels, args.bags, strict=True)))
-    for path in figures(runs, args.out):
+    runs = load_runs(dict(zip(labels, args.bags, strict=True)),
+                     allow_damaged=args.allow_damaged)
+    stopped = dict(_assignment(text, "--stopped") for text in args.stopped or ())
+    unknown = sorted(set(stopped) - set(labels))
+    if unknown:
+        raise ValueError(f"--stopped names {', '.join(unknown)}, not a run label "
+                         f"({', '.join(labels)})")
+    for label, arrays in runs.items():
+        if "damage" in arrays:
+            print(f"uwarm plot: {label}: {arrays['damage']}", file=sys.stderr)
+    for path in figures(runs, args.out, stopped=stopped):
         print(f"wrote {path}")
-    print(summary_table(runs))
+    print(summary_table(runs, stopped=stopped))
     return 0
+
+
+def _assignment(text: str, flag: str) -> tuple[str, str]:
+    label, eq, value = text.partition("=")
+    if not eq or not label:
+        raise ValueError(f"{flag} {text!r}: expected LABEL=WHY")
+    return label, value
 
 
 def setup_plot(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +74,12 @@ def setup_plot(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--label", nargs="+", metavar="NAME", help="run names, one per BAG (default: bag names)"
     )
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP + "; "
+                        "the table and figures then say which steps are missing")
+    parser.add_argument(
+        "--stopped", action="append", metavar="LABEL=WHY",
+        help="the run LABEL stopped early (diverged, lost a peer, interrupted): the table "
+        "says WHY in place of its errors and the figures mark its last step (repeatable)")
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -195,7 +222,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         args.bag, args.topics, rate=args.rate, loop=args.loop, clock=args.clock,
         delay_s=args.delay, wait_for_subscribers_s=args.wait_for_subscribers,
         ack_timeout_ms=args.wait_for_all_acked, keep_alive=args.keep_alive,
-        ros_args=args.ros_args,
+        ros_args=args.ros_args, allow_damaged=args.allow_damaged,
     )
 
 
@@ -208,6 +235,7 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
         "--rate", "-r", type=float, default=1.0, help="playback speed factor (%(default)s)"
     )
     parser.add_argument("--loop", "-l", action="store_true", help="replay until Ctrl-C")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
     parser.add_argument(
         "--clock", action=argparse.BooleanOptionalAction, default=False,
         help="publish /clock with the log time of each replayed step, in place of the "

@@ -10,6 +10,7 @@ from __future__ import annotations
 import shutil
 import struct
 import time
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
+from uw_arm_sim.bag import integrity
 from uw_arm_sim.graph import convert, topics
 
 #: The message definitions the graph uses are those of ROS 2 Jazzy.
@@ -129,6 +131,7 @@ class BagWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
+        _chunks_with_crc(self._writer.storage)
         self._last_flush = time.monotonic()
         return self
 
@@ -210,6 +213,29 @@ class BagWriter:
             writer.close()
 
 
+def _chunks_with_crc(storage: Any) -> None:
+    """Make rosbags' MCAP writer put each chunk's CRC in it (rosbags 0.11 writes 0, "no
+    CRC"), so that readers find a chunk whose bytes changed (uw_arm_sim.bag.integrity).
+
+    The CRC (of the chunk's uncompressed records) is written into the chunk header's
+    uncompressed_crc field right after rosbags wrote the chunk.
+    """
+    close_chunk = getattr(storage, "close_chunk", None)
+    if close_chunk is None or not hasattr(storage, "chunk") or not hasattr(storage, "bio"):
+        return
+
+    def close_chunk_with_crc() -> None:
+        crc = zlib.crc32(storage.chunk.bio.getbuffer())
+        start = storage.bio.tell()
+        close_chunk()
+        end = storage.bio.tell()
+        storage.bio.seek(start + 1 + 8 + 24)  # opcode, length, start, end, size
+        storage.bio.write(struct.pack("<I", crc))
+        storage.bio.seek(end)
+
+    storage.close_chunk = close_chunk_with_crc
+
+
 _STAMP = {True: struct.Struct("<iI"), False: struct.Struct(">iI")}
 
 
@@ -226,18 +252,39 @@ def cdr_stamp_ns(data: bytes | memoryview) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-def read_bag(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
+def read_bag(path: str | Path, allow_damaged: bool = False
+             ) -> dict[str, list[tuple[int, Any]]]:
     """Every message of a bag: topic -> [(log_time_ns, message)], in log-time order.
 
     ``path`` is a bag directory or a single .mcap file. Messages are rosbags
-    dataclasses; types come from the bag's own definitions.
+    dataclasses; types come from the bag's own definitions. A damaged bag
+    (integrity.check_bag) raises integrity.DamagedBagError, naming the damage; with
+    ``allow_damaged`` its intact messages are read.
     """
+    report = integrity.require_intact(path, allow_damaged)
+    return read_intact(report) if report.damaged else _read_all(path)
+
+
+def _read_all(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
     out: dict[str, list[tuple[int, Any]]] = {}
     with AnyReader([Path(path)], default_typestore=TYPESTORE) as reader:
         for conn in reader.connections:
             out.setdefault(conn.topic, [])
         for conn, log_time, raw in reader.messages():
             out[conn.topic].append((log_time, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def read_intact(report: integrity.BagReport) -> dict[str, list[tuple[int, Any]]]:
+    """The intact messages of a damaged bag, as :func:`read_bag` gives them."""
+    assert report.scan is not None, f"{report.bag}: no .mcap to read"
+    sc = report.scan
+    out: dict[str, list[tuple[int, Any]]] = {c.topic: [] for c in sc.channels.values()}
+    for channel, log_ns, raw in integrity.intact_messages(sc):
+        schema = sc.schemas.get(channel.schema_id)
+        if schema is None:
+            continue
+        out[channel.topic].append((log_ns, TYPESTORE.deserialize_cdr(raw, schema.name)))
     return out
 
 
@@ -269,7 +316,7 @@ def _stack(rows: list[np.ndarray], topic: str) -> np.ndarray:
         raise ValueError(f"{topic}: messages do not share one shape ({err})") from None
 
 
-def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
+def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.ndarray]:
     """The contract's signals of a recorded run as numpy arrays, row k = step k.
 
     Keys (each present when its topic is in the bag): ``t`` (s, /joint_states
@@ -282,9 +329,20 @@ def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
     /plant/arm_description (present for a described arm only:
     ``uw_arm_sim.plant.model.description_from_yaml`` reads it).
     A run cut short may leave topics with different lengths.
+
+    A damaged bag raises integrity.DamagedBagError unless ``allow_damaged``; then the
+    intact steps are read, ``missing_steps`` (m, 2) holds the inclusive step ranges lost
+    and ``damage`` the report's text.
     """
-    msgs = {topic: [m for _, m in items] for topic, items in read_bag(path).items()}
+    report = integrity.require_intact(path, allow_damaged)
+    msgs = {topic: [m for _, m in items]
+            for topic, items in (read_intact(report) if report.damaged
+                                 else _read_all(path)).items()}
     out: dict[str, np.ndarray] = {}
+    if report.damaged or report.repair_note:
+        out["missing_steps"] = np.array(report.missing_steps(), dtype=np.int64).reshape(-1, 2)
+        out["damage"] = np.array(report.describe() if report.damaged else
+                                 f"{report.bag} was repaired; it lost:\n{report.repair_note}")
     n = _joint_count(msgs.get(topics.JOINT_STATES) or msgs.get(topics.DESIRED_JOINT_STATES)
                      or [])
 
@@ -359,9 +417,16 @@ def _topic_row(conn: Connection) -> dict[str, Any]:
     }
 
 
-def bag_info(path: str | Path) -> dict[str, Any]:
-    """What ``ros2 bag info`` reports, as a dict (times in ns of the bag's clock)."""
+def bag_info(path: str | Path, allow_damaged: bool = False) -> dict[str, Any]:
+    """What ``ros2 bag info`` reports, as a dict (times in ns of the bag's clock).
+
+    A damaged bag raises integrity.DamagedBagError; with ``allow_damaged`` the dict
+    describes the intact messages and ``damage`` holds the report's text.
+    """
     path = Path(path)
+    report = integrity.require_intact(path, allow_damaged)
+    if report.damaged:
+        return _damaged_info(path, report)
     meta = {}
     if (path / "metadata.yaml").is_file():
         doc = YAML(typ="safe").load((path / "metadata.yaml").read_text())
@@ -385,6 +450,37 @@ def bag_info(path: str | Path) -> dict[str, Any]:
         "duration_ns": end - start,
         "message_count": count,
         "topics": topic_rows,
+    }
+
+
+def _damaged_info(path: Path, report: integrity.BagReport) -> dict[str, Any]:
+    sc = report.scan
+    meta, _ = integrity.read_metadata(report.bag) if path.is_dir() else (None, [])
+    meta = meta or {}
+    rows, times = [], []
+    if sc is not None:
+        counts = sc.counts()
+        times = [t for _, _, t, _, _ in sc.messages]
+        for channel in sc.channels.values():
+            schema = sc.schemas.get(channel.schema_id)
+            rows.append({"name": channel.topic, "type": schema.name if schema else "?",
+                         "count": counts.get(channel.topic, 0),
+                         "serialization_format": channel.message_encoding,
+                         "offered_qos_profiles": []})
+    start, end = (min(times), max(times)) if times else (0, 0)
+    return {
+        "path": str(path),
+        "files": [report.mcap.name] if report.mcap else [],
+        "size_bytes": report.mcap.stat().st_size if report.mcap else 0,
+        "storage_identifier": "mcap",
+        "version": meta.get("version"),
+        "ros_distro": meta.get("ros_distro"),
+        "start_ns": start,
+        "end_ns": end,
+        "duration_ns": end - start,
+        "message_count": len(times),
+        "topics": rows,
+        "damage": report.describe(),
     }
 
 
@@ -424,4 +520,7 @@ def format_bag_info(info: dict[str, Any]) -> str:
         )
     if not info["topics"]:
         lines.append("Topic information:")
+    if info.get("damage"):
+        lines.append("DAMAGED (the counts above are the intact messages only):")
+        lines += [f"  {line}" for line in info["damage"].splitlines()]
     return "\n".join(lines)

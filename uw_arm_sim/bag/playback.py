@@ -18,7 +18,9 @@ from pathlib import Path
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
 
+from uw_arm_sim.bag import integrity
 from uw_arm_sim.bag.bagio import contract_qos
+from uw_arm_sim.bag.bagio import offered_qos as bag_offered_qos
 from uw_arm_sim.graph import topics
 
 _NS_PER_S = 1_000_000_000
@@ -53,7 +55,40 @@ def offered_qos(profiles: list[Qos]) -> Qos:
 
 def _qos_of(conn: Connection) -> Qos:
     ext = conn.ext
-    return offered_qos(ext.offered_qos_profiles if isinstance(ext, ConnectionExtRosbag2) else [])
+    if not isinstance(ext, ConnectionExtRosbag2):  # a damaged bag's channel: the graph's QoS
+        return bag_offered_qos(conn.topic)
+    return offered_qos(ext.offered_qos_profiles)
+
+
+class _IntactReader:
+    """The intact messages of a damaged bag, with the little of rosbags' Reader that
+    :class:`BagPlayback` uses (connections, start_time, message_count, messages)."""
+
+    def __init__(self, report: integrity.BagReport) -> None:
+        assert report.scan is not None
+        self.scan = report.scan
+        counts = self.scan.counts()
+        self.connections = [
+            Connection(id=c.id, topic=c.topic, msgtype=s.name, msgdef=None,  # type: ignore
+                       digest="", msgcount=counts.get(c.topic, 0), ext=None,  # type: ignore
+                       owner=None)
+            for c in self.scan.channels.values()
+            if (s := self.scan.schemas.get(c.schema_id)) is not None]
+        times = [t for _, _, t, _, _ in self.scan.messages]
+        self.message_count = len(times)
+        self.start_time = min(times) if times else 0
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def messages(self, connections: list[Connection]) -> Iterator[tuple[Connection, int, bytes]]:
+        wanted = {c.id: c for c in connections}
+        for channel, log_ns, raw in integrity.intact_messages(self.scan):
+            if channel.id in wanted:
+                yield wanted[channel.id], log_ns, raw
 
 
 class BagPlayback:
@@ -65,12 +100,17 @@ class BagPlayback:
     """
 
     def __init__(
-        self, path: str | Path, selection: list[str] | None = None, clock: bool = False
+        self, path: str | Path, selection: list[str] | None = None, clock: bool = False,
+        allow_damaged: bool = False,
     ) -> None:
         self.path = Path(path)
         if not self.path.exists():
             raise FileNotFoundError(f"bag {self.path} does not exist")
-        self.reader = Reader(self.path)
+        report = integrity.require_intact(self.path, allow_damaged)
+        #: what is damaged, when the bag is and the intact messages are played
+        self.damage = report.describe() if report.damaged else None
+        self.reader: Reader | _IntactReader = (
+            _IntactReader(report) if report.damaged else Reader(self.path))
         self.reader.open()
         try:
             by_topic = {c.topic: c for c in self.reader.connections}

@@ -8,6 +8,7 @@ depth 10000 for the graph), on the recorded timing (uw_arm_sim.bag.playback). Wi
 
 from __future__ import annotations
 
+import sys
 import time
 from typing import Any
 
@@ -120,6 +121,7 @@ def main(
     ack_timeout_ms: int = 10000,
     keep_alive: bool = False,
     ros_args: list[str] | None = None,
+    allow_damaged: bool = False,
 ) -> int:
     """Replay ``bag`` (once, or until Ctrl-C with ``loop``); 0 when done.
 
@@ -136,7 +138,10 @@ def main(
         raise ValueError(f"--rate must be a number > 0, got {rate!r}")
     check_seconds("--delay", delay_s, allow_zero=True)
     check_seconds("--wait-for-subscribers", wait_for_subscribers_s)
-    with BagPlayback(bag, selection, clock=clock) as playback:
+    with BagPlayback(bag, selection, clock=clock, allow_damaged=allow_damaged) as playback:
+        if playback.damage:
+            print(f"uwarm play: playing the intact messages only:\n{playback.damage}",
+                  file=sys.stderr)
         context = rclpy.Context()
         rclpy.init(
             args=["uwarm-play", "--ros-args", *(ros_args or [])],

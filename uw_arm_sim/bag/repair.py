@@ -1,31 +1,28 @@
-"""``uwarm repair BAG``: make a bag whose writer was killed readable again.
+"""``uwarm repair BAG``: keep every intact message of a damaged or cut-off bag, readably.
 
-A recorder killed without closing (SIGKILL, power loss) leaves a bag directory
-with an ``.mcap`` that stops after its last flushed chunk (no summary, no
-footer, maybe half a record) and no ``metadata.yaml``: rosbags, ``ros2 bag``
-and Foxglove refuse it. :func:`repair` rebuilds it in place:
+A recorder killed without closing (SIGKILL, power loss) leaves a bag directory with
+an ``.mcap`` that stops after its last flushed chunk (no summary, no footer, maybe
+half a record) and no ``metadata.yaml``; a disk or a copy may damage bytes anywhere
+in the file. :func:`repair` rebuilds such a bag in place:
 
-1. the ``.mcap`` is copied by the mcap tools' recovery (``pymcap-cli
-   recover``: every record it can read, chunk by chunk, into a new, complete
-   file with summary and index), and the copy replaces the original once it
-   reads back;
-2. ``metadata.yaml`` is written from the recovered file, as rosbags' writer
-   (and so the recorder) writes it for a bag closed properly: rosbag2 format
-   version 9, one topic entry per channel with its message count, offered QoS
-   and type hash.
+1. the file is scanned record by record (uw_arm_sim.bag.integrity: framing, every
+   chunk's CRC, resynchronizing after damage on the next sound chunk), and every
+   intact message, with its channel and schema, is written into a new, complete MCAP
+   file (uncompressed chunks, summary and index, CRCs), which replaces the original
+   once it reads back whole;
+2. ``metadata.yaml`` is written from the rebuilt file, as rosbags' writer (and so the
+   recorder) writes it for a bag closed properly: rosbag2 format version 9, one topic
+   entry per channel with its message count, offered QoS and type hash.
 
-Only what was on disk can come back: with the recorder's default
-``flush_period_s`` that is all but the last second (wall and sim time) of the
-run. A topic that had no message before the cut has no channel in the
-recovered file and so no entry in the rebuilt ``metadata.yaml``. ROS-free.
+What was dropped (each damaged chunk or byte range, and per topic the steps lost) is
+reported. Only what was on disk and intact can come back: with the recorder's default
+``flush_period_s``, a kill loses the last second of the run; a damaged chunk loses its
+own stretch of time (one flush period). A topic that had no intact message has no
+channel in the rebuilt file and so no entry in its ``metadata.yaml``. ROS-free.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
 from dataclasses import dataclass
 from io import StringIO
 from pathlib import Path
@@ -33,11 +30,13 @@ from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, IndexType, Writer
 from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 
+from uw_arm_sim.bag import integrity
 from uw_arm_sim.bag.bagio import TYPESTORE
 
 #: What rosbags' writer (so the recorder) puts as ros_distro in metadata.yaml.
@@ -54,6 +53,7 @@ class RepairResult:
     message_count: int
     topic_counts: dict[str, int]
     original: Path | None = None  #: the cut-off file, when kept
+    dropped: tuple[str, ...] = ()  #: what was damaged and left out
 
 
 def _bag_and_mcap(path: Path) -> tuple[Path, Path]:
@@ -80,44 +80,40 @@ def mcap_is_complete(mcap: Path) -> bool:
         return False
 
 
-def _metadata_ok(bag: Path, mcap: Path) -> bool:
-    meta = bag / "metadata.yaml"
-    if not meta.is_file():
-        return False
-    try:
-        info = YAML(typ="safe").load(meta.read_text())["rosbag2_bagfile_information"]
-        return mcap.name in info["relative_file_paths"]
-    except (KeyError, TypeError, ValueError, OSError):
-        return False
-
-
-def _pymcap_cli() -> list[str]:
-    beside = Path(sys.executable).parent / "pymcap-cli"
-    if beside.exists():
-        return [str(beside)]
-    found = shutil.which("pymcap-cli")
-    if found is None:
-        raise FileNotFoundError("pymcap-cli is not installed (pip install pymcap-cli)")
-    return [found]
+def rebuild_mcap(sc: integrity.Scan, dst: Path) -> int:
+    """Write every intact message of the scanned file (whose channel and schema are known)
+    into a complete MCAP file ``dst``; returns how many. ValueError if there are none."""
+    count = 0
+    with dst.open("wb") as stream:
+        writer = Writer(stream, compression=CompressionType.NONE, chunk_size=1 << 18,
+                        index_types=IndexType.CHUNK | IndexType.MESSAGE)
+        writer.start(profile="ros2", library="uwarm repair")
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        for channel, log_ns, raw in integrity.intact_messages(sc):
+            schema = sc.schemas.get(channel.schema_id)
+            if schema is None:
+                continue
+            if schema.id not in schema_ids:
+                schema_ids[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                               schema.data)
+            if channel.id not in channel_ids:
+                channel_ids[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schema_ids[schema.id],
+                    channel.metadata)
+            writer.add_message(channel_ids[channel.id], log_ns, raw, log_ns)
+            count += 1
+        writer.finish()
+    if count == 0:
+        dst.unlink(missing_ok=True)
+        raise ValueError(f"{sc.path}: no intact message with a known channel and schema; "
+                         "nothing to recover")
+    return count
 
 
 def recover_mcap(src: Path, dst: Path) -> None:
-    """Copy every readable record of ``src`` into a complete MCAP file ``dst``.
-
-    Chunks stay uncompressed, as the recorder writes them. Raises ValueError
-    when nothing could be recovered.
-    """
-    cmd = [*_pymcap_cli(), "--quiet", "recover", str(src), "-o", str(dst),
-           "--compression", "none", "--force"]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=600,
-                            env={**os.environ, "NO_COLOR": "1", "COLUMNS": "100"})
-    # Exit codes (pymcap-cli recover --help): 0 read cleanly, 3 recovered
-    # with the cut-off tail lost, 1 nothing recoverable.
-    if result.returncode not in (0, 3) or not mcap_is_complete(dst):
-        dst.unlink(missing_ok=True)
-        out = (result.stdout + result.stderr).strip()
-        raise ValueError(f"{src}: nothing recoverable (pymcap-cli recover exit "
-                         f"{result.returncode}){': ' + out[-500:] if out else ''}")
+    """Copy every intact message of ``src`` into a complete MCAP file ``dst``."""
+    rebuild_mcap(integrity.scan(src), dst)
 
 
 def _type_hash(msgtype: str) -> str:
@@ -172,9 +168,16 @@ def bag_metadata(mcap: Path) -> dict[str, Any]:
     }
 
 
-def write_metadata(bag: Path, mcap: Path) -> dict[str, Any]:
-    """Write ``bag/metadata.yaml`` for ``mcap`` (atomically) and return it."""
+#: metadata.yaml custom_data key under which repair notes what it dropped.
+REPAIR_NOTE = integrity.REPAIR_NOTE
+
+
+def write_metadata(bag: Path, mcap: Path, note: str | None = None) -> dict[str, Any]:
+    """Write ``bag/metadata.yaml`` for ``mcap`` (atomically) and return it; ``note`` (what
+    a repair dropped) goes into its custom_data, so readers still say what is missing."""
     doc = bag_metadata(mcap)
+    if note:
+        doc["rosbag2_bagfile_information"]["custom_data"] = {REPAIR_NOTE: note}
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False
     text = StringIO()
@@ -187,43 +190,70 @@ def write_metadata(bag: Path, mcap: Path) -> dict[str, Any]:
 
 def repair(path: str | Path, *, keep_original: bool = False, force: bool = False
            ) -> RepairResult:
-    """Rebuild the bag at ``path`` (directory, or its .mcap) so readers open it.
+    """Rebuild the bag at ``path`` (directory, or its .mcap) so readers open it whole.
 
-    A bag whose .mcap is complete and whose metadata.yaml names it is left
-    alone unless ``force``; one with a complete .mcap but no (or another)
-    metadata.yaml only gets a new metadata.yaml. ``keep_original`` keeps a
-    cut-off file as ``<name>.mcap.orig`` beside the repaired one.
+    A bag that integrity.check_bag finds sound is left alone unless ``force`` (then
+    its metadata.yaml is rewritten); one with a sound .mcap but a missing or wrong
+    metadata.yaml only gets a new metadata.yaml; a damaged .mcap is rebuilt from its
+    intact messages (``keep_original``: the damaged file is kept as
+    ``<name>.mcap.orig``). The result says what was wrong and what was dropped.
     """
     bag, mcap = _bag_and_mcap(Path(path))
-    complete = mcap_is_complete(mcap)
+    report = integrity.check_bag(bag if Path(path).is_dir() else mcap)
     original = None
-    if complete and _metadata_ok(bag, mcap) and not force:
-        reason = "complete already (summary, footer and metadata.yaml)"
+    dropped: list[str] = []
+    if not report.damaged and not force:
+        reason = "intact already (every record and chunk CRC checks out, metadata.yaml " \
+            "matches the file)"
+        if report.repair_note:
+            reason += "; an earlier repair dropped:\n    " + \
+                report.repair_note.replace("\n", "\n    ")
         repaired = False
     else:
-        if complete:
-            reason = "metadata.yaml missing or not naming the file"
-        else:
-            reason = "the .mcap has no summary or footer (its writer did not close it)"
+        if report.file_damaged:
+            assert report.scan is not None
+            reason = f"{mcap.name} is damaged"
+            dropped = [d.describe() for d in report.damage]
+            dropped += [f"lost: {loss.describe()}" for loss in report.losses
+                        if loss.missing_steps or loss.after_step is not None
+                        or (loss.expected is not None and loss.expected != loss.found)]
+            unknown = sum(1 for _, cid, _, _, _ in report.scan.messages
+                          if cid not in report.scan.channels)
+            if unknown:
+                dropped.append(f"{unknown} intact messages of channels whose definition was "
+                               "lost")
             tmp = bag / f".{mcap.stem}.recovered.mcap"
-            recover_mcap(mcap, tmp)
+            rebuild_mcap(report.scan, tmp)
             if keep_original:
                 original = mcap.with_name(mcap.name + ORIGINAL_SUFFIX)
                 mcap.replace(original)
             tmp.replace(mcap)
-        write_metadata(bag, mcap)
+        elif report.metadata_problems:
+            reason = "metadata.yaml: " + "; ".join(report.metadata_problems)
+        else:
+            reason = "rewritten on request (--force); the bag was intact"
+        old_note = report.repair_note
+        write_metadata(bag, mcap, "\n".join(dropped) if dropped else old_note)
         repaired = True
+    after = integrity.check_bag(bag)
+    if after.damaged:
+        raise ValueError(f"{bag}: still damaged after repair:\n{after.describe()}")
     with Reader(bag) as reader:  # as every reader of the directory will see it
         counts = {conn.topic: conn.msgcount for conn in reader.connections}
         total = reader.message_count
     return RepairResult(bag=bag, mcap=mcap, repaired=repaired, reason=reason,
-                        message_count=total, topic_counts=counts, original=original)
+                        message_count=total, topic_counts=counts, original=original,
+                        dropped=tuple(dropped))
 
 
 def format_result(result: RepairResult) -> str:
     head = "repaired" if result.repaired else "left alone"
-    lines = [f"{head} {result.bag}: {result.reason}",
-             f"  {result.mcap.name}: {result.message_count} messages"]
+    lines = [f"{head} {result.bag}: {result.reason}"]
+    if result.dropped:
+        lines.append("  dropped:")
+        lines += [f"    {line}" for line in result.dropped]
+    kept = "kept" if result.dropped else "in the bag"
+    lines.append(f"  {result.mcap.name}: {result.message_count} messages {kept}")
     lines += [f"  {topic}: {n}" for topic, n in result.topic_counts.items()]
     if result.original is not None:
         lines.append(f"  original kept as {result.original.name}")

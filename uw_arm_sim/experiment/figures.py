@@ -44,13 +44,42 @@ _STYLES = ("-", "--", "-.", ":")
 Run = str | Path | Mapping[str, np.ndarray]
 
 
-def _arrays(run: Run) -> Mapping[str, np.ndarray]:
-    return run if isinstance(run, Mapping) else bag_arrays(run)
+def _arrays(run: Run, allow_damaged: bool = False) -> Mapping[str, np.ndarray]:
+    return run if isinstance(run, Mapping) else bag_arrays(run, allow_damaged=allow_damaged)
 
 
-def load_runs(bags: Mapping[str, Run]) -> dict[str, Mapping[str, np.ndarray]]:
-    """label -> bag arrays, reading each bag once."""
-    return {label: _arrays(run) for label, run in bags.items()}
+def load_runs(bags: Mapping[str, Run], allow_damaged: bool = False
+              ) -> dict[str, Mapping[str, np.ndarray]]:
+    """label -> bag arrays, reading each bag once. A damaged bag raises
+    integrity.DamagedBagError unless ``allow_damaged`` (then its arrays carry
+    ``missing_steps``, which the figures shade and the table names)."""
+    return {label: _arrays(run, allow_damaged) for label, run in bags.items()}
+
+
+def missing_steps(arrays: Mapping[str, np.ndarray]) -> list[tuple[int, int]]:
+    """Inclusive step ranges a damaged (or repaired) bag lost."""
+    rows = arrays.get("missing_steps")
+    return [] if rows is None else [(int(a), int(b)) for a, b in rows]
+
+
+def _steps_text(ranges: list[tuple[int, int]]) -> str:
+    text = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges[:6])
+    return text + (", ..." if len(ranges) > 6 else "")
+
+
+def _mark(ax: Axes, label: str, arrays: Mapping[str, np.ndarray], color: str,
+          stopped: Mapping[str, str]) -> None:
+    """Shade the steps a damaged bag lost; mark the last step of a run that stopped."""
+    t = arrays.get("t")
+    if t is None or not len(t):
+        return
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1e-3
+    for i, (a, b) in enumerate(missing_steps(arrays)):
+        ax.axvspan(float(t[0]) + a * dt, float(t[0]) + (b + 1) * dt, color=color, alpha=0.15,
+                   label=f"{label}: steps missing" if i == 0 else None)
+    if label in stopped:
+        ax.axvline(float(t[-1]), color=color, linestyle=":", linewidth=1.5,
+                   label=f"{label} stopped at step {len(t) - 1}")
 
 
 @functools.lru_cache(maxsize=8)
@@ -90,16 +119,22 @@ def tracking_error(
         if key not in arrays:
             raise ValueError(f"run has no {key!r}: the bag lacks /joint_states or the desired one")
     n = min(len(arrays["q"]), len(arrays["qd"]))
+    t, q, qd = arrays["t"][:n], arrays["q"][:n], arrays["qd"][:n]
+    td = arrays.get("t_desired")
+    if td is not None and (len(td) != len(arrays["t"]) or
+                           not np.array_equal(td[:n], arrays["t"][:n])):
+        # Steps lost on one topic and not the other (a damaged bag): pair them by time.
+        t, iq, iqd = np.intersect1d(arrays["t"], td, assume_unique=True, return_indices=True)
+        q, qd = arrays["q"][iq], arrays["qd"][iqd]
     model = arm_model(arrays)
     if model is not None:
-        err = dynamics.end_effector(arrays["q"][:n], model) - dynamics.end_effector(
-            arrays["qd"][:n], model)
+        err = dynamics.end_effector(q, model) - dynamics.end_effector(qd, model)
     elif arrays["q"].shape[-1] != 2:
         raise ValueError(f"run of {arrays['q'].shape[-1]} joints has no "
                          f"{topics.ARM_DESCRIPTION}: its arm is unknown")
     else:
-        err = end_effector(arrays["q"][:n], arm) - end_effector(arrays["qd"][:n], arm)
-    return arrays["t"][:n], np.linalg.norm(err, axis=-1)
+        err = end_effector(q, arm) - end_effector(qd, arm)
+    return t, np.linalg.norm(err, axis=-1)
 
 
 def parameter_unit(name: str) -> str:
@@ -123,18 +158,22 @@ def _figure(title: str, ylabel: str) -> tuple[Figure, Axes]:
     return fig, ax
 
 
-def figures(bags: Mapping[str, Run], out_dir: str | Path) -> list[Path]:
+def figures(bags: Mapping[str, Run], out_dir: str | Path,
+            stopped: Mapping[str, str] | None = None) -> list[Path]:
     """Write fig3_tracking_error.png and fig4_a1.png .. fig8_b2.png; return their paths.
 
     ``bags`` maps a run label (e.g. "adaptive_robust", "baseline") to its bag. Runs of
-    a described arm get fig3_tracking_error.png and fig4_estimates.png.
+    a described arm get fig3_tracking_error.png and fig4_estimates.png. ``stopped``:
+    label -> why, for runs that ended early; each figure marks their last step, and
+    shades the steps a damaged bag lost.
     """
     runs = load_runs(bags)
+    stopped = dict(stopped or {})
     if any(is_described(arrays) for arrays in runs.values()):
-        return described_figures(runs, out_dir)
+        return described_figures(runs, out_dir, stopped)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = [_tracking_figure(runs, out)]
+    written = [_tracking_figure(runs, out, stopped)]
 
     for j, name in enumerate(topics.ESTIMATE_LABELS):
         number, unit = PARAMETER_FIGURES[name]
@@ -153,17 +192,21 @@ def figures(bags: Mapping[str, Run], out_dir: str | Path) -> list[Path]:
                         color=color,
                         label=f"{label} {what}",
                     )
+            _mark(ax, label, arrays, color, stopped)
         ax.legend()
         written.append(out / f"fig{number}_{name}.png")
         fig.savefig(written[-1], dpi=120)
     return written
 
 
-def _tracking_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out: Path) -> Path:
+def _tracking_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out: Path,
+                     stopped: Mapping[str, str]) -> Path:
     fig, ax = _figure("Fig. 3: end-effector tracking error", "|p(q) - p(q_d)| (mm)")
     for i, (label, arrays) in enumerate(runs.items()):
         t, err = tracking_error(arrays)
-        ax.plot(t, 1e3 * err, _STYLES[i % len(_STYLES)], label=label)
+        with np.errstate(invalid="ignore", over="ignore"):
+            ax.plot(t, 1e3 * err, _STYLES[i % len(_STYLES)], color=f"C{i}", label=label)
+        _mark(ax, label, arrays, f"C{i}", stopped)
     ax.legend()
     path = out / "fig3_tracking_error.png"
     fig.savefig(path, dpi=120)
@@ -171,11 +214,13 @@ def _tracking_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out: Path) ->
 
 
 def described_figures(runs: Mapping[str, Mapping[str, np.ndarray]],
-                      out_dir: str | Path) -> list[Path]:
+                      out_dir: str | Path, stopped: Mapping[str, str] | None = None
+                      ) -> list[Path]:
     """Fig. 3 and every estimate against its actual value, one subplot each."""
+    stopped = dict(stopped or {})
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = [_tracking_figure(runs, out)]
+    written = [_tracking_figure(runs, out, stopped)]
     names = list(dict.fromkeys(n for arrays in runs.values() for n in estimate_names(arrays)))
     cols = max(1, math.ceil(math.sqrt(len(names))))
     rows = max(1, math.ceil(len(names) / cols))
@@ -198,6 +243,7 @@ def described_figures(runs: Mapping[str, Mapping[str, np.ndarray]],
                     n = min(len(arrays[key]), len(arrays["t"]))
                     ax.plot(arrays["t"][:n], arrays[key][:n, col], style, color=f"C{i}",
                             label=f"{label} {what}")
+            _mark(ax, label, arrays, f"C{i}", stopped)
     for j in range(len(names), rows * cols):
         axes[j // cols][j % cols].set_visible(False)
     handles, labels = axes[0][0].get_legend_handles_labels()
@@ -225,8 +271,9 @@ def _aligned(rows: list[list[str]]) -> list[str]:
 def _errors(arrays: Mapping[str, np.ndarray]) -> tuple[int, float, float]:
     """(steps, RMS, max) of the Cartesian tracking error, m."""
     _, err = tracking_error(arrays)
-    rms = np.sqrt(np.mean(err**2)) if err.size else np.nan
-    peak = err.max() if err.size else np.nan
+    with np.errstate(invalid="ignore", over="ignore"):
+        rms = np.sqrt(np.mean(err**2)) if err.size else np.nan
+        peak = err.max() if err.size else np.nan
     return err.size, float(rms), float(peak)
 
 
@@ -239,15 +286,44 @@ def _final(arrays: Mapping[str, np.ndarray], key: str, name: str) -> str:
     return "0.0000" if text == "-0.0000" else text  # a rounding residue is no sign
 
 
-def described_table(runs: Mapping[str, Mapping[str, np.ndarray]]) -> str:
+def _error_cells(label: str, arrays: Mapping[str, np.ndarray],
+                 stopped: Mapping[str, str]) -> list[str]:
+    """steps, RMS and max (mm) cells of a run; a run that stopped early or diverged shows
+    that in place of its errors."""
+    steps, rms, peak = _errors(arrays)
+    if label in stopped:
+        return [str(steps), f"stopped at step {max(steps - 1, 0)}", "-"]
+    if not (math.isfinite(rms) and math.isfinite(peak)):
+        return [str(steps), "diverged", "-"]
+    lost = sum(b - a + 1 for a, b in missing_steps(arrays))
+    return [f"{steps} ({lost} missing)" if lost else str(steps), f"{1e3 * rms:.3f}",
+            f"{1e3 * peak:.3f}"]
+
+
+def _notes(runs: Mapping[str, Mapping[str, np.ndarray]], stopped: Mapping[str, str]
+           ) -> list[str]:
+    """What the table's cells cannot say: why a run stopped, which steps a bag lost."""
+    lines = []
+    for label, arrays in runs.items():
+        if label in stopped:
+            lines.append(f"{label}: {stopped[label]}")
+        ranges = missing_steps(arrays)
+        if ranges:
+            lines.append(f"{label}: steps {_steps_text(ranges)} missing (damaged bag); the "
+                         "errors are over the steps that are there")
+    return lines
+
+
+def described_table(runs: Mapping[str, Mapping[str, np.ndarray]],
+                    stopped: Mapping[str, str] | None = None) -> str:
     """Per run: steps, RMS and max error (mm), how many estimates; then per parameter
     its final estimate in each run and its actual value at the first run's last step."""
+    stopped = dict(stopped or {})
     rows = [["run", "steps", "rms err (mm)", "max err (mm)", "estimates"]]
     for label, arrays in runs.items():
-        steps, rms, peak = _errors(arrays)
-        rows.append([label, str(steps), f"{1e3 * rms:.3f}", f"{1e3 * peak:.3f}",
+        rows.append([label, *_error_cells(label, arrays, stopped),
                      str(len(estimate_names(arrays)))])
-    lines = _aligned(rows)
+    lines = _aligned(rows) + _notes(runs, stopped)
     names = list(dict.fromkeys(n for arrays in runs.values() for n in estimate_names(arrays)))
     first = next(iter(runs.values()), {})
     actual = first.get("actual")
@@ -263,19 +339,20 @@ def described_table(runs: Mapping[str, Mapping[str, np.ndarray]]) -> str:
     return "\n".join([*lines, "", *_aligned(table)])
 
 
-def summary_table(bags: Mapping[str, Run]) -> str:
+def summary_table(bags: Mapping[str, Run], stopped: Mapping[str, str] | None = None) -> str:
     """Per run: RMS and max Cartesian tracking error (mm) and final a1..b2, aligned.
 
-    Runs of a described arm: :func:`described_table`.
+    Runs of a described arm: :func:`described_table`. A run in ``stopped`` (label ->
+    why) shows "stopped at step k" in place of its errors, and why below the table.
     """
     runs = load_runs(bags)
+    stopped = dict(stopped or {})
     if any(is_described(arrays) for arrays in runs.values()):
-        return described_table(runs)
+        return described_table(runs, stopped)
     header = ["run", "steps", "rms err (mm)", "max err (mm)", *topics.ESTIMATE_LABELS]
     rows = [header]
     for label, arrays in runs.items():
-        steps, rms, peak = _errors(arrays)
         final = arrays["estimates"][-1] if len(arrays.get("estimates", ())) else []
         est = [f"{v:.4f}" for v in final] or ["-"] * len(topics.ESTIMATE_LABELS)
-        rows.append([label, str(steps), f"{1e3 * rms:.3f}", f"{1e3 * peak:.3f}", *est])
-    return "\n".join(_aligned(rows))
+        rows.append([label, *_error_cells(label, arrays, stopped), *est])
+    return "\n".join(_aligned(rows) + _notes(runs, stopped))
