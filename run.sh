@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ./run.sh [SCENARIO]
+# ./run.sh [SCENARIO]      (./run.sh --help)
 #
 # The paper's experiment through the node graph: the ocean, plant and controller
 # nodes (and a recorder) started one by one, as `ros2 run` would, for the
@@ -9,22 +9,57 @@
 # (config/<name>.yaml) or a parameters file; default: paper_case. A scenario that
 # names an arm (arm_description, e.g. three_link) runs that arm and the n-link law
 # through the same graph; its figures are Fig. 3 and a grid of every estimate.
-# Exits non-zero if any node failed.
 #
-# Ctrl-C or SIGTERM stops the run: every node is sent SIGINT and waited for, so the
-# recorder drains and closes its bag (it passes `pymcap-cli doctor`) and no node is
-# left behind; the exit status is then 130 (SIGINT) or 143 (SIGTERM). A second
-# Ctrl-C while stopping cuts the recorder's drain short; a third kills the nodes
-# (their bag is then left for `uwarm repair`). Only SIGKILL of this script itself
-# leaves the nodes running: then stop them by their process group.
+# The scenario is checked first (python -m uw_arm_sim.experiment.preflight): an
+# unknown name, a bad parameter or arm file is one line and exit status 2, before
+# any node starts.
+#
+# A re-run never costs a good bag: each run records into bags/<scenario>.new/<mode>
+# and only a run that completed replaces bags/<scenario>/<mode> (the old one is kept
+# as bags/<scenario>.previous/<mode>). A run that diverged or stopped early keeps its
+# bag as bags/<scenario>.failed/<mode>, says which run stopped, at which step and why,
+# and makes the exit status 1; the figures and table of such an attempt (which mark
+# the step) go to figures/<scenario>.failed/, leaving figures/<scenario>/ as it was
+# (figures that replace it keep the old ones as figures/<scenario>.previous/). An
+# interrupted run's bag is kept as bags/<scenario>.interrupted/<mode>.
+#
+# Each node runs in a process group of its own (setsid), so a `ros2 run` wrapper and
+# its node are signalled together, as a terminal's Ctrl-C does. Ctrl-C, SIGINT or
+# SIGTERM to this script stops the run: every node's group is sent SIGINT and waited
+# for, so the recorder drains and closes its bag (it passes `pymcap-cli doctor`), no
+# node or wrapper is left behind and no further run starts; the exit status is 130
+# (SIGINT) or 143 (SIGTERM). A second signal while stopping cuts the recorder's drain
+# short; a third kills the nodes (their bag is then left for `uwarm repair`). Started
+# with SIGINT ignored (a background job of a script), it starts itself again with
+# SIGINT and SIGTERM at their defaults first, so it can still be stopped. Only
+# SIGKILL of this script itself leaves the nodes running: stop them by their group.
 set -euo pipefail
+
+usage() {
+    sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'
+}
+
+# bash cannot trap a signal that was ignored when it started: start again with them reset.
+if [ -z "${_UWARM_RUN_SH_SIGNALS:-}" ]; then
+    exec env --default-signal=INT,TERM _UWARM_RUN_SH_SIGNALS=1 bash "$0" "$@"
+fi
+unset _UWARM_RUN_SH_SIGNALS
+
+case "${1:-}" in
+    -h | --help) usage; exit 0 ;;
+    -*) echo "run.sh: unknown option $1 (./run.sh --help)" >&2; exit 2 ;;
+esac
+if [ $# -gt 1 ]; then
+    echo "run.sh: one SCENARIO at most, got $#: $* (./run.sh --help)" >&2
+    exit 2
+fi
+
 cd "$(dirname "$0")"
 # shellcheck source=scripts/setup_venv.sh
 source scripts/setup_venv.sh
 
 scenario_arg=${1:-paper_case}
-params=$(python -c 'import sys; from uw_arm_sim.experiment.scenario import scenario_path
-print(scenario_path(sys.argv[1]).resolve())' "$scenario_arg")
+params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg") || exit 2
 scenario=$(basename "$params" .yaml)
 modes=(adaptive_robust baseline)
 
@@ -38,66 +73,108 @@ else
 fi
 
 pids=()
-start() {  # start EXECUTABLE ARGS...: one node in the background; its pid in $started
+start() {  # start EXECUTABLE ARGS...: one node in a session (process group) of its own
     local exe=$1
     shift
-    if [ ${#launch[@]} -gt 0 ]; then
-        "${launch[@]}" "$exe" "$@" &
-    else
-        "$VENV/lib/uw_arm/$exe" "$@" &
-    fi
+    local cmd=("$VENV/lib/uw_arm/$exe")
+    if [ ${#launch[@]} -gt 0 ]; then cmd=("${launch[@]}" "$exe"); fi
+    # A background job of a script starts with SIGINT ignored: reset it, as a terminal has it.
+    setsid env --default-signal=INT "${cmd[@]}" "$@" &
     started=$!
     pids+=("$started")
+}
+signal_groups() {  # signal_groups SIG PID...: SIG to each node's process group
+    local sig=$1 pid
+    shift
+    for pid in "$@"; do kill "-$sig" -- "-$pid" 2>/dev/null || true; done
 }
 wait_for() {  # wait_for PID: its exit status, however often a trapped signal cuts wait short
     local rc
     while :; do
         rc=0
         wait "$1" || rc=$?
-        kill -0 "$1" 2>/dev/null || return "$rc"
+        kill -0 "$1" 2>/dev/null || break
     done
+    # A `ros2 run` wrapper may end before its node: wait for the whole group, then kill it.
+    local deadline=$((SECONDS + 40))
+    while kill -0 -- "-$1" 2>/dev/null; do
+        if [ "$SECONDS" -ge "$deadline" ]; then
+            echo "[run] process group $1 still running: killing it" >&2
+            kill -KILL -- "-$1" 2>/dev/null || true
+            break
+        fi
+        sleep 0.1
+    done
+    return "$rc"
 }
-stop() {  # stop PID...: Ctrl-C each, wait for it; returns the worst exit status
+stop() {  # stop PID...: Ctrl-C each node's group, wait for it; returns the worst exit status
     local rc=0 pid
-    for pid in "$@"; do kill -INT "$pid" 2>/dev/null || true; done
+    signal_groups INT "$@"
     for pid in "$@"; do wait_for "$pid" || rc=$?; done
     return "$rc"
 }
+mode=""
 interrupts=0
 on_signal() {  # on_signal INT|TERM: stop every node of the run, then exit 128 + signal
     interrupts=$((interrupts + 1))
     if [ "$interrupts" -gt 1 ]; then  # again, while the first call below still waits
         if [ "$interrupts" -ge 3 ]; then
             echo "[run] $1 again: killing the nodes" >&2
-            kill -KILL "${pids[@]}" 2>/dev/null || true
+            signal_groups KILL "${pids[@]}"
         else
             echo "[run] $1 again: passing it on (the recorder cuts its drain short)" >&2
-            kill -INT "${pids[@]}" 2>/dev/null || true
+            signal_groups INT "${pids[@]}"
         fi
         return
     fi
     echo "[run] $1: stopping every node (waits for the recorder to close its bag)" >&2
-    stop "${pids[@]}" || true
-    echo "[run] every node stopped" >&2
+    if [ ${#pids[@]} -gt 0 ]; then stop "${pids[@]}" || true; fi
+    echo "[run] every node stopped; no further run starts" >&2
+    if [ -n "$mode" ] && [ -d "bags/$scenario.new/$mode" ]; then
+        keep "bags/$scenario.new/$mode" "bags/$scenario.interrupted/$mode"
+        echo "[run] the interrupted run's bag: bags/$scenario.interrupted/$mode;" \
+            "$(previous_note "bags/$scenario/$mode")" >&2
+    fi
     if [ "$1" = TERM ]; then exit 143; fi
     exit 130
+}
+keep() {  # keep SRC DST: move the bag directory SRC to DST, replacing what was there
+    rm -rf "$2"
+    mkdir -p "$(dirname "$2")"
+    mv "$1" "$2"
+    rmdir "$(dirname "$1")" 2>/dev/null || true
+}
+previous_note() {  # previous_note DIR: what is at DIR, for the messages above
+    if [ -e "$1" ]; then echo "$1 (an earlier run's) is left as it was"; else echo "no $1"; fi
 }
 trap 'on_signal INT' INT
 trap 'on_signal TERM' TERM
 
+logs=$(mktemp -d "${TMPDIR:-/tmp}/uw_arm_run.XXXXXX")
+trap 'rm -rf "$logs"' EXIT
 failed=0
+stopped=()   # LABEL=WHY for uwarm plot --stopped
+plot_bags=()
 for mode in "${modes[@]}"; do
-    bag="bags/$scenario/$mode"
-    echo "[run] $scenario / $mode -> $bag" >&2
+    bag_dir="bags/$scenario/$mode"
+    new="bags/$scenario.new/$mode"
+    echo "[run] $scenario / $mode -> $bag_dir (recording into $new)" >&2
+    rm -rf "$new"
     pids=()
-    start recorder --ros-args -p recorder:bag_path:="$bag" -p recorder:overwrite:=true
+    start recorder --ros-args -p recorder:bag_path:="$new" -p recorder:overwrite:=true
     recorder=$started
     start ocean --ros-args --params-file "$params"
     ocean=$started
     start controller --ros-args --params-file "$params" -p controller:mode:="$mode"
     controller=$started
-    start plant --ros-args --params-file "$params" -p plant:min_subscriptions:=2
+    # The plant's log is kept to say why a run stopped; tail shows it as it comes.
+    plant_log="$logs/$mode.plant.log"
+    : > "$plant_log"
+    start plant --ros-args --params-file "$params" -p plant:min_subscriptions:=2 \
+        > "$plant_log" 2>&1
     plant=$started
+    tail -n +1 -f --pid="$plant" "$plant_log" >&2 &
+    tailer=$!
 
     plant_rc=0
     wait_for "$plant" || plant_rc=$?
@@ -105,15 +182,52 @@ for mode in "${modes[@]}"; do
     stop "$controller" "$ocean" || peers_rc=$?
     recorder_rc=0
     stop "$recorder" || recorder_rc=$?
-    if [ "$plant_rc" -ne 0 ] || [ "$peers_rc" -ne 0 ] || [ "$recorder_rc" -ne 0 ]; then
-        echo "[run] $mode: a node failed (plant $plant_rc, peers $peers_rc," \
-            "recorder $recorder_rc)" >&2
+    wait "$tailer" 2>/dev/null || true
+    if [ "$plant_rc" -eq 0 ] && [ "$peers_rc" -eq 0 ] && [ "$recorder_rc" -eq 0 ]; then
+        kept=""
+        if [ -e "$bag_dir" ]; then
+            keep "$bag_dir" "bags/$scenario.previous/$mode"
+            kept=" (the previous one kept as bags/$scenario.previous/$mode)"
+        fi
+        keep "$new" "$bag_dir"
+        echo "[run] $mode: completed; bag $bag_dir$kept" >&2
+        plot_bags+=("$bag_dir")
+    else
         failed=1
+        # The plant's own words: "diverged in the step from k to k+1: ...", "stopped at ..."
+        why=$(grep -E '\[(ERROR|FATAL)\]' "$plant_log" | tail -n 1 | sed -E 's/^.*\]: //') || true
+        if [ -z "$why" ]; then
+            why="a node failed (plant exit status $plant_rc, controller/ocean $peers_rc," \
+            why="$why recorder $recorder_rc)"
+        else
+            why="$why (plant exit status $plant_rc)"
+        fi
+        failed_bag="bags/$scenario.failed/$mode"
+        if [ -d "$new" ]; then keep "$new" "$failed_bag"; fi
+        echo "[run] FAILED: $scenario / $mode stopped: $why" >&2
+        echo "[run] its bag: $failed_bag; $(previous_note "$bag_dir")" >&2
+        stopped+=(--stopped "$mode=$why")
+        plot_bags+=("$failed_bag")
     fi
 done
-trap - INT TERM
+mode=""
 
-bags=()
-for mode in "${modes[@]}"; do bags+=("bags/$scenario/$mode"); done
-uwarm plot "${bags[@]}" --label "${modes[@]}" --out "figures/$scenario"
+figures="figures/$scenario"
+if [ "$failed" -eq 0 ]; then out="$figures.new"; else out="$figures.failed"; fi
+rm -rf "$out"
+plot_rc=0
+uwarm plot "${plot_bags[@]}" --label "${modes[@]}" "${stopped[@]}" --out "$out" \
+    || plot_rc=$?
+if [ "$plot_rc" -ne 0 ]; then
+    echo "[run] uwarm plot failed (exit status $plot_rc); $(previous_note "$figures")" >&2
+    exit 1
+fi
+if [ "$failed" -eq 0 ]; then
+    if [ -e "$figures" ]; then keep "$figures" "$figures.previous"; fi
+    keep "$out" "$figures"
+    echo "[run] figures in $figures/" >&2
+else
+    echo "[run] FAILED: a run stopped early (above); its figures are in $out/;" \
+        "$(previous_note "$figures")" >&2
+fi
 exit "$failed"

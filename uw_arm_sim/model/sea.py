@@ -79,12 +79,22 @@ def check_unbroken(p: OceanParams) -> None:
     (McCowan's depth limit). Not in __post_init__, so sweeps may map the edge.
     """
     height = 2.0 * np.asarray(p.wave_amplitude, dtype=np.float64)
-    if not np.all(height <= np.asarray(p.wave_length) / 7.0):
-        raise ValueError(f"wave_amplitude {p.wave_amplitude!r} breaks: the wave height must "
-                         f"be <= wave_length/7 = {np.asarray(p.wave_length) / 7.0}")
+    limit = np.asarray(p.wave_length, dtype=np.float64) / 7.0
+    if not np.all(height <= limit):
+        raise ValueError(f"wave_amplitude {plain(p.wave_amplitude)} breaks: the wave height "
+                         f"2 wave_amplitude must be <= wave_length/7 = {plain(limit)}")
     if not np.all(height <= 0.78 * np.asarray(p.depth)):
-        raise ValueError(f"wave_amplitude {p.wave_amplitude!r} breaks in depth {p.depth!r}: "
-                         "the wave height must be <= 0.78 depth")
+        raise ValueError(f"wave_amplitude {plain(p.wave_amplitude)} breaks in depth "
+                         f"{plain(p.depth)}: the wave height 2 wave_amplitude must be "
+                         "<= 0.78 depth")
+
+
+def plain(value: ArrayLike) -> str:
+    """A number or array as a user writes it: 0.5, [0.5, 1.0] (not array(0.5))."""
+    arr = np.asarray(value)
+    if arr.ndim == 0:
+        return f"{arr.item():g}" if arr.dtype.kind in "fiu" else str(arr.item())
+    return "[" + ", ".join(plain(v) for v in arr.ravel()) + "]"
 
 
 def _value(field: ArrayLike) -> Array:
