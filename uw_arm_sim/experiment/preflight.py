@@ -21,7 +21,6 @@ def check(scenario: str) -> Path:
     """The resolved parameters file of ``scenario``; ValueError/OSError naming the problem."""
     from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
     from uw_arm_sim.experiment.scenario import load_scenario, scenario_path
-
     from uw_arm_sim.model.sea import check_unbroken
 
     path = scenario_path(scenario).resolve()
