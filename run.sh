@@ -114,6 +114,7 @@ stop() {  # stop PID...: Ctrl-C each node's group, wait for it; returns the wors
     return "$rc"
 }
 mode=""
+tailer=""
 interrupts=0
 on_signal() {  # on_signal INT|TERM: stop every node of the run, then exit 128 + signal
     interrupts=$((interrupts + 1))
@@ -129,6 +130,7 @@ on_signal() {  # on_signal INT|TERM: stop every node of the run, then exit 128 +
     fi
     echo "[run] $1: stopping every node (waits for the recorder to close its bag)" >&2
     if [ ${#pids[@]} -gt 0 ]; then stop "${pids[@]}" || true; fi
+    if [ -n "$tailer" ]; then kill "$tailer" 2>/dev/null || true; fi
     echo "[run] every node stopped; no further run starts" >&2
     if [ -n "$mode" ] && [ -d "bags/$scenario.new/$mode" ]; then
         keep "bags/$scenario.new/$mode" "bags/$scenario.interrupted/$mode"
@@ -183,6 +185,7 @@ for mode in "${modes[@]}"; do
     recorder_rc=0
     stop "$recorder" || recorder_rc=$?
     wait "$tailer" 2>/dev/null || true
+    tailer=""
     if [ "$plant_rc" -eq 0 ] && [ "$peers_rc" -eq 0 ] && [ "$recorder_rc" -eq 0 ]; then
         kept=""
         if [ -e "$bag_dir" ]; then

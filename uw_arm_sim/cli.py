@@ -223,6 +223,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         delay_s=args.delay, wait_for_subscribers_s=args.wait_for_subscribers,
         ack_timeout_ms=args.wait_for_all_acked, keep_alive=args.keep_alive,
         ros_args=args.ros_args, allow_damaged=args.allow_damaged,
+        wait_for_readers_s=None if args.no_wait else args.wait,
     )
 
 
@@ -245,8 +246,18 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
         "--delay", type=float, default=0.0, metavar="S", help="wait S s before playing"
     )
     parser.add_argument(
+        "--wait", type=float, default=30.0, metavar="S",
+        help="before playing, wait until a reader has matched a replayed topic and "
+        "discovery has settled (1 s without a new match), at most S s, then fail "
+        "(%(default)s); the default, so readers started first get every message",
+    )
+    parser.add_argument(
+        "--no-wait", action="store_true", help="play at once, whoever reads (ros2 bag play's "
+        "default)",
+    )
+    parser.add_argument(
         "--wait-for-subscribers", type=float, nargs="?", const=30.0, metavar="S",
-        help="play once every replayed topic has a subscriber (waiting at most S s, 30 if "
+        help="wait instead until every replayed topic has a subscriber (at most S s, 30 if "
         "not given)",
     )
     parser.add_argument(

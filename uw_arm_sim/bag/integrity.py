@@ -38,6 +38,8 @@ _FOOTER = struct.Struct("<QQI")
 
 #: metadata.yaml custom_data key of what ``uwarm repair`` dropped.
 REPAIR_NOTE = "uwarm_repair_dropped"
+#: ... and of the step ranges it lost, "a-b,c-d" (inclusive)
+REPAIR_STEPS = "uwarm_repair_missing_steps"
 
 #: The hint every damage message ends with.
 REPAIR_HINT = "run `uwarm repair {bag}` to keep every intact message in a readable copy, " \
@@ -480,6 +482,7 @@ class BagReport:
     step_ns: int | None = None
     start_ns: int | None = None
     repair_note: str | None = None  #: what an earlier ``uwarm repair`` dropped
+    repaired_steps: list[tuple[int, int]] = field(default_factory=list)  #: and its steps
 
     @property
     def file_damaged(self) -> bool:
@@ -491,7 +494,8 @@ class BagReport:
 
     def missing_steps(self) -> list[tuple[int, int]]:
         """Step ranges lost on any topic (merged)."""
-        ranges = sorted(r for loss in self.losses for r in loss.missing_steps)
+        ranges = sorted([r for loss in self.losses for r in loss.missing_steps]
+                        + self.repaired_steps)
         merged: list[tuple[int, int]] = []
         for a, b in ranges:
             if merged and a <= merged[-1][1] + 1:
@@ -649,12 +653,28 @@ def check_bag(path: str | Path) -> BagReport:
                              and "message_count is" not in p]
         problems += meta_problems
     losses, step, start = _losses(sc, meta_counts if sc.damaged else {})
-    note = None
+    note, noted = None, []
     if Path(path).is_dir() and info is not None:
         custom = info.get("custom_data")
         if isinstance(custom, dict) and custom.get(REPAIR_NOTE):
             note = str(custom[REPAIR_NOTE])
-    return BagReport(bag, mcap, sc.damage, problems, losses, sc, step, start, note)
+            noted = parse_steps(str(custom.get(REPAIR_STEPS) or ""))
+    return BagReport(bag, mcap, sc.damage, problems, losses, sc, step, start, note, noted)
+
+
+def format_steps(ranges: list[tuple[int, int]]) -> str:
+    return ",".join(f"{a}-{b}" for a, b in ranges)
+
+
+def parse_steps(text: str) -> list[tuple[int, int]]:
+    out = []
+    for part in filter(None, text.split(",")):
+        a, _, b = part.partition("-")
+        try:
+            out.append((int(a), int(b or a)))
+        except ValueError:
+            continue
+    return out
 
 
 def require_intact(path: str | Path, allow_damaged: bool = False) -> BagReport:

@@ -30,6 +30,11 @@ from uw_arm_sim.bag.introspect import message_class
 from uw_arm_sim.bag.playback import BagPlayback, play
 from uw_arm_sim.graph import convert, topics
 
+#: How often a player waiting for its readers says so, s.
+WAIT_LOG_PERIOD_S = 3.0
+#: How long ``uwarm play`` waits for its readers by default, s.
+DEFAULT_READER_WAIT_S = 30.0
+
 # rmw's "infinite" duration, as metadata.yaml writes it; rclpy's default means the same.
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)
 
@@ -75,6 +80,35 @@ class Player(Node):
             if clock
             else None
         )
+
+    def wait_for_readers(self, timeout_s: float, settle_s: float = 1.0,
+                         log: Any = None) -> list[str]:
+        """Return once some reader has matched a played topic and the matches have not
+        changed for ``settle_s`` (the readers' discovery has settled); the topics read.
+        TimeoutError when no reader came within ``timeout_s``. Says every few seconds what
+        it waits for."""
+        start = time.monotonic()
+        deadline, said = start + timeout_s, start
+        last: dict[str, int] = {}
+        steady_since = start
+        while True:
+            now = time.monotonic()
+            counts = {t: p.get_subscription_count() for t, p in self.pubs.items()}
+            if counts != last:
+                last, steady_since = counts, now
+            read = [t for t, n in counts.items() if n > 0]
+            if read and now - steady_since >= settle_s:
+                return read
+            if now >= deadline:
+                raise TimeoutError(
+                    f"no reader of {', '.join(self.pubs) or 'any topic'} within {timeout_s:g} s;"
+                    " start the readers first, or pass --no-wait to play regardless")
+            if log is not None and now - said >= WAIT_LOG_PERIOD_S:
+                said = now
+                log.info(f"waiting for a reader of {', '.join(self.pubs)} "
+                         f"({now - start:.0f} s of at most {timeout_s:g} s; --no-wait: play "
+                         "regardless)")
+            time.sleep(0.01)
 
     def wait_for_subscribers(self, timeout_s: float) -> None:
         """Return once every played topic has a subscriber; TimeoutError naming those without."""
@@ -122,8 +156,14 @@ def main(
     keep_alive: bool = False,
     ros_args: list[str] | None = None,
     allow_damaged: bool = False,
+    wait_for_readers_s: float | None = DEFAULT_READER_WAIT_S,
 ) -> int:
     """Replay ``bag`` (once, or until Ctrl-C with ``loop``); 0 when done.
+
+    First it waits (at most ``wait_for_readers_s``; None: not at all) until a reader
+    has matched a played topic and discovery has settled, so readers started before it
+    get every message; ``wait_for_subscribers_s`` waits instead for a reader on every
+    played topic.
 
     Then waits up to ``ack_timeout_ms`` for matched readers to acknowledge (as
     ``ros2 bag play --wait-for-all-acked``), so a reliable reader loses nothing;
@@ -138,6 +178,7 @@ def main(
         raise ValueError(f"--rate must be a number > 0, got {rate!r}")
     check_seconds("--delay", delay_s, allow_zero=True)
     check_seconds("--wait-for-subscribers", wait_for_subscribers_s)
+    check_seconds("--wait", wait_for_readers_s)
     with BagPlayback(bag, selection, clock=clock, allow_damaged=allow_damaged) as playback:
         if playback.damage:
             print(f"uwarm play: playing the intact messages only:\n{playback.damage}",
@@ -155,6 +196,9 @@ def main(
             log = node.get_logger()
             if wait_for_subscribers_s is not None:
                 node.wait_for_subscribers(wait_for_subscribers_s)
+            elif wait_for_readers_s is not None:
+                read = node.wait_for_readers(wait_for_readers_s, log=log)
+                log.info(f"readers matched on {', '.join(read)}")
             if delay_s > 0.0:
                 time.sleep(delay_s)
             log.info(

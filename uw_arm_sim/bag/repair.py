@@ -172,12 +172,15 @@ def bag_metadata(mcap: Path) -> dict[str, Any]:
 REPAIR_NOTE = integrity.REPAIR_NOTE
 
 
-def write_metadata(bag: Path, mcap: Path, note: str | None = None) -> dict[str, Any]:
+def write_metadata(bag: Path, mcap: Path, note: str | None = None,
+                   steps: list[tuple[int, int]] | None = None) -> dict[str, Any]:
     """Write ``bag/metadata.yaml`` for ``mcap`` (atomically) and return it; ``note`` (what
-    a repair dropped) goes into its custom_data, so readers still say what is missing."""
+    a repair dropped) and ``steps`` (the step ranges lost) go into its custom_data, so
+    readers still say what is missing."""
     doc = bag_metadata(mcap)
     if note:
-        doc["rosbag2_bagfile_information"]["custom_data"] = {REPAIR_NOTE: note}
+        doc["rosbag2_bagfile_information"]["custom_data"] = {
+            REPAIR_NOTE: note, integrity.REPAIR_STEPS: integrity.format_steps(steps or [])}
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False
     text = StringIO()
@@ -232,8 +235,10 @@ def repair(path: str | Path, *, keep_original: bool = False, force: bool = False
             reason = "metadata.yaml: " + "; ".join(report.metadata_problems)
         else:
             reason = "rewritten on request (--force); the bag was intact"
-        old_note = report.repair_note
-        write_metadata(bag, mcap, "\n".join(dropped) if dropped else old_note)
+        if dropped:
+            write_metadata(bag, mcap, "\n".join(dropped), report.missing_steps())
+        else:
+            write_metadata(bag, mcap, report.repair_note, report.repaired_steps)
         repaired = True
     after = integrity.check_bag(bag)
     if after.damaged:

@@ -193,7 +193,8 @@ def figures(bags: Mapping[str, Run], out_dir: str | Path,
                         label=f"{label} {what}",
                     )
             _mark(ax, label, arrays, color, stopped)
-        ax.legend()
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
         written.append(out / f"fig{number}_{name}.png")
         fig.savefig(written[-1], dpi=120)
     return written

@@ -135,6 +135,7 @@ class PlantNode(Node):
         """Advance what is due now; how long main() may wait for callbacks, s."""
         if not self.started:
             self.try_start()
+            log_what_step_0_waits_for(self)
             return 0.01
         now = time.monotonic()
         if self.pacer is not None:  # real time, or a lockstep run under its safe action
@@ -337,6 +338,27 @@ class PlantNode(Node):
         """Hold the last messages until every reader has them (reliable QoS)."""
         wait_for_acks((self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
                        self.pub_description), self.ack_timeout)
+
+
+#: How often a plant waiting to start says what for, s.
+WAIT_LOG_PERIOD_S = 3.0
+
+
+def log_what_step_0_waits_for(node: PlantNode) -> None:
+    """While step 0 waits, log every WAIT_LOG_PERIOD_S which readers (min_subscriptions on
+    /joint_states and /plant/hydro_points) and which input publishers are missing."""
+    now = time.monotonic()
+    since = node.__dict__.setdefault("_waiting_log", [now, now])  # [first, last said]
+    if node.started or now - since[1] < WAIT_LOG_PERIOD_S:
+        return
+    since[1] = now
+    missing = [f"{p.topic_name} has {p.get_subscription_count()} of {node.min_subscriptions} "
+               "readers" for p in (node.pub_joints, node.pub_points)
+               if p.get_subscription_count() < node.min_subscriptions]
+    missing += [f"no publisher on {topic}" for topic, sub in node.subs.items()
+                if sub.get_publisher_count() < 1]
+    node.get_logger().info(f"waiting {now - since[0]:.0f} s to start: {'; '.join(missing)} "
+                           "(min_subscriptions sets the readers needed)")
 
 
 def declare_run(node: Node, n: int) -> RunParams:
