@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -134,7 +135,7 @@ def test_uwarm_sweep_with_yaml_spec_and_flags(tmp_path: Path,
     """uwarm sweep: YAML spec plus flags; writes the table and one PNG per swept parameter;
     no progress line when stderr is not a terminal."""
     spec = tmp_path / "spec.yaml"
-    spec.write_text("grid:\n  K: [8, 12]\nranges:\n  wave_amplitude: [0.0, 1.0]\n"
+    spec.write_text("grid:\n  K: [8, 12]\nranges:\n  wave_amplitude: [0.0, 0.7]\n"
                     "samples: 2\nseed: 5\nsteps: 40\nmodes: [adaptive_robust, baseline]\n")
     out = tmp_path / "out"
     assert cli.main(["sweep", "--spec", str(spec), "--grid", "K_D=40,60", "--steps", "30",
@@ -170,4 +171,54 @@ def test_progress_is_one_line_on_a_terminal() -> None:
     bar = sweep.Progress(4, "sweep", stream=quiet)
     bar.update(4)
     bar.close()
-    assert quiet.getvalue() == ""
+    assert quiet.getvalue() == ""  # a short sweep, not on a terminal: nothing
+
+
+def test_a_long_sweep_shows_progress_off_a_terminal_too() -> None:
+    """In a log or a pipe: one line every period, counting the runs of the batch in hand."""
+    now = [0.0]
+    log = io.StringIO()
+    bar = sweep.Progress(512, "sweep", stream=log, period=10.0, clock=lambda: now[0])
+    for t, part in ((4.0, 100.0), (11.0, 200.0), (15.0, 256.0)):
+        now[0] = t
+        bar.partial(part)
+    now[0] = 22.0
+    bar.update(256)
+    lines = log.getvalue().splitlines()
+    assert lines == ["sweep: 200/512 runs, 11.0 s, ~17 s left",
+                     "sweep: 256/512 runs, 22.0 s, ~22 s left"], lines
+
+
+def test_sweep_refuses_a_breaking_wave_with_the_ocean_nodes_reason(tmp_path, capsys) -> None:
+    from uw_ocean_env import ocean
+
+    with pytest.raises(ValueError) as refused:
+        ocean.check_unbroken(ocean.OceanParams(wave_amplitude=1.0, wave_length=10.0))
+    assert cli.main(["sweep", "--grid", "wave_amplitude=0.5,1.0", "--out",
+                     str(tmp_path / "s")]) == 1
+    err = capsys.readouterr().err
+    assert f"sweep point 1 (wave_amplitude=1): {refused.value}" in err, err
+    assert "array(" not in err and not (tmp_path / "s").exists()
+
+
+def test_diverged_runs_are_counted_without_numpy_warnings(tmp_path, capsys) -> None:
+    """Gamma 1e5 times the paper's makes the adaptive run overflow within 600 steps."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert cli.main(["sweep", "--grid", "Gamma_scale=1,1e5", "--steps", "600",
+                         "--no-plots", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    rows = {r["mode"] + r["Gamma_scale"]: r for r in csv.DictReader(
+        (tmp_path / "sweep.csv").open())}
+    assert rows["adaptive_robust100000.0"]["diverged"] == "True"
+    assert rows["adaptive_robust1.0"]["diverged"] == "False"
+    line = next(x for x in out.splitlines() if x.startswith("adaptive_robust "))
+    assert line.split()[1:4] == ["2", "1", "1"], line  # runs, finite, diverged
+
+
+def test_sweep_help_lists_the_parameters(capsys) -> None:
+    with pytest.raises(SystemExit):
+        cli.main(["sweep", "--help"])
+    out = capsys.readouterr().out
+    for name in sweep.PARAMETERS:
+        assert f"\n  {name} " in out, name

@@ -89,7 +89,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     overrides = [
         Parameter("bag_path", value=args.output),
-        Parameter("topics", value=args.topics or [*topics.GRAPH_TOPICS, *topics.LATCHED_TOPICS]),
+        # Every topic run.sh's recorder records, /parameter_events included (CONTRACT.md).
+        Parameter("topics", value=args.topics or list(topics.RECORDED_TOPICS)),
         Parameter("overwrite", value=not args.no_overwrite),
     ]
     # An explicit argv keeps rclpy from parsing uwarm's own arguments.
@@ -100,7 +101,9 @@ def cmd_record(args: argparse.Namespace) -> int:
 def setup_record(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--output", "-o", required=True, help="bag directory to write")
     parser.add_argument(
-        "topics", nargs="*", metavar="TOPIC", help="topics to record (default: every graph topic)"
+        "topics", nargs="*", metavar="TOPIC",
+        help="topics to record (default: every graph topic, the latched ones and "
+        "/parameter_events, as run.sh records)"
     )
     parser.add_argument(
         "--no-overwrite", action="store_true", help="fail if the bag directory exists"
@@ -176,7 +179,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
                 publishers, args.qos_reliability, args.qos_durability, args.qos_depth
             )
             introspect.echo(node, topic, introspect.message_class(msgtype), qos, write,
-                            once=args.once, timeout_s=args.timeout)
+                            once=args.once, timeout_s=args.timeout, count=args.count)
     except KeyboardInterrupt:
         pass
     except BrokenPipeError:
@@ -187,6 +190,8 @@ def cmd_echo(args: argparse.Namespace) -> int:
 def setup_echo(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("topic", help="topic to print, e.g. /joint_states (type from the graph)")
     parser.add_argument("--once", action="store_true", help="print the first message and exit")
+    parser.add_argument("--count", type=int, metavar="N",
+                        help="print N messages, then exit")
     parser.add_argument(
         "--csv", action="store_true", help="each message as one line of comma-separated fields"
     )
@@ -282,6 +287,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def setup_sweep(parser: argparse.ArgumentParser) -> None:
+    from uw_arm_sim.experiment.sweep_parameters import DEFAULT_RANGES, PARAMETERS
+
+    width = max(map(len, PARAMETERS))
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = "parameters NAME (--grid, --range; a Monte Carlo over all: these ranges):\n" \
+        + "\n".join(f"  {name:<{width}}  {text} (e.g. {low:g}:{high:g})"
+                    for name, text in PARAMETERS.items()
+                    for low, high in [DEFAULT_RANGES[name]])
     parser.add_argument("--spec", metavar="YAML", help="sweep spec file (keys of SweepSpec)")
     parser.add_argument("--grid", action="append", metavar="NAME=V1,V2,...",
                         help="grid values of a parameter (repeatable)")

@@ -177,35 +177,39 @@ def echo(
     write: Callable[[Any], None],
     once: bool = False,
     timeout_s: float | None = None,
+    count: int | None = None,
 ) -> int:
     """Pass each message of ``topic`` to ``write``; the number passed.
 
-    Ends after the first with ``once``, after timeout_s seconds if given, or on
-    Ctrl-C / shutdown.
+    Ends after the first with ``once``, after ``count`` messages, after timeout_s
+    seconds if given, or on Ctrl-C / shutdown.
     """
     check_seconds("--timeout", timeout_s)
-    count = 0
+    if count is not None and count < 1:
+        raise ValueError(f"--count must be an integer >= 1, got {count}")
+    limit = 1 if once else count
+    passed = 0
 
     def on_message(msg: Any) -> None:
-        nonlocal count
-        if once and count:
+        nonlocal passed
+        if limit is not None and passed >= limit:
             return
         write(msg)
-        count += 1
+        passed += 1
 
     node.create_subscription(msg_cls, topic, on_message, qos)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     try:
-        while node.context.ok() and not (once and count):
+        while node.context.ok() and not (limit is not None and passed >= limit):
             if deadline is not None and time.monotonic() >= deadline:
                 break
             executor.spin_once(timeout_sec=0.1)
     finally:
         executor.remove_node(node)
         executor.shutdown()
-    return count
+    return passed
 
 
 def quiet_broken_pipe() -> None:

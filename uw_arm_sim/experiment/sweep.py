@@ -62,36 +62,10 @@ from uw_arm_sim.experiment.scenario import (
     scenario_path,
     stack_scenarios,
 )
+from uw_arm_sim.experiment.sweep_parameters import DEFAULT_RANGES, PARAMETERS  # noqa: F401
 from uw_arm_sim.model import dynamics, linear_params, paper_arm
 from uw_arm_sim.model.arm_files import speed_bound
 from uw_ocean_env import ocean
-
-#: What a sweep can vary: name -> meaning and unit.
-PARAMETERS: dict[str, str] = {
-    "K": "position gain K of every joint, 1/s",
-    "K_D": "damping gain K_D of every joint, N m s/rad",
-    "Gamma_scale": "factor on the adaptation gains Gamma (an arm's gamma_*)",
-    "current_speed": "current speed |u_c|, m/s",
-    "current_direction": "current direction from +x about z, rad",
-    "wave_amplitude": "wave amplitude xi_a, m",
-    "wave_length": "wave length L_w, m",
-    "added_mass_scale": "factor on the true added mass and inertia of every link",
-    "drag_scale": "factor on the true drag coefficient b of every link",
-}
-
-#: Ranges for a Monte Carlo over everything (the benchmark's batch); the waves stay
-#: unbroken (height 2 xi_a <= L_w / 7 and <= 0.78 h in the paper's 5 m).
-DEFAULT_RANGES: dict[str, tuple[float, float]] = {
-    "K": (5.0, 20.0),
-    "K_D": (20.0, 100.0),
-    "Gamma_scale": (0.25, 4.0),
-    "current_speed": (0.0, 1.0),
-    "current_direction": (-math.pi, math.pi),
-    "wave_amplitude": (0.0, 0.7),
-    "wave_length": (10.0, 40.0),
-    "added_mass_scale": (0.5, 1.5),
-    "drag_scale": (0.5, 2.0),
-}
 
 ESTIMATES = ("a1", "a2", "a3", "b1", "b2")
 SCHEDULERS = ("local", "dask")
@@ -131,6 +105,19 @@ def scenario_for(point: Mapping[str, float], mode: str, base: Scenario | None = 
     ctrl = dataclasses.replace(ctrl, mode=mode, fluid_speed_bound=v_f, **gains)
     run = base.run if steps is None else dataclasses.replace(base.run, steps=steps)
     return Scenario(ocean=sea, arm=arm, run=run, controller=ctrl)
+
+
+def check_points(spec: SweepSpec, base: Scenario | ArmScenario | None = None) -> None:
+    """ValueError for the first point whose sea the ocean node would refuse (a breaking
+    wave), with the ocean's own reason and the point as the user gave it."""
+    sea = (base_scenario(spec.scenario) if base is None else base).ocean
+    for i, point in enumerate(spec.points()):
+        try:
+            ocean.check_unbroken(sea_for(point, sea))
+        except ValueError as err:
+            where = ", ".join(f"{name}={value:g}" for name, value in point.items())
+            raise ValueError(f"sweep point {i} ({where}): {err}; the ocean node refuses "
+                             "such a sea") from None
 
 
 def sea_for(point: Mapping[str, float], sea: ocean.OceanParams) -> ocean.OceanParams:
@@ -309,12 +296,15 @@ def estimate_names(base: Scenario | ArmScenario) -> tuple[str, ...]:
 
 
 def error_metrics(steps: Iterable[Any], error: Callable[[Any], np.ndarray],
-                  shape: tuple[int, ...]) -> tuple[dict[str, np.ndarray], Any]:
+                  shape: tuple[int, ...], on_step: Callable[[float], None] | None = None,
+                  total: int = 0) -> tuple[dict[str, np.ndarray], Any]:
     """RMS, max and final |error(step)| over the steps, per arm of ``shape`` (m), and the
-    last step."""
+    last step. ``on_step(k / total)`` every 100 steps, when given."""
     sum_sq, max_sq, sq = np.zeros(shape), np.zeros(shape), np.zeros(shape)
     last = None
     for last in steps:
+        if on_step is not None and total and last.k % 100 == 0:
+            on_step(last.k / total)
         err = error(last)
         sq = np.sum(err * err, axis=-1)
         sum_sq += sq
@@ -324,14 +314,16 @@ def error_metrics(steps: Iterable[Any], error: Callable[[Any], np.ndarray],
             "final_error_m": np.sqrt(sq)}, last
 
 
-def tracking_metrics(sc: Scenario, x0: np.ndarray) -> dict[str, np.ndarray]:
+def tracking_metrics(sc: Scenario, x0: np.ndarray,
+                     on_step: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Run the closed loop; per arm: RMS and max |end effector(q) - end effector(qd)| over
     steps k = 0..N (m), and the final state, estimates and true parameters."""
     def error(st: closed_loop.Step) -> np.ndarray:
         qd = law.desired_trajectory(st.t)[0]
         return paper_arm.end_effector(st.x[..., :2], sc.arm) - paper_arm.end_effector(qd, sc.arm)
 
-    out, last = error_metrics(closed_loop.steps(sc, x0), error, x0.shape[:-1])
+    out, last = error_metrics(closed_loop.steps(sc, x0), error, x0.shape[:-1], on_step,
+                              int(np.max(sc.run.steps)))
     return {**out, "a_hat": last.a_hat,
             "actual": paper_arm.actual_parameters(last.x[..., :2], sc.arm), "x": last.x}
 
@@ -368,8 +360,19 @@ def arm_batch_metrics(scenarios: Sequence[ArmScenario]) -> dict[str, np.ndarray]
     return out
 
 
-def run_batch(batch: Batch) -> list[dict[str, Any]]:
-    """The table rows of one batch (a pure function of the batch: any scheduler)."""
+def run_batch(batch: Batch, on_step: Callable[[float], None] | None = None
+              ) -> list[dict[str, Any]]:
+    """The table rows of one batch (a pure function of the batch: any scheduler).
+
+    A run that diverges (its state or estimates overflow to inf or NaN) is one row with
+    ``finite`` False and ``diverged`` True; numpy's overflow warnings are not printed, a
+    diverged run is counted instead. ``on_step(fraction)`` is told how far the batch is.
+    """
+    with np.errstate(all="ignore"):
+        return _run_batch(batch, on_step)
+
+
+def _run_batch(batch: Batch, on_step: Callable[[float], None] | None) -> list[dict[str, Any]]:
     if isinstance(batch.base, ArmScenario):
         base = batch.base
         m = arm_batch_metrics([arm_scenario_for(point, batch.mode, base, batch.steps)
@@ -377,7 +380,7 @@ def run_batch(batch: Batch) -> list[dict[str, Any]]:
     else:
         scenarios = [scenario_for(point, batch.mode, batch.base, batch.steps)
                      for _, point in batch.runs]
-        m = tracking_metrics(stack_scenarios(scenarios), initial_states(scenarios))
+        m = tracking_metrics(stack_scenarios(scenarios), initial_states(scenarios), on_step)
     names = estimate_names(batch.base)
     rows = []
     for i, (run_id, point) in enumerate(batch.runs):
@@ -387,7 +390,9 @@ def run_batch(batch: Batch) -> list[dict[str, Any]]:
         row.update({f"a_hat_{n}": float(v) for n, v in zip(names, m["a_hat"][i], strict=True)})
         row.update({f"actual_{n}": float(v) for n, v in zip(names, m["actual"][i],
                                                                strict=True)})
-        row["finite"] = bool(np.all(np.isfinite(m["x"][i])) and np.all(np.isfinite(m["a_hat"][i])))
+        row["finite"] = bool(np.all(np.isfinite(m["x"][i])) and np.all(np.isfinite(m["a_hat"][i]))
+                             and math.isfinite(row["rms_error_m"]))
+        row["diverged"] = not row["finite"]
         rows.append(row)
     return rows
 
@@ -413,45 +418,79 @@ def split_batch(sc: Scenario, x0: np.ndarray, parts: int) -> list[tuple[Scenario
 
 
 class Progress:
-    """One status line, rewritten in place, on a terminal; silent otherwise."""
+    """One status line, rewritten in place, on a terminal (as the runs of a batch step,
+    too); elsewhere (a log, a pipe) one line every ``period`` s of a sweep that lasts
+    longer than that, so a long sweep shows progress and a short one prints nothing."""
 
     def __init__(self, total: int, label: str, stream: TextIO | None = None,
-                 enabled: bool | None = None) -> None:
+                 enabled: bool | None = None, period: float = 10.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.total, self.label, self.done = total, label, 0
+        self.part = 0.0  # runs of the batch in hand done so far
         self.stream = sys.stderr if stream is None else stream
         self.enabled = self.stream.isatty() if enabled is None else enabled
-        self.start = time.monotonic()
+        self.period, self.clock = period, clock
+        self.start = self.last_line = clock()
+        self.last_drawn = -math.inf
         self._draw()
 
     def update(self, n: int = 1) -> None:
         self.done += n
+        self.part = 0.0
         self._draw()
+
+    def partial(self, runs: float) -> None:
+        """The batch in hand has done ``runs`` of its runs' steps' worth."""
+        self.part = runs
+        now = self.clock()
+        if now - self.last_drawn >= 0.2:  # a terminal redraw at most 5 times a second
+            self._draw()
 
     def close(self) -> None:
         if self.enabled:
             self.stream.write("\n")
             self.stream.flush()
 
+    def _text(self) -> str:
+        done = self.done + self.part
+        elapsed = self.clock() - self.start
+        left = elapsed / done * (self.total - done) if done else math.nan
+        eta = f", ~{left:.0f} s left" if done and done < self.total else ""
+        return f"{done:.0f}/{self.total} runs, {elapsed:.1f} s{eta}"
+
     def _draw(self) -> None:
+        now = self.clock()
+        self.last_drawn = now
         if not self.enabled:
+            if now - self.last_line >= self.period:
+                self.last_line = now
+                self.stream.write(f"{self.label}: {self._text()}\n")
+                self.stream.flush()
             return
         width = 30
-        filled = width * self.done // max(self.total, 1)
-        elapsed = time.monotonic() - self.start
-        left = elapsed / self.done * (self.total - self.done) if self.done else math.nan
-        eta = f", ~{left:.0f} s left" if self.done and self.done < self.total else ""
+        filled = int(width * (self.done + self.part) // max(self.total, 1))
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
-                          f"{self.done}/{self.total} runs, {elapsed:.1f} s{eta}\x1b[K")
+                          f"{self._text()}\x1b[K")
         self.stream.flush()
 
 
-def run_local(work: Sequence[Batch], on_done: Callable[[int], None]) -> list[dict[str, Any]]:
-    """The scheduler of this module: the batches one after the other, in this process."""
+def run_local(work: Sequence[Batch], on_done: Callable[[int], None],
+              on_part: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
+    """The scheduler of this module: the batches one after the other, in this process;
+    ``on_part(runs)`` is told the runs of the batch in hand done so far (fractional)."""
     rows = []
     for batch in work:
-        rows.extend(run_batch(batch))
+        rows.extend(run_batch(batch, _scaled(on_part, len(batch.runs))))
         on_done(len(batch.runs))
     return rows
+
+
+def _scaled(on_part: Callable[[float], None] | None, runs: int
+            ) -> Callable[[float], None] | None:
+    """on_part told runs done, from a batch's fraction done."""
+    if on_part is None:
+        return None
+    return lambda fraction: on_part(fraction * runs)
 
 
 def run_dask(work: Sequence[Batch], on_done: Callable[[int], None], workers: int = 2,
@@ -486,12 +525,13 @@ def run_sweep(spec: SweepSpec, scheduler: str = "local", workers: int = 2,
     """Every run of the sweep, ordered by run id."""
     if scheduler not in SCHEDULERS:
         raise ValueError(f"scheduler must be one of {SCHEDULERS}, got {scheduler!r}")
+    check_points(spec, base)
     work = batches(spec, base)
     on_done = progress.update if progress is not None else (lambda n: None)
     if scheduler == "dask":
         rows = run_dask(work, on_done, workers, address)
     else:
-        rows = run_local(work, on_done)
+        rows = run_local(work, on_done, progress.partial if progress is not None else None)
     if progress is not None:
         progress.close()
     return sorted(rows, key=lambda row: row["run"])
@@ -503,7 +543,7 @@ def run_sweep(spec: SweepSpec, scheduler: str = "local", workers: int = 2,
 def columns(spec: SweepSpec, estimates: Sequence[str] = ESTIMATES) -> list[str]:
     return (["run", "mode", *spec.names, "rms_error_m", "max_error_m", "final_error_m"]
             + [f"a_hat_{n}" for n in estimates] + [f"actual_{n}" for n in estimates]
-            + ["finite"])
+            + ["finite", "diverged"])
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, path: Path,
@@ -579,8 +619,8 @@ def plot(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, out: Path) -> list[
 
 def summary(rows: Sequence[Mapping[str, Any]], spec: SweepSpec) -> str:
     """Per mode: runs, median and max RMS error, median max error."""
-    lines = [f"{'mode':16s} {'runs':>5s} {'finite':>6s} {'median RMS':>11s} "
-             f"{'max RMS':>9s} {'median max':>11s}   (mm)"]
+    lines = [f"{'mode':16s} {'runs':>5s} {'finite':>6s} {'diverged':>8s} {'median RMS':>11s} "
+             f"{'max RMS':>9s} {'median max':>11s}   (mm, of the finite runs)"]
     for mode in spec.modes:
         sel = [r for r in rows if r["mode"] == mode]
         ok = [r for r in sel if r["finite"]]
@@ -588,7 +628,7 @@ def summary(rows: Sequence[Mapping[str, Any]], spec: SweepSpec) -> str:
         worst = np.array([r["max_error_m"] for r in ok]) * 1e3
         stats = (f"{np.median(rms):11.3f} {np.max(rms):9.3f} {np.median(worst):11.3f}"
                  if ok else f"{'-':>11s} {'-':>9s} {'-':>11s}")
-        lines.append(f"{mode:16s} {len(sel):5d} {len(ok):6d} {stats}")
+        lines.append(f"{mode:16s} {len(sel):5d} {len(ok):6d} {len(sel) - len(ok):8d} {stats}")
     return "\n".join(lines)
 
 
