@@ -284,7 +284,7 @@ BAD_INPUT = {
     "unknown option": (["--bogus"], "unknown option --bogus"),
     "bad parameter": (["{bad_param}"], "m1 must be positive, got -3.0"),
     "bad arm file": (["{bad_arm}"], "links[0]"),
-    "breaking wave": (["{breaking}"], "wave_amplitude 3 breaks"),
+    "breaking wave": (["{breaking}"], "wave_amplitude 3.0 breaks"),
 }
 
 

@@ -197,7 +197,7 @@ def test_sweep_refuses_a_breaking_wave_with_the_ocean_nodes_reason(tmp_path, cap
     assert cli.main(["sweep", "--grid", "wave_amplitude=0.5,1.0", "--out",
                      str(tmp_path / "s")]) == 1
     err = capsys.readouterr().err
-    assert f"sweep point 1 (wave_amplitude=1): {refused.value}" in err, err
+    assert f"sweep point 1 (wave_amplitude=1.0): {refused.value}" in err, err
     assert "array(" not in err and not (tmp_path / "s").exists()
 
 

@@ -89,7 +89,7 @@ def scenario_path(name_or_path: str) -> Path:
         if shipped.exists():
             return shipped
     names = sorted({p.stem for d in CONFIG_DIRS for p in d.glob("*.yaml")})
-    raise FileNotFoundError(f"no scenario {name_or_path!r}; shipped: {', '.join(names)}")
+    raise FileNotFoundError(f"no scenario '{name_or_path}'; shipped: {', '.join(names)}")
 
 
 # -- batches: one parameter object for N arms --------------------------------------------

@@ -65,6 +65,7 @@ from uw_arm_sim.experiment.scenario import (
 from uw_arm_sim.experiment.sweep_parameters import DEFAULT_RANGES, PARAMETERS  # noqa: F401
 from uw_arm_sim.model import dynamics, linear_params, paper_arm
 from uw_arm_sim.model.arm_files import speed_bound
+from uw_arm_sim.model.text import plain
 from uw_ocean_env import ocean
 
 ESTIMATES = ("a1", "a2", "a3", "b1", "b2")
@@ -115,7 +116,7 @@ def check_points(spec: SweepSpec, base: Scenario | ArmScenario | None = None) ->
         try:
             ocean.check_unbroken(sea_for(point, sea))
         except ValueError as err:
-            where = ", ".join(f"{name}={value:g}" for name, value in point.items())
+            where = ", ".join(f"{name}={plain(value)}" for name, value in point.items())
             raise ValueError(f"sweep point {i} ({where}): {err}; the ocean node refuses "
                              "such a sea") from None
 

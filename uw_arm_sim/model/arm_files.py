@@ -38,7 +38,7 @@ def arm_path(name_or_path: str) -> Path:
         if shipped.exists():
             return shipped
     names = sorted({p.stem for d in CONFIG_DIRS for p in (d / "arms").glob("*.yaml")})
-    raise FileNotFoundError(f"no arm {name_or_path!r}; shipped: {', '.join(names)}")
+    raise FileNotFoundError(f"no arm '{name_or_path}'; shipped: {', '.join(names)}")
 
 
 def load_description(name_or_path: str) -> ArmDescription:
@@ -73,7 +73,7 @@ def arm_from_parameter(name_or_path: str) -> ArmDescription:
     except FileNotFoundError as err:
         raise ValueError(f"{ARM_PARAMETER}: {err}") from None
     except ValueError as err:
-        raise ValueError(f"{ARM_PARAMETER} {name_or_path!r}: {err}") from None
+        raise ValueError(f"{ARM_PARAMETER} '{name_or_path}': {err}") from None
 
 
 def reach(desc: ArmDescription) -> float:

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+from uw_arm_sim.model.text import plain
+
 T = TypeVar("T")
 
 #: Where shipped scenarios live: the source tree, else the install's share/.
@@ -34,11 +36,11 @@ class RunParams:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0 < self.dt <= 0.1):
-            raise ValueError(f"dt must be in (0, 0.1] s, got {self.dt!r}")
+            raise ValueError(f"dt must be in (0, 0.1] s, got {plain(self.dt)}")
         if round(self.dt * 1e9) != self.dt * 1e9:
-            raise ValueError(f"dt must be a whole number of nanoseconds, got {self.dt!r}")
+            raise ValueError(f"dt must be a whole number of nanoseconds, got {plain(self.dt)}")
         if self.steps < 0:
-            raise ValueError(f"steps must be >= 0, got {self.steps!r}")
+            raise ValueError(f"steps must be >= 0, got {plain(self.steps)}")
 
     @property
     def dt_ns(self) -> int:
@@ -57,10 +59,10 @@ def coerce_fields(cls: type[T], values: dict[str, Any]) -> T:
             value = tuple(float(v) for v in value)
         elif isinstance(default, bool):
             if not isinstance(value, bool):
-                raise ValueError(f"{f.name} must be true or false, got {value!r}")
+                raise ValueError(f"{f.name} must be true or false, got {plain(value)}")
         elif isinstance(default, int):
             if isinstance(value, bool) or int(value) != value:
-                raise ValueError(f"{f.name} must be an integer, got {value!r}")
+                raise ValueError(f"{f.name} must be an integer, got {plain(value)}")
             value = int(value)
         elif isinstance(default, float):
             value = float(value)

@@ -25,6 +25,8 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uw_arm_sim.model.text import plain
+
 Array = NDArray[np.float64]
 #: A parameter: one float, or an array of one value per arm of a batch.
 FloatField = float | Array
@@ -62,14 +64,14 @@ class ArmParams:
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "L1", "L2"):
             if not np.all(np.asarray(getattr(self, name), dtype=np.float64) > 0.0):
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+                raise ValueError(f"{name} must be positive, got {plain(getattr(self, name))}")
         for name in ("I1", "I2", "r1", "r2", "Lc1", "Lc2", "b1", "b2", "m_ad1", "I_ad1"):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all(np.isfinite(value) & (value >= 0.0)):
-                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+                raise ValueError(f"{name} must be finite and >= 0, got {plain(value)}")
         base = np.asarray(self.base, dtype=np.float64)
         if base.shape[-1:] != (3,) or not np.all(np.isfinite(base)):
-            raise ValueError(f"base must be 3 finite numbers, got {self.base!r}")
+            raise ValueError(f"base must be 3 finite numbers, got {plain(self.base)}")
         if np.any(np.asarray(self.m2) - np.abs(self.m_ad2) <= 0.0) or np.any(
                 np.asarray(self.I2) - np.abs(self.I_ad2) < 0.0):
             raise ValueError("m2 + m_ad2 cos q2 and I2 + I_ad2 cos q2 must stay positive")

@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uw_arm_sim.model.text import plain
+
 Array = NDArray[np.float64]
 #: A parameter: one float, or an array of one value per arm of a batch.
 FloatField = float | Array
@@ -41,14 +43,14 @@ class OceanParams:
     def __post_init__(self) -> None:
         current = np.asarray(self.current, dtype=np.float64)
         if current.shape[-1:] != (3,) or not np.all(np.isfinite(current)):
-            raise ValueError(f"current must be 3 finite numbers, got {self.current!r}")
+            raise ValueError(f"current must be 3 finite numbers, got {plain(self.current)}")
         for name in ("wave_length", "depth", "g"):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all(np.isfinite(value) & (value > 0.0)):
-                raise ValueError(f"{name} must be finite and positive, got {value!r}")
+                raise ValueError(f"{name} must be finite and positive, got {plain(value)}")
         amplitude = np.asarray(self.wave_amplitude, dtype=np.float64)
         if not np.all(np.isfinite(amplitude) & (amplitude >= 0.0)):
-            raise ValueError(f"wave_amplitude must be >= 0, got {self.wave_amplitude!r}")
+            raise ValueError(f"wave_amplitude must be >= 0, got {plain(self.wave_amplitude)}")
         if self.dispersion not in ("paper", "exact"):
             raise ValueError(f"dispersion must be 'paper' or 'exact', got {self.dispersion!r}")
         if not np.all(np.isfinite(np.asarray(self.wave_heading, dtype=np.float64))):
@@ -56,20 +58,21 @@ class OceanParams:
         for name in ("current_time_constant", "current_sigma", "current_max_speed"):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all(np.isfinite(value) & (value >= 0.0)):
-                raise ValueError(f"{name} must be finite and >= 0, got {getattr(self, name)!r}")
+                raise ValueError(f"{name} must be finite and >= 0, "
+                                 f"got {plain(getattr(self, name))}")
         seed = self.current_seed
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"current_seed must be an integer >= 0, got {seed!r}")
+            raise ValueError(f"current_seed must be an integer >= 0, got {plain(seed)}")
         sigma = np.asarray(self.current_sigma, dtype=np.float64)
         clip = np.asarray(self.current_max_speed, dtype=np.float64)
         if not np.all((sigma == 0.0) | (clip > 0.0)):
             raise ValueError("current_max_speed must be > 0 when current_sigma > 0 (it is the "
                              "robust term's bound on the current), "
-                             f"got {self.current_max_speed!r}")
+                             f"got {plain(self.current_max_speed)}")
         speed = np.sqrt(np.sum(current * current, axis=-1))
         if not np.all((clip == 0.0) | (speed <= clip)):
-            raise ValueError(f"current_max_speed {self.current_max_speed!r} must be >= the mean "
-                             f"current's speed {speed!r} (or 0: no clip)")
+            raise ValueError(f"current_max_speed {plain(self.current_max_speed)} must be >= "
+                             f"the mean current's speed {plain(speed)} (or 0: no clip)")
 
 
 def check_unbroken(p: OceanParams) -> None:
@@ -88,13 +91,6 @@ def check_unbroken(p: OceanParams) -> None:
                          f"{plain(p.depth)}: the wave height 2 wave_amplitude must be "
                          "<= 0.78 depth")
 
-
-def plain(value: ArrayLike) -> str:
-    """A number or array as a user writes it: 0.5, [0.5, 1.0] (not array(0.5))."""
-    arr = np.asarray(value)
-    if arr.ndim == 0:
-        return f"{arr.item():g}" if arr.dtype.kind in "fiu" else str(arr.item())
-    return "[" + ", ".join(plain(v) for v in arr.ravel()) + "]"
 
 
 def _value(field: ArrayLike) -> Array:
