@@ -632,8 +632,8 @@ def _losses(sc: Scan, meta_counts: dict[str, int]) -> tuple[list[TopicLoss], int
 def check_bag(path: str | Path) -> BagReport:
     """Scan a bag directory (or a .mcap file) and its metadata.yaml; see :class:`BagReport`."""
     bag, mcap, problems = _mcap_of(Path(path))
-    if mcap is None:
-        return BagReport(bag, None, [], problems, [])
+    if mcap is None:  # not a damaged bag: no bag at all
+        raise ValueError(f"{problems[0]}: not a bag (a rosbag2 directory holds one)")
     sc = scan(mcap)
     found = sc.counts()
     meta_counts: dict[str, int] = {}
