@@ -40,8 +40,10 @@ usage() {
 }
 
 # bash cannot trap a signal that was ignored when it started: start again with them reset.
-if [ -z "${_UWARM_RUN_SH_SIGNALS:-}" ]; then
-    exec env --default-signal=INT,TERM _UWARM_RUN_SH_SIGNALS=1 bash "$0" "$@"
+reset_signals=()  # how to start a program with SIGINT and SIGTERM at their defaults
+if env --default-signal=INT true 2>/dev/null; then reset_signals=(env --default-signal=INT,TERM); fi
+if [ -z "${_UWARM_RUN_SH_SIGNALS:-}" ] && [ ${#reset_signals[@]} -gt 0 ]; then
+    exec "${reset_signals[@]}" _UWARM_RUN_SH_SIGNALS=1 bash "$0" "$@"
 fi
 unset _UWARM_RUN_SH_SIGNALS
 
@@ -79,7 +81,7 @@ start() {  # start EXECUTABLE ARGS...: one node in a session (process group) of 
     local cmd=("$VENV/lib/uw_arm/$exe")
     if [ ${#launch[@]} -gt 0 ]; then cmd=("${launch[@]}" "$exe"); fi
     # A background job of a script starts with SIGINT ignored: reset it, as a terminal has it.
-    setsid env --default-signal=INT "${cmd[@]}" "$@" &
+    setsid "${reset_signals[@]}" "${cmd[@]}" "$@" &
     started=$!
     pids+=("$started")
 }

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from conftest import DOMAINS
-from graph_harness import REPO, run_graph, topic_counts
+from graph_harness import REPO, Processes, run_graph, topic_counts
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
@@ -65,12 +65,19 @@ def _env() -> dict[str, str]:
 
 
 def run_recipe(name: str, workdir: Path, ros_env: dict[str, str]) -> str:
-    result = subprocess.run(["bash", "-e", "-c", recipes()[name]], cwd=workdir,
-                            env={**_env(), "ROS_DOMAIN_ID": ros_env["ROS_DOMAIN_ID"]},
-                            capture_output=True, text=True, timeout=RECIPE_S,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return result.stdout
+    """The recipe's stdout, once it ended with status 0; whatever it left is stopped."""
+    processes = Processes({**_env(), "ROS_DOMAIN_ID": ros_env["ROS_DOMAIN_ID"]})
+    out, err = workdir / f"{name}.out", workdir / f"{name}.err"
+    with out.open("wb") as stdout, err.open("wb") as stderr:
+        proc = processes.start(["bash", "-e", "-c", recipes()[name]], cwd=workdir,
+                               stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL)
+    try:
+        rc = proc.wait(timeout=RECIPE_S)
+    finally:
+        processes.stop(grace=10.0)
+    assert rc == 0, out.read_text() + err.read_text()
+    assert processes.left_running() == [], err.read_text()
+    return out.read_text()
 
 
 def test_resimulation_reproduces_the_recorded_run_bit_for_bit(workdir, ros_env):

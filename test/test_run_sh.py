@@ -24,7 +24,15 @@ import uuid
 from pathlib import Path
 
 import pytest
-from graph_harness import PARAMS, assert_bag_is_reference, reference, ros2, topic_counts
+from graph_harness import (
+    PARAMS,
+    Processes,
+    assert_bag_is_reference,
+    reference,
+    ros2,
+    signal_group,
+    topic_counts,
+)
 from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
@@ -115,18 +123,18 @@ class Outputs:
 
 def start_run_sh(args: list[str], env: dict[str, str], log: Path,
                  ignore_sigint: bool = False) -> subprocess.Popen:
+    """run.sh in a process group of its own, as in a terminal (graph_harness.Processes)."""
     cmd = ["bash", str(REPO / "run.sh"), *args]
     if ignore_sigint:  # as a background job of a script starts: SIGINT ignored
         cmd = ["bash", "-c", 'trap "" INT; exec "$@"', "bash", *cmd]
     with log.open("wb") as out:
-        return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL,
-                                start_new_session=True)  # its own group, as in a terminal
+        return Processes(env).start(cmd, stdout=out, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL)
 
 
 def kill_leftovers(run: subprocess.Popen, token: str) -> None:
     if run.poll() is None:
-        os.killpg(run.pid, signal.SIGKILL)
+        signal_group(run, signal.SIGKILL)
         run.wait()
     for pid in processes_with(token):
         try:
@@ -171,7 +179,7 @@ def test_run_sh_stopped_mid_run_ends_every_node_and_keeps_both_bags(tmp_path, ro
         elif how == "sigint-ignored":
             run.send_signal(signal.SIGINT)  # kill -INT to the job's pid
         else:  # the terminal sends SIGINT to the whole foreground group
-            os.killpg(run.pid, signal.SIGINT)
+            signal_group(run, signal.SIGINT)
         rc = run.wait(timeout=90)
         took = time.monotonic() - signalled
         left = processes_with(token)

@@ -46,6 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError, KeyError, TypeError, yaml.YAMLError) as err:
         print(f"run.sh: scenario {args[0]}: {_clean(err)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C while checking: no traceback
+        return 130
     return 0
 
 
