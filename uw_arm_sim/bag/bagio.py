@@ -98,7 +98,9 @@ class BagWriter:
     time alike (sim time in the graph's bags, which runs slower or faster than
     the wall clock); its ``.mcap`` is then recoverable (``uwarm repair``).
     rosbags itself closes a chunk only once it exceeds 1 MiB and offers no
-    setting for that.
+    setting for that. A chunk is also closed once it holds ``chunk_bytes``
+    (64 KiB, ~55 steps of the graph), so damage to the file (a chunk whose CRC
+    no longer matches is lost whole) costs little.
     """
 
     def __init__(
@@ -108,10 +110,12 @@ class BagWriter:
         overwrite: bool = False,
         flush_period_s: float = 1.0,
         typestore: Typestore = TYPESTORE,
+        chunk_bytes: int = 64 * 1024,
     ) -> None:
         self.path = Path(path)
         self.overwrite = overwrite
         self.flush_period_s = flush_period_s
+        self.chunk_bytes = chunk_bytes
         self.typestore = typestore
         self.counts: dict[str, int] = {}
         self._writer: Writer | None = None
@@ -181,7 +185,11 @@ class BagWriter:
             self._chunk_start_ns = log_time_ns
         self._writer.write(connection, log_time_ns, cdr_bytes)
         self.counts[topic] += 1
-        self.flush_if_due()
+        chunk = getattr(getattr(self._writer, "storage", None), "chunk", None)
+        if chunk is not None and chunk.bio.tell() >= self.chunk_bytes:
+            self.flush()
+        else:
+            self.flush_if_due()
 
     def write_message(self, topic: str, log_time_ns: int, msg: Any) -> None:
         """Serialize a typestore message object and append it."""
