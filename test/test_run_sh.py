@@ -152,13 +152,13 @@ def with_ros2(env: dict[str, str]) -> dict[str, str]:
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "sigint-ignored", "ros2-ctrl-c"])
 def test_run_sh_stopped_mid_run_ends_every_node_and_keeps_both_bags(tmp_path, ros_env, how):
-    out = Outputs(tmp_path)
-    previous = old_bag(out.bag(""))
     token = uuid.uuid4().hex
-    log = tmp_path / "run.log"
     env = {**ros_env, TOKEN_VAR: token}
     if how.startswith("ros2"):
-        env = with_ros2(env)
+        env = with_ros2(env)  # skips, before anything is made, where ros2 is absent
+    out = Outputs(tmp_path)
+    previous = old_bag(out.bag(""))
+    log = tmp_path / "run.log"
     run = start_run_sh([str(out.scenario)], env, log, ignore_sigint=how == "sigint-ignored")
     recording = out.bag("new")
     try:
