@@ -24,12 +24,17 @@ USER_ERRORS = (OSError, ValueError, ReaderError, AnyReaderError)
 def cmd_info(args: argparse.Namespace) -> int:
     from uw_arm_sim.bag.bagio import bag_info, format_bag_info
 
-    print(format_bag_info(bag_info(args.bag)))
+    print(format_bag_info(bag_info(args.bag, allow_damaged=args.allow_damaged)))
     return 0
+
+
+ALLOW_DAMAGED_HELP = ("read a damaged bag's intact messages (default: refuse it, naming the "
+                      "damage; `uwarm repair` keeps them in a readable copy)")
 
 
 def setup_info(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="bag directory (or .mcap file)")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -40,11 +45,27 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise ValueError(f"{len(labels)} --label given for {len(args.bags)} bags")
     if len(set(labels)) != len(labels):
         raise ValueError(f"run labels must differ, got {labels}")
-    runs = load_runs(dict(zip(labels, args.bags, strict=True)))
-    for path in figures(runs, args.out):
+    runs = load_runs(dict(zip(labels, args.bags, strict=True)),
+                     allow_damaged=args.allow_damaged)
+    stopped = dict(_assignment(text, "--stopped") for text in args.stopped or ())
+    unknown = sorted(set(stopped) - set(labels))
+    if unknown:
+        raise ValueError(f"--stopped names {', '.join(unknown)}, not a run label "
+                         f"({', '.join(labels)})")
+    for label, arrays in runs.items():
+        if "damage" in arrays:
+            print(f"uwarm plot: {label}: {arrays['damage']}", file=sys.stderr)
+    for path in figures(runs, args.out, stopped=stopped):
         print(f"wrote {path}")
-    print(summary_table(runs))
+    print(summary_table(runs, stopped=stopped))
     return 0
+
+
+def _assignment(text: str, flag: str) -> tuple[str, str]:
+    label, eq, value = text.partition("=")
+    if not eq or not label:
+        raise ValueError(f"{flag} {text!r}: expected LABEL=WHY")
+    return label, value
 
 
 def setup_plot(parser: argparse.ArgumentParser) -> None:
@@ -53,6 +74,12 @@ def setup_plot(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--label", nargs="+", metavar="NAME", help="run names, one per BAG (default: bag names)"
     )
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP + "; "
+                        "the table and figures then say which steps are missing")
+    parser.add_argument(
+        "--stopped", action="append", metavar="LABEL=WHY",
+        help="the run LABEL stopped early (diverged, lost a peer, interrupted): the table "
+        "says WHY in place of its errors and the figures mark its last step (repeatable)")
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -62,7 +89,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     overrides = [
         Parameter("bag_path", value=args.output),
-        Parameter("topics", value=args.topics or [*topics.GRAPH_TOPICS, *topics.LATCHED_TOPICS]),
+        # Every topic run.sh's recorder records, /parameter_events included (CONTRACT.md).
+        Parameter("topics", value=args.topics or list(topics.RECORDED_TOPICS)),
         Parameter("overwrite", value=not args.no_overwrite),
     ]
     # An explicit argv keeps rclpy from parsing uwarm's own arguments.
@@ -73,7 +101,9 @@ def cmd_record(args: argparse.Namespace) -> int:
 def setup_record(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--output", "-o", required=True, help="bag directory to write")
     parser.add_argument(
-        "topics", nargs="*", metavar="TOPIC", help="topics to record (default: every graph topic)"
+        "topics", nargs="*", metavar="TOPIC",
+        help="topics to record (default: every graph topic, the latched ones and "
+        "/parameter_events, as run.sh records)"
     )
     parser.add_argument(
         "--no-overwrite", action="store_true", help="fail if the bag directory exists"
@@ -149,7 +179,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
                 publishers, args.qos_reliability, args.qos_durability, args.qos_depth
             )
             introspect.echo(node, topic, introspect.message_class(msgtype), qos, write,
-                            once=args.once, timeout_s=args.timeout)
+                            once=args.once, timeout_s=args.timeout, count=args.count)
     except KeyboardInterrupt:
         pass
     except BrokenPipeError:
@@ -160,6 +190,8 @@ def cmd_echo(args: argparse.Namespace) -> int:
 def setup_echo(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("topic", help="topic to print, e.g. /joint_states (type from the graph)")
     parser.add_argument("--once", action="store_true", help="print the first message and exit")
+    parser.add_argument("--count", type=int, metavar="N",
+                        help="print N messages, then exit")
     parser.add_argument(
         "--csv", action="store_true", help="each message as one line of comma-separated fields"
     )
@@ -195,7 +227,8 @@ def cmd_play(args: argparse.Namespace) -> int:
         args.bag, args.topics, rate=args.rate, loop=args.loop, clock=args.clock,
         delay_s=args.delay, wait_for_subscribers_s=args.wait_for_subscribers,
         ack_timeout_ms=args.wait_for_all_acked, keep_alive=args.keep_alive,
-        ros_args=args.ros_args,
+        ros_args=args.ros_args, allow_damaged=args.allow_damaged,
+        wait_for_readers_s=None if args.no_wait else args.wait,
     )
 
 
@@ -208,6 +241,7 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
         "--rate", "-r", type=float, default=1.0, help="playback speed factor (%(default)s)"
     )
     parser.add_argument("--loop", "-l", action="store_true", help="replay until Ctrl-C")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
     parser.add_argument(
         "--clock", action=argparse.BooleanOptionalAction, default=False,
         help="publish /clock with the log time of each replayed step, in place of the "
@@ -217,8 +251,18 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
         "--delay", type=float, default=0.0, metavar="S", help="wait S s before playing"
     )
     parser.add_argument(
+        "--wait", type=float, default=30.0, metavar="S",
+        help="before playing, wait until a reader has matched a replayed topic and "
+        "discovery has settled (1 s without a new match), at most S s, then fail "
+        "(%(default)s); the default, so readers started first get every message",
+    )
+    parser.add_argument(
+        "--no-wait", action="store_true", help="play at once, whoever reads (ros2 bag play's "
+        "default)",
+    )
+    parser.add_argument(
         "--wait-for-subscribers", type=float, nargs="?", const=30.0, metavar="S",
-        help="play once every replayed topic has a subscriber (waiting at most S s, 30 if "
+        help="wait instead until every replayed topic has a subscriber (at most S s, 30 if "
         "not given)",
     )
     parser.add_argument(
@@ -243,6 +287,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def setup_sweep(parser: argparse.ArgumentParser) -> None:
+    from uw_arm_sim.experiment.sweep_parameters import DEFAULT_RANGES, PARAMETERS
+
+    width = max(map(len, PARAMETERS))
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = "parameters NAME (--grid, --range; a Monte Carlo over all: these ranges):\n" \
+        + "\n".join(f"  {name:<{width}}  {text} (e.g. {low:g}:{high:g})"
+                    for name, text in PARAMETERS.items()
+                    for low, high in [DEFAULT_RANGES[name]])
     parser.add_argument("--spec", metavar="YAML", help="sweep spec file (keys of SweepSpec)")
     parser.add_argument("--grid", action="append", metavar="NAME=V1,V2,...",
                         help="grid values of a parameter (repeatable)")
@@ -298,6 +350,9 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as err:
         print(f"uwarm {args.verb}: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: stop, without a traceback
+        print(f"uwarm {args.verb}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
