@@ -2,10 +2,12 @@
 
 For each arm of config/arms/: one RK4 step of uw_arm_sim.model.dynamics (one arm, and a batch
 of N states in one call), one step of the n-link law (uw_arm_controller.nlink), and the
-hydro points, in microseconds per call (median of REPEATS timings); the baseline in the
-same run is the paper case's plant.step and law.step (uw_arm_sim.model.paper_arm,
-uw_arm_controller.law) on the same state. Then the whole closed loop as
-``uwarm sweep`` runs it, B runs at once.
+hydro points, in microseconds per call (median of REPEATS timings). Two baselines in the
+same run: the numpy references of the compiled step and law (dynamics.reference_step,
+nlink.reference_control; the ratio is the speed-up) and the paper case's plant.step and
+law.step (uw_arm_sim.model.paper_arm, uw_arm_controller.law) on the same state. First,
+the kernels' start-up: numba's import and loading the compiled kernels from its cache
+(a fresh process). Then the whole closed loop as ``uwarm sweep`` runs it, B runs at once.
 
     .venv/bin/python benchmarks/nlink.py [--repeats 5] [--batch 1,100,1000]
                                          [--loop-batch 1,16,256] [--loop-steps 200]
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import functools
 import statistics
+import subprocess
 import sys
 import timeit
 from pathlib import Path
@@ -24,10 +27,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from uw_arm_controller import law, nlink  # noqa: E402
-from uw_arm_sim import arm, dynamics, plant  # noqa: E402
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario  # noqa: E402
 from uw_arm_sim.experiment.scenario import scenario_path  # noqa: E402
-from uw_arm_sim.model import linear_params
+from uw_arm_sim.model import (  # noqa: E402
+    arm,
+    dynamics,
+    linear_params,  # noqa: E402
+)
+from uw_arm_sim.model import paper_arm as plant  # noqa: E402
 
 SCENARIOS = ("paper_arm", "vertical_two_link", "three_link")
 
@@ -59,8 +66,16 @@ def main() -> int:
                                              law.ControllerParams()), args.repeats)
     print(f"baseline, the paper case's own core: plant.step {paper_step:8.1f} us, "
           f"law.step {paper_law:8.1f} us")
+    startup = subprocess.run(
+        [sys.executable, "-c", "import time; t = time.perf_counter(); "
+         "from uw_arm_sim.model import kernels; i = time.perf_counter() - t; "
+         "print(i, kernels.warm_up())"], capture_output=True, text=True, check=True,
+        cwd=Path(__file__).resolve().parent.parent).stdout.split()
+    print(f"kernels' start-up in a fresh process: import {float(startup[0]):.2f} s, "
+          f"load (or compile) {float(startup[1]):.2f} s")
     print()
-    header = f"{'arm':18s} {'n':>2s} {'P':>3s} {'step us':>9s} {'law us':>9s} {'points us':>9s}"
+    header = (f"{'arm':18s} {'n':>2s} {'P':>3s} {'step us':>9s} {'ref us':>9s} {'x':>5s} "
+              f"{'law us':>9s} {'ref us':>9s} {'x':>5s} {'points us':>9s}")
     header += "".join(f" {'N=' + str(n) + ' st/s':>13s}" for n in sizes)
     print(header)
     for name in SCENARIOS:
@@ -74,11 +89,16 @@ def main() -> int:
         theta = linear_params.parameters(x[:n], model, st, dry=True)
         call = functools.partial
         step_us = per_call_us(call(dynamics.step, x, tau, u, 1e-3, model), args.repeats)
+        ref_us = per_call_us(call(dynamics.reference_step, x, tau, u, 1e-3, model),
+                             args.repeats)
         law_us = per_call_us(call(nlink.step, theta, 0.5, x[:n], x[n:], 1e-3, model, st, ctrl),
                              args.repeats)
+        ref_law_us = per_call_us(call(nlink.reference_control, 0.5, x[:n], x[n:], theta, model,
+                                      st, ctrl), args.repeats)
         points_us = per_call_us(call(dynamics.hydro_points, x[:n], model), args.repeats)
-        row = (f"{name:18s} {n:2d} {model.n_points:3d} {step_us:9.1f} {law_us:9.1f} "
-               f"{points_us:9.1f}")
+        row = (f"{name:18s} {n:2d} {model.n_points:3d} {step_us:9.1f} {ref_us:9.1f} "
+               f"{ref_us / step_us:5.0f} {law_us:9.1f} {ref_law_us:9.1f} "
+               f"{ref_law_us / law_us:5.0f} {points_us:9.1f}")
         for size in sizes:
             xb = np.broadcast_to(x, (size, 2 * n)).copy()
             tb = np.broadcast_to(tau, (size, n)).copy()
@@ -91,7 +111,8 @@ def main() -> int:
     gap = np.max(np.abs(dynamics.step(x2, tau2, u2, 1e-3, model)
                         - plant.step(x2, tau2, u2, 1e-3, plant.PAPER_ARM)))
     print(f"\npaper arm: dynamics.step - plant.step = {gap:.1e} (same state and torque)")
-    print("st/s: arm-steps per second of dynamics.step on a batch of N states in one call")
+    print("st/s: arm-steps per second of dynamics.step on a batch of N states in one call;")
+    print("ref: the numpy reference of the compiled step / law; x: reference / compiled")
     print()
     closed_loop_rates(args.loop_batch, args.loop_steps)
     return 0

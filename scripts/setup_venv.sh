@@ -47,6 +47,11 @@ _uw_pip install -q --no-deps --no-build-isolation --force-reinstall "$_uw_root"
 _uw_rc=$?
 rm -rf "$_uw_root/build" "$_uw_root"/*.egg-info
 [ "$_uw_rc" -eq 0 ] || { echo "[setup] package: pip install failed" >&2; return 1; }
+# numba compiles the n-link kernels into the installed package's cache now (~20 s after
+# an install), not in a node's first step (from /, so that the installed copy is warmed)
+(cd / && "$VENV/bin/python" -c "from uw_arm_sim.model import kernels; \
+print(f'[setup] kernels: {kernels.__file__} compiled or loaded in {kernels.warm_up():.1f} s')") \
+    >&2 || { echo "[setup] kernels: warm-up failed" >&2; return 1; }
 
 # 4. environment
 case ":$PATH:" in *":$VENV/bin:"*) ;; *) export PATH="$VENV/bin:$PATH" ;; esac

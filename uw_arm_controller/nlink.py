@@ -15,9 +15,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uw_arm_sim.model import dynamics as dyn
+from uw_arm_sim.model import kernels
 from uw_arm_sim.model.arm import ArmDescription, ArmModel, cross3
 from uw_arm_sim.model.arm_files import speed_bound
-from uw_arm_sim.model.linear_params import Structure, regressor
+from uw_arm_sim.model.linear_params import Structure, reference_regressor
 from uw_arm_sim.model.sea import OceanParams
 
 Array = NDArray[np.float64]
@@ -89,6 +90,26 @@ def reference(t: ArrayLike, q: Array, dq: Array,
 
 def robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
                  fluid_speed_bound: ArrayLike) -> Array:
+    """rho >= ||D_wc|| (eq. 25, 28), (...): compiled
+    (:func:`uw_arm_sim.model.kernels.robust_bound`), the equations of
+    :func:`reference_robust_bound`, one state at a time."""
+    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
+    b_hat = np.asarray(b_hat, dtype=np.float64)
+    v_f = np.asarray(fluid_speed_bound, dtype=np.float64)
+    n = model.dof
+    batch = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], b_hat.shape[:-1], v_f.shape)
+
+    def flat(a: Array, shape: tuple[int, ...]) -> Array:
+        return kernels.arg(np.broadcast_to(a, batch + shape)).reshape((-1,) + shape)
+
+    out = np.empty(batch)
+    kernels.robust_bound(flat(q, (n,)), flat(dq, (n,)), flat(b_hat, (n,)), flat(v_f, ()),
+                         kernels.packed(model), out.reshape(-1))
+    return out
+
+
+def reference_robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
+                           fluid_speed_bound: ArrayLike) -> Array:
     """rho >= ||D_wc||, the drag that the water adds (eq. 25, 28), (...).
 
     Per hydro point p of link i: g_p = max(b^_i, 0) u_p (2 |v_p| V_f + V_f^2), with v_p
@@ -115,15 +136,87 @@ def robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
 
 def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike, model: ArmModel,
             st: Structure, p: NLinkControllerParams) -> tuple[Array, Array]:
-    """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28)."""
+    """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28).
+
+    Compiled (:func:`uw_arm_sim.model.kernels.control`): the equations of
+    :func:`reference_control`, one arm at a time.
+    """
+    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
+    theta_hat = np.asarray(theta_hat, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    n, n_params = model.dof, len(st.names)
+    one = _one_arm(st, p, n) if q.ndim == 1 and dq.ndim == 1 and theta_hat.ndim == 1 \
+        and t.ndim == 0 else None
+    if one is not None:  # one arm, its parameters prepared once: (1, ...) views
+        batch: tuple[int, ...] = ()
+        vec = [kernels.arg(q).reshape(1, n), kernels.arg(dq).reshape(1, n),
+               *one[:4]]
+        sca = [kernels.arg(t).reshape(1), *one[4:7]]
+        theta, gamma = kernels.arg(theta_hat).reshape(1, n_params), one[7]
+    else:
+        q0 = p.q0 if len(p.q0) else np.zeros(n)
+        vectors = (q, dq, p.K, p.K_D, p.amplitude, q0)
+        scalars = (t, p.omega, p.eps, p.fluid_speed_bound)
+        gamma_b = gains(st, p)
+        batch = np.broadcast_shapes(*(np.shape(v)[:-1] for v in vectors),
+                                    *(np.shape(v) for v in scalars), theta_hat.shape[:-1],
+                                    gamma_b.shape[:-1])
+
+        def flat(a: ArrayLike, shape: tuple[int, ...]) -> Array:
+            return kernels.arg(np.broadcast_to(np.asarray(a, dtype=np.float64),
+                                                        batch + shape)).reshape((-1,) + shape)
+
+        vec = [flat(v, (n,)) for v in vectors]
+        sca = [flat(v, ()) for v in scalars]
+        theta, gamma = flat(theta_hat, (n_params,)), flat(gamma_b, (n_params,))
+    tau, d_theta = np.empty(batch + (n,)), np.empty(batch + (n_params,))
+    kernels.control(sca[0], vec[0], vec[1], theta, vec[2], vec[3], vec[4], vec[5], sca[1],
+                    sca[2], sca[3], gamma, kernels.MODE_CODES[p.mode], _columns(st),
+                    st.n_base, st.n_drag, int(st.fold.shape[1]), kernels.packed(model),
+                    tau.reshape(-1, n), d_theta.reshape(-1, n_params))
+    return tau, d_theta
+
+
+_ONE_ARM: dict[int, tuple[Structure, NLinkControllerParams, tuple[Array, ...] | None]] = {}
+
+
+def _one_arm(st: Structure, p: NLinkControllerParams, n: int) -> tuple[Array, ...] | None:
+    """The law's parameters as the kernel takes them for one arm, K, K_D, A, q0 (1, n),
+    omega, eps, V_f (1,), Gamma (1, n_params); None if a field holds a batch."""
+    key = id(p) ^ (id(st) << 1)
+    hit = _ONE_ARM.get(key)
+    if hit is not None and hit[0] is st and hit[1] is p:
+        return hit[2]
+    vectors = (p.K, p.K_D, p.amplitude, p.q0 if len(p.q0) else np.zeros(n))
+    scalars = (p.omega, p.eps, p.fluid_speed_bound, p.gamma_inertial, p.gamma_drag,
+               p.gamma_friction)
+    out: tuple[Array, ...] | None = None
+    if all(np.ndim(v) == 1 for v in vectors) and all(np.ndim(v) == 0 for v in scalars):
+        out = (*(np.array(v, dtype=np.float64).reshape(1, n) for v in vectors),
+               *(np.full(1, float(v)) for v in scalars[:3]), gains(st, p).reshape(1, -1))
+    if len(_ONE_ARM) >= 64:
+        _ONE_ARM.clear()
+    _ONE_ARM[key] = (st, p, out)
+    return out
+
+
+def _columns(st: Structure) -> NDArray[np.int64]:
+    return kernels.arg(st.columns, np.int64)
+
+
+def reference_control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike,
+                      model: ArmModel, st: Structure,
+                      p: NLinkControllerParams) -> tuple[Array, Array]:
+    """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28):
+    numpy, the reference that :func:`control` compiles."""
     q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
     theta_hat = np.asarray(theta_hat, dtype=np.float64)
     du_r, ddu_r, s = reference(t, q, dq, p)
-    y = regressor(q, dq, du_r, ddu_r, model, st)
+    y = reference_regressor(q, dq, du_r, ddu_r, model, st)
     tau = np.einsum("...ij,...j->...i", y, theta_hat) - np.asarray(p.K_D) * s
     if p.mode == "adaptive_robust":
         b_hat = theta_hat[..., st.n_base:st.n_base + st.n_drag]
-        rho = robust_bound(q, dq, b_hat, model, p.fluid_speed_bound)
+        rho = reference_robust_bound(q, dq, b_hat, model, p.fluid_speed_bound)
         norm_s = np.sqrt(np.einsum("...i,...i->...", s, s))
         tau = tau - s * (rho / (norm_s + p.eps))[..., None]
     if p.mode == "baseline":

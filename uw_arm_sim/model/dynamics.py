@@ -1,6 +1,8 @@
 """The n-link undersea arm by recursive Newton-Euler (paper eq. 1-13; MODEL.md 8).
 
-Pure numpy. H*(q) ddq + C*(q, dq) dq + G*(q) + F(dq) + D = tau (13), for any
+Pure numpy, the readable reference of each equation; :func:`step` runs their compiled
+restatement (:mod:`uw_arm_sim.model.kernels`, tested equal to :func:`reference_step`).
+H*(q) ddq + C*(q, dq) dq + G*(q) + F(dq) + D = tau (13), for any
 :class:`uw_arm_sim.model.arm.ArmModel`: H* and C* include the added mass and inertia (5)-(7)
 as part of each link's 6x6 inertia, G* is gravity less buoyancy (4), F the joint
 friction (8), D the drag from the velocity relative to the water (9)-(12).
@@ -25,6 +27,7 @@ from typing import cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uw_arm_sim.model import kernels
 from uw_arm_sim.model.arm import ArmModel, cross3, skew
 
 Array = NDArray[np.float64]
@@ -258,7 +261,19 @@ def _points(fr: Frames, model: ArmModel) -> Array:
 
 def hydro_points(q: ArrayLike, model: ArmModel) -> Array:
     """Where the plant needs the water's velocity: one point per link (lumped model) or
-    the Gauss points of each link (strip model), world, m, (..., P, 3)."""
+    the Gauss points of each link (strip model), world, m, (..., P, 3).
+
+    Compiled (:func:`uw_arm_sim.model.kernels.hydro_points`): the equations of
+    :func:`reference_hydro_points`, one state at a time."""
+    q = np.asarray(q, dtype=np.float64)
+    out = np.empty(q.shape[:-1] + (model.n_points, 3))
+    kernels.hydro_points(kernels.arg(q).reshape(-1, model.dof), kernels.packed(model),
+                         out.reshape(-1, model.n_points, 3))
+    return out
+
+
+def reference_hydro_points(q: ArrayLike, model: ArmModel) -> Array:
+    """:func:`hydro_points` in numpy: the reference that it compiles."""
     return _points(frames(q, model), model)
 
 
@@ -320,7 +335,37 @@ def joint_acceleration(q: ArrayLike, dq: ArrayLike, tau: ArrayLike, u_fluid: Arr
 
 def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
          model: ArmModel) -> Array:
-    """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n)."""
+    """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n).
+
+    Compiled (:func:`uw_arm_sim.model.kernels.rk4`): the equations of
+    :func:`reference_step`, one state at a time.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    u_fluid = np.asarray(u_fluid, dtype=np.float64)
+    n, p = model.dof, model.n_points
+    if x.shape == (2 * n,) and tau.shape == (n,) and u_fluid.shape == (p, 3):  # one arm
+        out = np.empty(2 * n)
+        kernels.rk4(kernels.arg(x).reshape(1, 2 * n),
+                    kernels.arg(tau).reshape(1, n),
+                    kernels.arg(u_fluid).reshape(1, p, 3), float(dt),
+                    kernels.packed(model), out.reshape(1, 2 * n))
+        return out
+    batch = np.broadcast_shapes(x.shape[:-1], tau.shape[:-1], u_fluid.shape[:-2])
+
+    def flat(a: Array, shape: tuple[int, ...]) -> Array:
+        return kernels.arg(np.broadcast_to(a, batch + shape)).reshape((-1,) + shape)
+
+    out = np.empty(batch + (2 * n,))
+    kernels.rk4(flat(x, (2 * n,)), flat(tau, (n,)), flat(u_fluid, (p, 3)), float(dt),
+                kernels.packed(model), out.reshape(-1, 2 * n))
+    return out
+
+
+def reference_step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
+                   model: ArmModel) -> Array:
+    """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n):
+    numpy, the reference that :func:`step` compiles."""
     x = np.asarray(x, dtype=np.float64)
     n = model.dof
 

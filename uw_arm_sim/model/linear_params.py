@@ -31,6 +31,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from uw_arm_sim.model import dynamics as dyn
+from uw_arm_sim.model import kernels
 from uw_arm_sim.model.arm import ArmModel, cross3
 
 Array = NDArray[np.float64]
@@ -80,7 +81,24 @@ def _friction_joints(model: ArmModel) -> tuple[int, ...]:
 
 def full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLike,
                    model: ArmModel) -> Array:
-    """Y_full with Y_full theta_full = H u_r'' + C u_r' + G + F + D_m, (..., n, n_full)."""
+    """Y_full with Y_full theta_full = H u_r'' + C u_r' + G + F + D_m, (..., n, n_full).
+
+    Compiled (:func:`uw_arm_sim.model.kernels.full_regressor`): the equations of
+    :func:`reference_full_regressor`, one state at a time.
+    """
+    parts = [np.asarray(a, dtype=np.float64) for a in (q, dq, du_r, ddu_r)]
+    n = model.dof
+    batch = np.broadcast_shapes(*(a.shape[:-1] for a in parts))
+    flat = [kernels.arg(np.broadcast_to(a, batch + (n,))).reshape(-1, n)
+            for a in parts]
+    out = np.empty(batch + (n, 26 * n + 2 * len(_friction_joints(model))))
+    kernels.full_regressor(*flat, kernels.packed(model), out.reshape((-1,) + out.shape[-2:]))
+    return out
+
+
+def reference_full_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLike,
+                             model: ArmModel) -> Array:
+    """Y_full in numpy: the reference that :func:`full_regressor` compiles."""
     q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
     du_r, ddu_r = np.asarray(du_r, dtype=np.float64), np.asarray(ddu_r, dtype=np.float64)
     fr = dyn.frames(q, model)
@@ -199,6 +217,12 @@ def regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLike,
               model: ArmModel, st: Structure) -> Array:
     """Y(q, dq, u_r', u_r'') on the estimated parameters (eq. 22), (..., n, n_params)."""
     return full_regressor(q, dq, du_r, ddu_r, model)[..., st.columns]
+
+
+def reference_regressor(q: ArrayLike, dq: ArrayLike, du_r: ArrayLike, ddu_r: ArrayLike,
+                        model: ArmModel, st: Structure) -> Array:
+    """Y in numpy (:func:`reference_full_regressor`): the reference of :func:`regressor`."""
+    return reference_full_regressor(q, dq, du_r, ddu_r, model)[..., st.columns]
 
 
 def parameters(q: ArrayLike, model: ArmModel, st: Structure, dry: bool = False) -> Array:
