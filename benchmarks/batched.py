@@ -111,7 +111,8 @@ def breakdown(n: int, env_note: str) -> None:
     number = max(3, 20000 // n)
     parts = {
         "paper_arm.step (4 derivatives)": lambda: paper_arm.step(x, tau, u, 1e-3, sc.arm),
-        "  of which 4 x np.linalg.solve": lambda: [np.linalg.solve(h, rhs) for _ in range(4)],
+        "  4 x np.linalg.solve (no more in it)": lambda: [np.linalg.solve(h, rhs)
+                                                          for _ in range(4)],
         "law.step": lambda: law.step(a_hat, 0.3, q, dq, 1e-3, sc.controller),
         "hydro_points + ocean": lambda: closed_loop.fluid_at(
             paper_arm.hydro_points(q, sc.arm), 0.3, sc.ocean),
@@ -122,7 +123,7 @@ def breakdown(n: int, env_note: str) -> None:
           f"median of 7 x {number}:")
     for name, f in parts.items():
         t = statistics.median(timeit.repeat(f, number=number, repeat=7)) / number
-        if name.startswith("plant"):
+        if name.startswith("paper_arm"):
             total = t
         share = f"  {100 * t / total:5.1f} % of paper_arm.step" if name.startswith("  ") else ""
         print(f"  {name:32s} {t * 1e3:8.3f} ms  {t * 1e9 / n:7.1f} ns/arm{share}")

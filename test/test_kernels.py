@@ -187,3 +187,38 @@ def test_hydro_points_equal_the_numpy_reference(name, model):
     for batch in ((), (4,), (2, 3)):
         q = states(model, batch, seed=7)["q"]
         close(dynamics.hydro_points(q, model), dynamics.reference_hydro_points(q, model), name)
+
+
+@pytest.mark.parametrize("name,model", [CASES[i] for i in (2, 4, 6)],
+                         ids=[IDS[i] for i in (2, 4, 6)])
+def test_a_batch_of_true_arms_steps_each_as_alone(name, model):
+    """dynamics.step with TrueArms (one added mass and drag per state, as a sweep over
+    them runs) equals each state stepped with its own arm."""
+    desc = model.description
+    scales = ((1.0, 1.0), (0.5, 2.0), (1.7, 0.3), (0.0, 0.0))
+    models = [arm.model_from_description(dataclasses.replace(desc, links=tuple(
+        dataclasses.replace(link, added_mass=tuple(a * v for v in link.added_mass),
+                            added_inertia=tuple(a * v for v in link.added_inertia),
+                            drag=d * link.drag) for link in desc.links))) for a, d in scales]
+    arms = dynamics.true_arms(models)
+    s = states(model, (len(models),), seed=8)
+    x = np.concatenate((s["q"], s["dq"]), axis=-1)
+    got = dynamics.step(x, s["tau"], s["u"], 1e-3, models[0], arms)
+    for i, m in enumerate(models):
+        close(got[i], dynamics.reference_step(x[i], s["tau"][i], s["u"][i], 1e-3, m), name)
+    assert not np.allclose(got[1], dynamics.step(x[1], s["tau"][1], s["u"][1], 1e-3, model))
+    other = arm.model_from_description(dataclasses.replace(desc, base=(9.0, 9.0, 9.0)))
+    with pytest.raises(ValueError, match="added mass and drag"):
+        dynamics.true_arms([model, other])
+
+
+def test_a_diverged_state_gives_nan_not_an_error():
+    """As numpy's solve does: a batch with one diverged state steps the others."""
+    model = CASES[2][1]
+    s = states(model, (3,))
+    x = np.concatenate((s["q"], s["dq"]), axis=-1)
+    x[1, 0] = np.nan
+    out = dynamics.step(x, s["tau"], s["u"], 1e-3, model)
+    assert np.all(np.isnan(out[1])) and np.all(np.isfinite(out[[0, 2]]))
+    close(out[[0, 2]], dynamics.reference_step(x[[0, 2]], s["tau"][[0, 2]], s["u"][[0, 2]],
+                                               1e-3, model), "finite states")

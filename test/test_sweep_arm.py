@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +44,9 @@ def test_a_sweep_at_the_scenarios_own_sea_is_the_scenarios_run() -> None:
 
 
 def test_runs_stepped_together_equal_runs_stepped_alone() -> None:
-    """8 runs of the three-link arm, differing in gain, current and true drag (two arms,
-    so two groups of 4 in the one batch): each row is its own run of arm_loop.simulate."""
+    """8 runs of the three-link arm, differing in gain, current and true drag (two true
+    arms of one geometry, stepped together): each row is its own run of
+    arm_loop.simulate."""
     base = load_arm_scenario(CONFIG / "three_link.yaml")
     spec = sweep.SweepSpec(grid={"K": (5.0, 10.0), "current_speed": (0.0, 1.0),
                                  "drag_scale": (0.5, 1.0)}, steps=100,
@@ -66,11 +68,22 @@ def test_runs_stepped_together_equal_runs_stepped_alone() -> None:
     assert len(rms) == 8  # every point ran its own parameters
 
 
-def test_a_batch_must_share_the_arm() -> None:
+def test_a_batch_must_share_the_arms_geometry() -> None:
+    """Runs whose true arms differ in added mass and drag are one batch (each copy steps
+    its own true arm); an arm of another geometry is refused."""
     base = load_arm_scenario(CONFIG / "three_link.yaml")
-    other = sweep.arm_scenario_for({"drag_scale": 2.0}, "adaptive", base)
+    other = sweep.arm_scenario_for({"drag_scale": 2.0, "added_mass_scale": 0.5},
+                                   base.controller.mode, base)
+    stacked = stack_arm_scenarios([base, other])
+    assert stacked.true_arms == (base.description, other.description)
+    assert stacked.description == base.description
+    assert stack_arm_scenarios([base, base]).true_arms == ()
+    links = list(base.description.links)
+    links[0] = dataclasses.replace(links[0], mass=links[0].mass + 1.0)
+    heavier = dataclasses.replace(base, description=dataclasses.replace(
+        base.description, links=tuple(links)))
     with pytest.raises(ValueError, match="share the arm description"):
-        stack_arm_scenarios([base, other])
+        stack_arm_scenarios([base, heavier])
 
 
 def test_arm_scenario_for_changes_the_true_arm_and_the_gains_not_the_laws_model() -> None:

@@ -50,9 +50,11 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
     """Steps k = 0..N, in order, computed as they are consumed.
 
     ``x0`` of shape (B, 2n) runs B copies of the arm at once; the ocean and the
-    controller may then hold one value per copy in any field (``stack_arm_scenarios``).
+    controller may then hold one value per copy in any field, and the true arm may be
+    one per copy (``stack_arm_scenarios``: ``true_arms``).
     """
     model, ctrl = sc.model, sc.controller
+    arms = dynamics.true_arms(sc.true_models()) if sc.true_arms else None
     assert ctrl is not None
     st = structure(sc)
     n, dt = model.dof, sc.run.dt_ns / 1e9
@@ -69,7 +71,7 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
         tau, theta_next = nlink.step(theta, t, q, dq, dt, model, st, ctrl)
         yield ArmStep(k, t, x, theta, effort, tau, points, current, wave)
         if k < sc.run.steps:
-            x = dynamics.step(x, tau, current + wave, dt, model)
+            x = dynamics.step(x, tau, current + wave, dt, model, arms)
             effort, theta = tau, theta_next
             currents.advance(dt)
 

@@ -29,29 +29,51 @@ class ArmScenario:
     run: RunParams = field(default_factory=RunParams)
     controller: NLinkControllerParams | None = None
     arm_name: str = ""
+    #: a batch's true arm per copy where they differ in added mass or drag
+    #: (:func:`stack_arm_scenarios`); () is ``description`` for every copy
+    true_arms: tuple[ArmDescription, ...] = ()
 
     @property
     def model(self) -> ArmModel:
         return arm_model(self.description)
+
+    def true_models(self) -> tuple[ArmModel, ...]:
+        """The true arm of each copy, () when they are all ``model``."""
+        return tuple(arm_model(d) for d in self.true_arms)
+
+
+def geometry(desc: ArmDescription) -> ArmDescription:
+    """The arm without its added mass and drag: what the law's regressor, its dry start
+    and the hydro points depend on (uw_arm_sim.model.linear_params)."""
+    return dataclasses.replace(desc, links=tuple(
+        dataclasses.replace(link, added_mass=(0.0, 0.0, 0.0), added_inertia=(0.0, 0.0, 0.0),
+                            drag=0.0) for link in desc.links))
 
 
 def stack_arm_scenarios(scenarios: Sequence[ArmScenario]) -> ArmScenario:
     """One scenario that runs B copies of one arm at once: its ocean and controller hold
     an array (first axis B) in each field that differs (``scenario.stack_params``).
 
-    The copies must share the arm and the run; give ``arm_loop.steps`` x0 of shape
-    (B, 2n) so that the batch is B even where all the parameters are equal.
+    The copies must share the arm's geometry and the run; their true arms may differ in
+    added mass and drag (a sweep over them): then ``true_arms`` holds each copy's and
+    the law keeps the first's description, which it reads only for the geometry. Give
+    ``arm_loop.steps`` x0 of shape (B, 2n) so that the batch is B even where all the
+    parameters are equal.
     """
     if not scenarios:
         raise ValueError("an empty batch")
     first = scenarios[0]
     for sc in scenarios[1:]:
-        if sc.description != first.description:
-            raise ValueError("the runs of a batch must share the arm description")
+        if sc.description != first.description \
+                and geometry(sc.description) != geometry(first.description):
+            raise ValueError("the runs of a batch must share the arm description, but for "
+                             "its added mass and drag")
         if sc.run != first.run:
             raise ValueError("the runs of a batch must share their run parameters")
+    arms = tuple(sc.description for sc in scenarios)
     return dataclasses.replace(first, ocean=stack_params([sc.ocean for sc in scenarios]),
-                               controller=stack_params([sc.controller for sc in scenarios]))
+                               controller=stack_params([sc.controller for sc in scenarios]),
+                               true_arms=arms if len(set(arms)) > 1 else ())
 
 
 def name_or_arm(desc: ArmDescription) -> str:

@@ -52,6 +52,7 @@ from uw_arm_sim.experiment import arm_loop, closed_loop
 from uw_arm_sim.experiment.arm_scenario import (
     ArmScenario,
     arm_name_of,
+    geometry,
     load_arm_scenario,
     stack_arm_scenarios,
 )
@@ -346,17 +347,22 @@ def arm_tracking_metrics(sc: ArmScenario, x0: np.ndarray) -> dict[str, np.ndarra
         return dynamics.end_effector(st.x[..., :n], model) - dynamics.end_effector(qd, model)
 
     out, last = error_metrics(arm_loop.steps(sc, x0), error, x0.shape[:-1])
-    return {**out, "a_hat": last.theta_hat,
-            "actual": linear_params.parameters(last.x[..., :n], model, arm_loop.structure(sc)),
-            "x": last.x}
+    st = arm_loop.structure(sc)
+    if sc.true_arms:  # each copy's true values, of its own arm
+        actual = np.stack([linear_params.parameters(last.x[i, :n], m, st)
+                           for i, m in enumerate(sc.true_models())])
+    else:
+        actual = linear_params.parameters(last.x[..., :n], model, st)
+    return {**out, "a_hat": last.theta_hat, "actual": actual, "x": last.x}
 
 
 def arm_batch_metrics(scenarios: Sequence[ArmScenario]) -> dict[str, np.ndarray]:
-    """:func:`arm_tracking_metrics` of each scenario, those that share an arm stepped
-    together (a sweep over the true arm's added mass or drag has one arm per value)."""
+    """:func:`arm_tracking_metrics` of each scenario, those that share an arm's geometry
+    stepped together (a sweep over the true arm's added mass or drag included: each
+    copy steps its own true arm, ``dynamics.TrueArms``)."""
     groups: dict[Any, list[int]] = {}
     for i, sc in enumerate(scenarios):
-        groups.setdefault(sc.description, []).append(i)
+        groups.setdefault(geometry(sc.description), []).append(i)
     out: dict[str, np.ndarray] = {}
     for index in groups.values():
         group = [scenarios[i] for i in index]
@@ -566,7 +572,8 @@ def plot(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, out: Path) -> list[
                 ax.fill_between(centers, lo, hi, color=color, alpha=0.2)
         ax.set_xlabel(f"{name}: {PARAMETERS[name]}")
         ax.set_ylabel("RMS Cartesian tracking error (mm)")
-        ax.set_title(f"RMS tracking error against {name} ({len(rows)} runs)")
+        ax.set_title(f"{Path(spec.scenario).stem}: RMS tracking error against {name} "
+                     f"({len(rows)} runs)")
         ax.grid(True, alpha=0.3)
         ax.legend()
         fig.tight_layout()

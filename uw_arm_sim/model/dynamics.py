@@ -21,6 +21,7 @@ Christoffel terms of that scaling.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import cast
 
@@ -333,23 +334,59 @@ def joint_acceleration(q: ArrayLike, dq: ArrayLike, tau: ArrayLike, u_fluid: Arr
     return cast(Array, np.linalg.solve(_inertia(fr), rhs[..., None])[..., 0])
 
 
+@dataclass(frozen=True)
+class TrueArms:
+    """The true arms of a batch of states that share one geometry (:func:`true_arms`):
+    each its own added mass and inertia (5) and drag coefficients (11)."""
+
+    model: ArmModel  #: the first arm: the geometry, the rigid bodies, buoyancy, friction
+    added_inertia: Array  #: M_A of each arm, link axes, (B, n, 6, 6)
+    drag_weight: Array  #: b at each hydro point of each arm, (B, P)
+
+
+def same_geometry(a: ArmModel, b: ArmModel) -> bool:
+    """Whether two arms differ at most in their added mass and inertia and drag b."""
+    pa, pb = kernels.packed(a), kernels.packed(b)
+    return all(np.array_equal(cast(Array, x), cast(Array, y))
+               for name, x, y in zip(pa._fields, pa, pb, strict=True)
+               if name not in ("added_inertia", "drag_weight"))
+
+
+def true_arms(models: Sequence[ArmModel]) -> TrueArms:
+    """The :class:`TrueArms` of models that share a geometry (ValueError if not)."""
+    first = models[0]
+    for other in models[1:]:
+        if other is not first and not same_geometry(first, other):
+            raise ValueError("true arms of one batch may differ only in added mass and drag")
+    return TrueArms(first, np.stack([kernels.packed(m).added_inertia for m in models]),
+                    np.stack([kernels.packed(m).drag_weight for m in models]))
+
+
 def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
-         model: ArmModel) -> Array:
+         model: ArmModel, arms: TrueArms | None = None) -> Array:
     """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n).
 
-    Compiled (:func:`uw_arm_sim.model.kernels.rk4`): the equations of
-    :func:`reference_step`, one state at a time.
+    With ``arms``, x is (B, 2n) and state b steps the true arm b of ``arms`` (model
+    gives the geometry). Compiled (:func:`uw_arm_sim.model.kernels.rk4`): the equations
+    of :func:`reference_step`, one state at a time.
     """
     x = np.asarray(x, dtype=np.float64)
     tau = np.asarray(tau, dtype=np.float64)
     u_fluid = np.asarray(u_fluid, dtype=np.float64)
     n, p = model.dof, model.n_points
+    pk = kernels.packed(model)
+    if arms is None:
+        added, drag_weight = pk.added_inertia[None], pk.drag_weight[None]
+    else:
+        if x.shape != (len(arms.added_inertia), 2 * n):
+            raise ValueError(f"step: x must be (B, 2n) = {(len(arms.added_inertia), 2 * n)} "
+                             f"for B true arms, got {x.shape}")
+        added, drag_weight = arms.added_inertia, arms.drag_weight
     if x.shape == (2 * n,) and tau.shape == (n,) and u_fluid.shape == (p, 3):  # one arm
         out = np.empty(2 * n)
-        kernels.rk4(kernels.arg(x).reshape(1, 2 * n),
-                    kernels.arg(tau).reshape(1, n),
-                    kernels.arg(u_fluid).reshape(1, p, 3), float(dt),
-                    kernels.packed(model), out.reshape(1, 2 * n))
+        kernels.rk4(kernels.arg(x).reshape(1, 2 * n), kernels.arg(tau).reshape(1, n),
+                    kernels.arg(u_fluid).reshape(1, p, 3), float(dt), pk, added, drag_weight,
+                    out.reshape(1, 2 * n))
         return out
     batch = np.broadcast_shapes(x.shape[:-1], tau.shape[:-1], u_fluid.shape[:-2])
 
@@ -357,8 +394,8 @@ def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
         return kernels.arg(np.broadcast_to(a, batch + shape)).reshape((-1,) + shape)
 
     out = np.empty(batch + (2 * n,))
-    kernels.rk4(flat(x, (2 * n,)), flat(tau, (n,)), flat(u_fluid, (p, 3)), float(dt),
-                kernels.packed(model), out.reshape(-1, 2 * n))
+    kernels.rk4(flat(x, (2 * n,)), flat(tau, (n,)), flat(u_fluid, (p, 3)), float(dt), pk,
+                added, drag_weight, out.reshape(-1, 2 * n))
     return out
 
 

@@ -28,7 +28,9 @@ Array = NDArray[np.float64]
 #: the upper triangle of a symmetric 6x6 matrix, as linear_params._UPPER
 _UPPER = np.array([(r, c) for r in range(6) for c in range(r, 6)], dtype=np.int64)
 
-jit: Any = numba.njit(cache=True, fastmath=False, nogil=True)
+#: IEEE arithmetic (error_model "numpy"): a diverging state gives inf and NaN, as numpy
+#: does, for the caller to see, instead of an exception that would end a whole batch
+jit: Any = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 
 
 class Packed(NamedTuple):
@@ -167,10 +169,12 @@ def _motion_to_body(rot: Any, org: Any, x_inv: Any) -> None:
 
 
 @jit
-def _frames(q: Any, pk: Any, rot: Any, org: Any, screw: Any, inertia: Any, added: Any,
-            scale: Any, dscale: Any) -> None:
-    (joint_rotation, joint_origin, axis, base_rotation, base, rigid_inertia,
-     added_inertia, scale_joint) = pk[:8]
+def _frames(q: Any, pk: Any, added_inertia: Any, rot: Any, org: Any, screw: Any,
+            inertia: Any, added: Any, scale: Any, dscale: Any) -> None:
+    """The forward pass at q; ``added_inertia`` (n, 6, 6) the true arm's M_A (pk's, or
+    one arm's of a batch of true arms that share pk's geometry)."""
+    (joint_rotation, joint_origin, axis, base_rotation, base, rigid_inertia) = pk[:6]
+    scale_joint = pk[7]
     n = q.shape[0]
     rot_prev = base_rotation.copy()
     org_prev = base.copy()
@@ -258,10 +262,12 @@ def _project(screw: Any, f: Any, out: Any) -> None:
 
 
 @jit
-def _joint_acceleration(q: Any, dq: Any, tau: Any, u_fluid: Any, pk: Any, ddq: Any) -> None:
-    """ddq solving H* ddq = tau - C* dq - G* - F - D (eq. 13; dynamics.joint_acceleration)."""
+def _joint_acceleration(q: Any, dq: Any, tau: Any, u_fluid: Any, pk: Any, added_inertia: Any,
+                        drag_weight: Any, ddq: Any) -> None:
+    """ddq solving H* ddq = tau - C* dq - G* - F - D (eq. 13; dynamics.joint_acceleration),
+    with the true arm's M_A (n, 6, 6) and drag b at each point (P,)."""
     scale_joint, weight, gravity = pk[7], pk[8], pk[9]
-    points, link_of_point, drag_weight = pk[10], pk[11], pk[12]
+    points, link_of_point = pk[10], pk[11]
     coulomb, viscous, coulomb_velocity = pk[14], pk[15], pk[16]
     n = q.shape[0]
     rot = np.empty((n, 3, 3))
@@ -271,7 +277,7 @@ def _joint_acceleration(q: Any, dq: Any, tau: Any, u_fluid: Any, pk: Any, ddq: A
     added = np.empty((n, 6, 6))
     scale = np.empty(n)
     dscale = np.empty((n, n))
-    _frames(q, pk, rot, org, screw, inertia, added, scale, dscale)
+    _frames(q, pk, added_inertia, rot, org, screw, inertia, added, scale, dscale)
     # H* by composite inertias (dynamics._inertia)
     comp = np.zeros((6, 6))
     h = np.empty((n, n))
@@ -387,14 +393,44 @@ def _joint_acceleration(q: Any, dq: Any, tau: Any, u_fluid: Any, pk: Any, ddq: A
     for k in range(n):
         fric = coulomb[k] * np.tanh(dq[k] / coulomb_velocity) + viscous[k] * dq[k]
         rhs[k] = tau[k] - c_dq[k] + g_star[k] - fric - d[k]
-    ddq[:] = np.linalg.solve(h, rhs)
+    _solve(h, rhs, ddq)
 
 
 @jit
-def rk4(x: Any, tau: Any, u_fluid: Any, dt: float, pk: Any, out: Any) -> None:
+def _solve(h: Any, rhs: Any, out: Any) -> None:
+    """x solving H x = rhs by Gaussian elimination with partial pivoting (LAPACK's dgesv
+    in loops; numba's np.linalg.solve refuses a NaN, where numpy's returns NaN). H and
+    rhs are overwritten."""
+    n = rhs.shape[0]
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(h[r, c]) > abs(h[p, c]):
+                p = r
+        if p != c:
+            for k in range(n):
+                h[c, k], h[p, k] = h[p, k], h[c, k]
+            rhs[c], rhs[p] = rhs[p], rhs[c]
+        for r in range(c + 1, n):
+            f = h[r, c] / h[c, c]
+            for k in range(c, n):
+                h[r, k] -= f * h[c, k]
+            rhs[r] -= f * rhs[c]
+    for c in range(n - 1, -1, -1):
+        acc = rhs[c]
+        for k in range(c + 1, n):
+            acc -= h[c, k] * out[k]
+        out[c] = acc / h[c, c]
+
+
+@jit
+def rk4(x: Any, tau: Any, u_fluid: Any, dt: float, pk: Any, added_inertia: Any,
+        drag_weight: Any, out: Any) -> None:
     """One classical RK4 step of each of B states (dynamics.step): x, out (B, 2n),
-    tau (B, n), u_fluid (B, P, 3)."""
+    tau (B, n), u_fluid (B, P, 3); the true arms' M_A (A, n, 6, 6) and drag b (A, P),
+    A = 1 (pk's) or B (one true arm per state, pk's geometry)."""
     n = x.shape[1] // 2
+    per_state = added_inertia.shape[0] > 1
     k = np.empty((4, 2 * n))
     xs = np.empty(2 * n)
     ddq = np.empty(n)
@@ -406,7 +442,9 @@ def rk4(x: Any, tau: Any, u_fluid: Any, dt: float, pk: Any, out: Any) -> None:
                 h = dt if stage == 3 else 0.5 * dt
                 for i in range(2 * n):
                     xs[i] = x[b, i] + h * k[stage - 1, i]
-            _joint_acceleration(xs[:n], xs[n:], tau[b], u_fluid[b], pk, ddq)
+            a = b if per_state else 0
+            _joint_acceleration(xs[:n], xs[n:], tau[b], u_fluid[b], pk, added_inertia[a],
+                                drag_weight[a], ddq)
             k[stage, :n] = xs[n:]
             k[stage, n:] = ddq
         for i in range(2 * n):
@@ -428,7 +466,7 @@ def hydro_points(q: Any, pk: Any, out: Any) -> None:
     scale = np.empty(n)
     dscale = np.empty((n, n))
     for b in range(q.shape[0]):
-        _frames(q[b], pk, rot, org, screw, inertia, added, scale, dscale)
+        _frames(q[b], pk, pk[6], rot, org, screw, inertia, added, scale, dscale)
         for p in range(points.shape[0]):
             li = link_of_point[p]
             for r in range(3):
@@ -494,7 +532,7 @@ def _regressor_one(q: Any, dq: Any, du_r: Any, ddu_r: Any, pk: Any, out: Any) ->
     vel = np.empty(3)
     force = np.empty(3)
     out[:, :] = 0.0
-    _frames(q, pk, rot, org, screw, inertia, added, scale, dscale)
+    _frames(q, pk, pk[6], rot, org, screw, inertia, added, scale, dscale)
     acc_v = np.zeros(6)
     acc_w = np.zeros(6)
     acc_a = np.zeros(6)
@@ -597,7 +635,7 @@ def _rho_one(q: Any, dq: Any, b_hat: Any, v_f: float, pk: Any) -> float:
     d = np.empty(3)
     lever = np.empty(3)
     per_joint = np.empty(n)
-    _frames(q, pk, rot, org, screw, inertia, added, scale, dscale)
+    _frames(q, pk, pk[6], rot, org, screw, inertia, added, scale, dscale)
     acc_v = np.zeros(6)
     for i in range(n):
         for c in range(6):
@@ -702,7 +740,8 @@ def warm_up() -> float:
     model = model_from_description(ArmDescription(links=(Link(drag=1.0, viscous=0.1),)))
     pk = packed(model)
     one, two = np.zeros((1, 1)), np.zeros((1, 2))
-    rk4(two, one, np.zeros((1, 1, 3)), 1e-3, pk, np.empty((1, 2)))
+    rk4(two, one, np.zeros((1, 1, 3)), 1e-3, pk, pk.added_inertia[None], pk.drag_weight[None],
+        np.empty((1, 2)))
     n_full = 26 + 2
     full_regressor(one, one, one, one, pk, np.empty((1, 1, n_full)))
     robust_bound(one, one, one, np.zeros(1), pk, np.empty(1))

@@ -319,8 +319,22 @@ def joint_acceleration(
                     np.asarray(u_fluid, dtype=np.float64))
     rhs = [tau_i - c_i - d_i for tau_i, c_i, d_i in zip(components(tau, copy=False), c_dq, d,
                                                               strict=True)]
-    h = pack_matrix(_inertia_parts(a[0], a[1], a[2], c2), like=c2)
-    return cast(Array, np.linalg.solve(h, pack(rhs, like=c2)[..., None])[..., 0])
+    h_rows = _inertia_parts(a[0], a[1], a[2], c2)
+    if all(type(e) is float for row in h_rows for e in row):  # one arm: LAPACK, as always
+        h = pack_matrix(h_rows, like=c2)
+        return cast(Array, np.linalg.solve(h, pack(rhs, like=c2)[..., None])[..., 0])
+    return pack(_solve_2x2(h_rows, rhs), like=c2)
+
+
+def _solve_2x2(h: Sequence[Sequence[Part]], rhs: Sequence[Part]) -> list[Part]:
+    """x solving H x = rhs for a batch of 2x2 symmetric positive definite H, on parts:
+    Gaussian elimination without pivoting (h11 > 0 and the Schur complement
+    h22 - h21 h12 / h11 > 0 for H > 0), elementwise; np.linalg.solve's batched LAPACK
+    calls cost ten times its arithmetic on 2x2 systems."""
+    (h11, h12), (h21, h22) = h
+    l21 = h21 / h11
+    x2 = (rhs[1] - l21 * rhs[0]) / (h22 - l21 * h12)
+    return [(rhs[0] - h12 * x2) / h11, x2]
 
 
 def state_derivative(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, arm: ArmParams) -> Array:
