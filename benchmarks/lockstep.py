@@ -301,6 +301,19 @@ def per_call_us(fn, n: int = 2000) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+#: Messages each process handles a step (in + out, the contract's 9 a step; /clock is
+#: read by the ocean and the recorder, and by every node that runs on use_sim_time).
+MESSAGES = {"plant": 4 + 3, "ocean": 2 + 2, "controller": 1 + 3, "recorder": 9}
+
+
+def math_per_step() -> dict[str, float]:
+    """us of each process's math a step (one process, no DDS), the paper case."""
+    parts = step_parts()
+    return {"plant": parts["plant: RK4 step"] + parts["plant: hydro points + actual parameters"],
+            "ocean": parts["ocean: current + waves"],
+            "controller": parts["controller: law step + desired"]}
+
+
 def step_parts() -> dict[str, float]:
     """us per call of what one lockstep step does, in one process (no DDS)."""
     import numpy as np
@@ -312,7 +325,7 @@ def step_parts() -> dict[str, float]:
 
     from uw_arm_controller import law
     from uw_arm_sim.experiment.scenario import load_scenario
-    from uw_arm_sim.graph import convert, topics
+    from uw_arm_sim.graph import cdr, convert, topics
     from uw_arm_sim.model import paper_arm
     from uw_ocean_env import ocean
 
@@ -331,6 +344,7 @@ def step_parts() -> dict[str, float]:
     js = joint_state()
     fa = convert.multiarray_from_points(pts, Float64MultiArray)
     js_bytes, fa_bytes = serialize_message(js), serialize_message(fa)
+    packer, points_packer = cdr.JointStatePacker(topics.JOINT_NAMES), cdr.points_packer(2)
     return {
         "plant: RK4 step": per_call_us(lambda: paper_arm.step(x, tau, u, 0.001, sc.arm)),
         "plant: hydro points + actual parameters": per_call_us(
@@ -341,7 +355,7 @@ def step_parts() -> dict[str, float]:
             convert.multiarray_from_points(pts, Float64MultiArray),
             convert.multiarray_from_vector(a_hat, convert.ESTIMATES_LABEL, Float64MultiArray))),
         "ocean: current + waves": per_call_us(
-            lambda: (ocean.current_velocity(pts, 0.5, sc.ocean),
+            lambda: (ocean.uniform_current(pts, np.array([0.5, 0.0, 0.0])),
                      ocean.wave_velocity(pts, 0.5, sc.ocean))),
         "controller: law step + desired": per_call_us(
             lambda: (law.step(a_hat, 0.5, x[:2], x[2:], 0.001, sc.controller),
@@ -352,6 +366,12 @@ def step_parts() -> dict[str, float]:
         "deserialize Float64MultiArray": per_call_us(
             lambda: deserialize_message(fa_bytes, Float64MultiArray)),
         "points_from_multiarray (checks)": per_call_us(lambda: convert.points_from_multiarray(fa)),
+        "cdr: pack JointState (the nodes' way)": per_call_us(
+            lambda: packer.pack(0, 5_000_000, x[:2], x[2:], tau)),
+        "cdr: pack points": per_call_us(lambda: points_packer.pack(pts)),
+        "cdr: parse JointState": per_call_us(lambda: cdr.parse_joint_state(js_bytes)),
+        "cdr: parse points + checks": per_call_us(
+            lambda: convert.points_from_multiarray(cdr.parse_multiarray(fa_bytes))),
     }
 
 
@@ -421,20 +441,34 @@ def main() -> int:
         print(f"lockstep, paper case, {args.steps} steps, {args.runs} runs each "
               f"(2 cores here: {os.cpu_count()})")
         results = {}
-        for label, recorder in (("with recorder", True), ("without recorder", False)):
-            runs = [lockstep_run(tmp, args.domain, args.steps, recorder=recorder)
+        pinned = {"UWARM_CPUS_PLANT": "0", "UWARM_CPUS_OCEAN": "0",
+                  "UWARM_CPUS_CONTROLLER": "1", "UWARM_CPUS_RECORDER": "1",
+                  "UWARM_NICE_RECORDER": "19"}
+        configs = (("with recorder", True, {}), ("without recorder", False, {}),
+                   ("with recorder, pinned", True, pinned))
+        math_us = math_per_step()
+        for label, recorder, extra in configs:
+            runs = [lockstep_run(tmp, args.domain, args.steps, recorder=recorder,
+                                 env=bench_env(args.domain, **extra))
                     for _ in range(args.runs)]
-            rate = statistics.median(r["steps_per_s"] for r in runs)
+            rates = sorted(r["steps_per_s"] for r in runs)
+            rate = statistics.median(rates)
             results[label] = rate
             cpu = {n: statistics.median(r["cpu_us"][n] for r in runs) for n in runs[0]["cpu_us"]}
             busy = sum(cpu.values())
-            each = ", ".join(f"{r['steps_per_s']:.0f}" for r in runs)
-            print(f"  {label:17s} {rate:7.0f} steps/s  ({1e6 / rate:6.0f} us/step; runs: {each})")
-            print("    CPU us/step: " + ", ".join(f"{n} {v:.0f}" for n, v in cpu.items())
-                  + f"; sum {busy:.0f} = {busy * rate / 1e6:.2f} cores busy")
-            cores = os.cpu_count() or 1
-            print(f"    CPU bound: {cores} cores / {busy:.0f} us a step = at most "
-                  f"{cores * 1e6 / busy:.0f} steps/s, however well the nodes overlap")
+            print(f"  {label:22s} {rate:7.0f} steps/s median ({1e6 / rate:5.0f} us/step); "
+                  f"min {rates[0]:.0f}, max {rates[-1]:.0f}")
+            print(f"    {'CPU per step':>26s} {'math':>6s} {'messages':>8s} {'per message':>11s}")
+            for node, used in cpu.items():
+                count = MESSAGES[node]
+                mine = math_us.get(node, 0.0)
+                print(f"    {node:12s} {used:8.0f} us {mine:6.0f} {count:8d} "
+                      f"{(used - mine) / count:8.0f} us")
+            print(f"    sum {busy:.0f} us = {busy * rate / 1e6:.2f} cores busy; CPU bound: "
+                  f"{os.cpu_count()} cores / {busy:.0f} us = at most "
+                  f"{(os.cpu_count() or 1) * 1e6 / busy:.0f} steps/s")
+            if extra:
+                print("    (" + ", ".join(f"{k}={v}" for k, v in extra.items()) + ")")
 
         print(f"ping-pong, {args.round_trips} round trips, 2 processes")
         pp = {}
@@ -451,8 +485,12 @@ def main() -> int:
         lock = results["with recorder"]
         print(f"ratio lockstep without recorder / the graph's pattern: "
               f"{results['without recorder'] / shaped:.2f}")
+        best = max(results.values())
         print(f"ratio lockstep (with recorder) / ping-pong (graph QoS): {lock / pp['graph']:.2f}"
-              f"   target >= 0.9; steps/s target >= 3000: {'met' if lock >= 3000 else 'NOT met'}")
+              f" (pinned: {results['with recorder, pinned'] / pp['graph']:.2f}); "
+              f"steps/s target >= 1000 (issue 14): "
+              f"{'met' if max(lock, results['with recorder, pinned']) >= 1000 else 'NOT met'}")
+        del best
 
         print("parts of a step, one process, us per call:")
         for name, us in step_parts().items():

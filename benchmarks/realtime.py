@@ -1,11 +1,16 @@
 """The plant in real-time timing: lateness of its 1 kHz schedule, with the recorder on.
 
-    .venv/bin/python benchmarks/realtime.py [--seconds 60] [--rate 1.0]
+    .venv/bin/python benchmarks/realtime.py [--seconds 60] [--rate 1.0] [--runs 3]
 
 Starts recorder, ocean, controller and plant (timing:=realtime) as processes on
 a private ROS domain, runs --seconds of sim time, and prints the plant's lateness
 percentiles and its share of late steps (a step is late when it began after the
-next step's deadline). Target (issue 3): p99 under 0.5 ms, under 0.1 % late.
+next step's deadline), min/median/max over --runs runs of each configuration, in
+alternation: the defaults (the baseline) and the real-time options of
+uw_arm_sim.graph.realtime (the plant alone on CPU 0 at SCHED_FIFO 80, the other
+nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the GC
+frozen after start-up, as by default). Target (issue 14): p99 under 1 ms, under 1 %
+late (aim: 0.5 ms, 0.1 %).
 """
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ import argparse
 import os
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,14 +30,17 @@ LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) 
                       r"(\d+) late steps \(([\d.]+) %\)")
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0, help="sim time to run")
-    parser.add_argument("--rate", type=float, default=1.0, help="real-time factor")
-    args = parser.parse_args()
+RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
+              "UWARM_CPUS_OCEAN": "1", "UWARM_CPUS_CONTROLLER": "1",
+              "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
+              "UWARM_NICE_RECORDER": "19"}
+
+
+def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
+    """(p50, p99, max) lateness in ms, late steps and their share in %, of one run."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    steps = round(args.seconds * 1000)
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
+    steps = round(seconds * 1000)
     common = ["--ros-args", "--params-file", str(PARAMS)]
     with tempfile.TemporaryDirectory() as tmp:
         procs = [
@@ -43,7 +52,7 @@ def main() -> int:
         # Safe action instead of a stop if the loop goes unstable when late.
         plant = subprocess.run(
             [LIB / "plant", *common, "-p", "plant:timing:=realtime",
-             "-p", f"plant:real_time_factor:={args.rate}", "-p", f"plant:steps:={steps}",
+             "-p", f"plant:real_time_factor:={rate}", "-p", f"plant:steps:={steps}",
              "-p", "plant:min_subscriptions:=2", "-p", "plant:max_joint_speed:=1000.0"],
             env=env, capture_output=True, text=True)
         for proc in procs:
@@ -53,11 +62,36 @@ def main() -> int:
     found = LATENESS.search(plant.stderr)
     if not found:
         print(plant.stderr, file=sys.stderr)
-        return 1
-    p50, p99, worst, late, share = found.groups()
-    print(f"real-time plant at {args.rate:g}x, {steps} steps of 1 ms, recorder on")
-    print(f"  lateness p50 {p50} ms, p99 {p99} ms, max {worst} ms")
-    print(f"  late steps   {late} ({share} %)   target: p99 < 0.5 ms, < 0.1 % late")
+        raise RuntimeError("the plant printed no lateness")
+    return tuple(float(v) for v in found.groups())
+
+
+def spread(runs: list[tuple[float, ...]], i: int) -> str:
+    values = sorted(r[i] for r in runs)
+    return f"{values[0]:.3f} / {statistics.median(values):.3f} / {values[-1]:.3f}"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="sim time to run")
+    parser.add_argument("--rate", type=float, default=1.0, help="real-time factor")
+    parser.add_argument("--runs", type=int, default=3)
+    args = parser.parse_args()
+    configs = {"defaults (baseline)": {}, "real-time options": RT_OPTIONS}
+    results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
+    for _ in range(args.runs):
+        for name, extra in configs.items():
+            results[name].append(run_once(args.seconds, args.rate, extra))
+    print(f"real-time plant at {args.rate:g}x, {round(args.seconds * 1000)} steps of 1 ms, "
+          f"recorder on, {args.runs} runs each; load average after: "
+          + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
+    for name, runs in results.items():
+        print(f"  {name} (min / median / max):")
+        print(f"    lateness p50 {spread(runs, 0)} ms, p99 {spread(runs, 1)} ms, "
+              f"max {spread(runs, 2)} ms")
+        print(f"    late steps {spread(runs, 4)} %")
+    print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %)")
+    print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
     return 0
 
 

@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_controller import law, nlink
 from uw_arm_controller.law_model import NLinkLaw, PaperLaw
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import cdr, convert, realtime, topics
 from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_arm,
@@ -84,8 +84,12 @@ class ControllerNode(Node):
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
         self.pub_estimates = self.create_publisher(Float64MultiArray, topics.ESTIMATES, qos)
         self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
+        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
         self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
-                                 peer_qos())
+                                 peer_qos(), raw=True)
+        self.pack_effort = cdr.vector_packer(self.effort_label)
+        self.pack_estimates = cdr.vector_packer(self.estimates_label)
+        self.pack_desired = cdr.JointStatePacker(self.joint_names)
         self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
                                  latched_qos())
 
@@ -109,27 +113,24 @@ class ControllerNode(Node):
             f"no commands until then")
         self.get_logger().error(self.mismatch)
 
-    def on_joint_states(self, msg: JointState) -> None:
+    def on_joint_states(self, data: bytes) -> None:
         if self.mismatch:
             self.input_error(topics.JOINT_STATES, f"not answered: {self.mismatch}")
             return
         try:
+            msg = cdr.parse_joint_state(data)
             q, dq = joint_arrays(msg, self.joint_names)
         except ValueError as err:
             self.input_error(topics.JOINT_STATES, f"dropped message: {err}")
             return
-        t = convert.ns_from_stamp(msg.header.stamp) / 1e9
+        stamp = msg.header.stamp
+        t = convert.ns_from_stamp(stamp) / 1e9
         tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
+        self.pub_effort.publish(self.pack_effort.pack(tau))  # what the plant waits for
         qd, dqd = self.law.desired(t)
-        self.pub_effort.publish(
-            convert.multiarray_from_vector(tau, self.effort_label, Float64MultiArray))
-        self.pub_estimates.publish(
-            convert.multiarray_from_vector(self.a_hat, self.estimates_label,
-                                           Float64MultiArray))
-        desired = JointState(name=list(self.joint_names))
-        desired.header.stamp = msg.header.stamp
-        desired.position, desired.velocity = qd.tolist(), dqd.tolist()
-        self.pub_desired.publish(desired)
+        self.pub_estimates.publish(self.pack_estimates.pack(self.a_hat))
+        self.pub_desired.publish(self.pack_desired.pack(stamp.sec, stamp.nanosec, qd, dqd,
+                                                        _NO_EFFORT))
         self.a_hat = a_next
 
     @property
@@ -145,11 +146,13 @@ class ControllerNode(Node):
         wait_for_acks((self.pub_effort, self.pub_estimates, self.pub_desired), timeout)
 
 
+_NO_EFFORT = np.zeros(0)
+
 #: Beyond these a joint state is absurd, not a state of this arm (rad, rad/s).
 MAX_ANGLE, MAX_SPEED = 1e3, 1e3
 
 
-def joint_arrays(msg: JointState, names: tuple[str, ...] = topics.JOINT_NAMES
+def joint_arrays(msg: JointState | cdr.JointState, names: tuple[str, ...] = topics.JOINT_NAMES
                  ) -> tuple[np.ndarray, np.ndarray]:
     """(q, dq) in the contract's joint order; ValueError naming what is wrong."""
     n = len(names)
@@ -209,6 +212,7 @@ def main(args=None) -> int:
     node = None
     try:
         node = ControllerNode()
+        realtime.apply("controller", node.get_logger().info)
         spin_until(node)
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -24,7 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import cdr, convert, realtime, topics
 from uw_arm_sim.graph.params import dataclass_names, declare_dataclass, on_valid_change
 from uw_arm_sim.graph.qos import graph_qos
 from uw_arm_sim.graph.runtime import TopicErrors, install_sigterm, spin_until, wait_for_acks
@@ -52,19 +52,27 @@ class OceanNode(Node):
         self.pub_current = self.create_publisher(Float64MultiArray, topics.OCEAN_CURRENT, qos)
         self.pub_wave = self.create_publisher(
             Float64MultiArray, topics.OCEAN_WAVE_VELOCITY, qos)
-        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos)
-        self.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, self.on_points, qos)
+        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
+        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos, raw=True)
+        self.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, self.on_points, qos,
+                                 raw=True)
+        self.packers: dict[int, cdr.MultiArrayPacker] = {}  #: points layouts, by P
 
         self.times: deque[int] = deque()  #: ns
         self.points: deque[np.ndarray] = deque()
 
-    def on_clock(self, msg: Clock) -> None:
-        self.times.append(convert.ns_from_stamp(msg.clock))
+    def on_clock(self, data: bytes) -> None:
+        try:
+            stamp = cdr.parse_clock(data).clock
+        except ValueError as err:
+            self.input_error(topics.CLOCK, f"dropped message: {err}")
+            return
+        self.times.append(convert.ns_from_stamp(stamp))
         self.answer()
 
-    def on_points(self, msg: Float64MultiArray) -> None:
+    def on_points(self, data: bytes) -> None:
         try:
-            points = convert.points_from_multiarray(msg)
+            points = convert.points_from_multiarray(cdr.parse_multiarray(data))
             if not np.all(np.isfinite(points)):
                 raise ValueError("non-finite point")
             if np.max(np.abs(points), initial=0.0) > MAX_DISTANCE:
@@ -91,10 +99,12 @@ class OceanNode(Node):
             else:
                 self.input_error(topics.CLOCK, f"time went back from {self.last_ns} to {ns} "
                                  "ns; the current holds its value")
-            self.pub_current.publish(convert.multiarray_from_points(
-                ocean.uniform_current(points, self.current.value()), Float64MultiArray))
-            self.pub_wave.publish(convert.multiarray_from_points(
-                ocean.wave_velocity(points, t, self.params), Float64MultiArray))
+            pack = self.packers.get(len(points))
+            if pack is None:
+                pack = self.packers[len(points)] = cdr.points_packer(len(points))
+            self.pub_current.publish(pack.pack(ocean.uniform_current(points,
+                                                                     self.current.value())))
+            self.pub_wave.publish(pack.pack(ocean.wave_velocity(points, t, self.params)))
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
         wait_for_acks((self.pub_current, self.pub_wave), timeout)
@@ -106,6 +116,7 @@ def main(args=None) -> int:
     node = None
     try:
         node = OceanNode()
+        realtime.apply("ocean", node.get_logger().info)
         spin_until(node)
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -37,7 +37,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
-from uw_arm_sim.graph import topics
+from uw_arm_sim.graph import realtime, topics
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import fast_executor
 
@@ -283,9 +283,11 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
             return 1
         if early_stop:
             node.request_stop()
+        realtime.apply("recorder", node.get_logger().info)
         executor = fast_executor()
         executor.add_node(node)
-        while rclpy.ok() and not node.stop_requested:
+        ok = node.context.ok  # not rclpy.ok(): its default-context lookup, once a message
+        while ok() and not node.stop_requested:
             executor.spin_once(timeout_sec=0.1)
         node.drain_and_close(executor)
     except (KeyboardInterrupt, ExternalShutdownException):

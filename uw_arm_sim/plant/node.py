@@ -22,7 +22,6 @@ from collections import deque
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -31,7 +30,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import cdr, convert, realtime, topics
 from uw_arm_sim.graph.params import declare_arm, declare_dataclass
 from uw_arm_sim.graph.qos import graph_qos, latched_qos
 from uw_arm_sim.graph.runtime import (
@@ -97,12 +96,16 @@ class PlantNode(Node):
         self.joint_names = list(topics.joint_names(n))
         self.effort_label = convert.effort_label(n)
         self.actual_label = convert.label(self.model.labels)
+        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
         self.subs = {
             topic: self.create_subscription(
-                Float64MultiArray, topic, lambda msg, topic=topic: self.on_input(topic, msg),
-                qos)
+                Float64MultiArray, topic, lambda data, topic=topic: self.on_input(topic, data),
+                qos, raw=True)
             for topic in INPUTS
         }
+        self.pack_joints = cdr.JointStatePacker(self.joint_names)
+        self.pack_actual = cdr.vector_packer(self.actual_label)
+        self.pack_points: dict[int, cdr.MultiArrayPacker] = {}
 
         self.k = 0
         self.x = np.concatenate((self.run.initial_q, self.run.initial_dq)).astype(np.float64)
@@ -170,9 +173,9 @@ class PlantNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
 
-    def on_input(self, topic: str, msg: Float64MultiArray) -> None:
+    def on_input(self, topic: str, data: bytes) -> None:
         try:
-            value = self.checked_input(topic, msg)
+            value = self.checked_input(topic, cdr.parse_multiarray(data))
         except ValueError as err:
             self.input_error(topic, f"dropped message: {err}")
             return
@@ -204,7 +207,7 @@ class PlantNode(Node):
         if len(self.inputs) == len(INPUTS):
             self.step_lockstep()
 
-    def checked_input(self, topic: str, msg: Float64MultiArray) -> np.ndarray:
+    def checked_input(self, topic: str, msg: cdr.Float64MultiArray) -> np.ndarray:
         """The input as an array; ValueError naming what is wrong with it."""
         if topic == topics.EFFORT_COMMANDS:
             value = convert.vector_from_multiarray(msg, expected_len=self.n,
@@ -278,18 +281,19 @@ class PlantNode(Node):
         return ""
 
     def publish_step(self) -> None:
-        stamp = convert.stamp_from_ns(self.k * self.run.dt_ns, Time)
+        sec, nanosec = divmod(self.k * self.run.dt_ns, 1_000_000_000)
         q, dq = self.x[:self.n], self.x[self.n:]
         self.points = self.model.hydro_points(q)
-        self.pub_clock.publish(Clock(clock=stamp))
-        joints = JointState(name=self.joint_names)
-        joints.header.stamp = stamp
-        joints.position, joints.velocity = q.tolist(), dq.tolist()
-        joints.effort = self.effort.tolist()
-        self.pub_joints.publish(joints)
-        self.pub_points.publish(convert.multiarray_from_points(self.points, Float64MultiArray))
-        self.pub_actual.publish(convert.multiarray_from_vector(
-            self.model.actual_parameters(q), self.actual_label, Float64MultiArray))
+        pack_points = self.pack_points.get(len(self.points))
+        if pack_points is None:
+            pack_points = self.pack_points[len(self.points)] = cdr.points_packer(
+                len(self.points))
+        # What the peers wait for first: the controller the state, the ocean the time and
+        # the points; the true parameters (read by the recorder alone) last.
+        self.pub_joints.publish(self.pack_joints.pack(sec, nanosec, q, dq, self.effort))
+        self.pub_clock.publish(cdr.clock(sec, nanosec))
+        self.pub_points.publish(pack_points.pack(self.points))
+        self.pub_actual.publish(self.pack_actual.pack(self.model.actual_parameters(q)))
         self.waiting_since = time.monotonic()
         self.progress.update(self.k)
 
@@ -357,6 +361,7 @@ def main(args=None) -> int:
     node = None
     try:
         node = PlantNode()
+        realtime.apply("plant", node.get_logger().info)
         executor = fast_executor(node.context)
         executor.add_node(node)
         while node.context.ok() and not node.done:
