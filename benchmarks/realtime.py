@@ -8,8 +8,8 @@ percentiles and its share of late steps (a step is late when it began after the
 next step's deadline), min/median/max over --runs runs of each configuration, in
 alternation: the defaults (the baseline) and the real-time options of
 uw_arm_sim.graph.realtime (the plant alone on CPU 0 at SCHED_FIFO 80, the other
-nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the GC
-frozen after start-up, as by default). Target (issue 14): p99 under 1 ms, under 1 %
+nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the cyclic
+GC off after start-up; every thread of each process, the middleware's too). Target (issue 14): p99 under 1 ms, under 1 %
 late (aim: 0.5 ms, 0.1 %).
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) 
 RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
               "UWARM_CPUS_OCEAN": "1", "UWARM_CPUS_CONTROLLER": "1",
               "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
-              "UWARM_NICE_RECORDER": "19"}
+              "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
 
 
 def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:

@@ -56,3 +56,18 @@ def test_bad_or_impossible_options_are_refused_not_fatal(env):
     (key,) = [k for k in ("cpus", "fifo", "nice") if k in done]
     assert done[key].startswith("refused"), done
     assert done["policy"] == os.SCHED_OTHER
+
+
+def test_threads_that_exist_already_get_the_options_too():
+    """The middleware's threads exist before the node's options are applied."""
+    cpu = min(os.sched_getaffinity(0))
+    code = ("import json, os, threading; from uw_arm_sim.graph import realtime; "
+            "e = threading.Event(); t = threading.Thread(target=e.wait); t.start(); "
+            f"realtime.apply('plant', log=lambda s: None, env={{'UWARM_CPUS_PLANT': '{cpu}', "
+            "'UWARM_NICE_PLANT': '3'}); "
+            "print(json.dumps([sorted(os.sched_getaffinity(t.native_id)), "
+            "os.getpriority(os.PRIO_PROCESS, t.native_id)])); e.set()")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=60)
+    affinity, nice = json.loads(out.stdout)
+    assert affinity == [cpu] and nice >= 3

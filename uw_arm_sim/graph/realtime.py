@@ -16,8 +16,9 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
   ``off`` also disables the cyclic collector for the run (the hot paths make no
   cycles; reference counting still frees everything); ``on`` leaves it alone.
 
-``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER). Every
-option degrades to a logged note, never an error: a node runs wherever it can.
+``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER). Each
+is set on every thread of the process (the middleware's too), once the node exists.
+Every option degrades to a logged note, never an error: a node runs wherever it can.
 """
 from __future__ import annotations
 
@@ -26,24 +27,43 @@ import os
 from collections.abc import Callable, Mapping
 
 
+def threads() -> list[int]:
+    """The ids of this process's threads (Linux: /proc/self/task), this one if unknown.
+
+    Scheduling, affinity and nice are per thread on Linux, and the middleware's
+    threads (Fast DDS's receive and event threads) exist once the node does: each
+    option is set on every one of them.
+    """
+    try:
+        return sorted(int(t) for t in os.listdir("/proc/self/task"))
+    except OSError:
+        return [0]
+
+
 def apply(node: str, log: Callable[[str], None] = print,
           env: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Apply the options set for ``node``; what was applied or refused, by option."""
+    """Apply the options set for ``node`` to every thread of this process (call it once
+    the node exists); what was applied or refused, by option."""
     env = os.environ if env is None else env
     key = node.upper()
     done: dict[str, str] = {}
+    tids = threads()
     cpus = env.get(f"UWARM_CPUS_{key}", "").strip()
     if cpus:
         try:
             wanted = {int(c) for c in cpus.split(",") if c.strip()}
-            os.sched_setaffinity(0, wanted)
+            for tid in tids:
+                os.sched_setaffinity(tid, wanted)
             done["cpus"] = ",".join(str(c) for c in sorted(os.sched_getaffinity(0)))
         except (ValueError, OSError) as err:
             done["cpus"] = f"refused ({err})"
     nice = env.get(f"UWARM_NICE_{key}", "").strip()
     if nice:
         try:
-            done["nice"] = str(os.nice(int(nice)))
+            value = os.getpriority(os.PRIO_PROCESS, 0) + int(nice)
+            for tid in tids:
+                os.setpriority(os.PRIO_PROCESS, tid, value)
+            done["nice"] = str(os.getpriority(os.PRIO_PROCESS, 0))
         except (ValueError, OSError) as err:
             done["nice"] = f"refused ({err})"
     fifo = env.get(f"UWARM_FIFO_{key}", "").strip()
@@ -52,9 +72,15 @@ def apply(node: str, log: Callable[[str], None] = print,
             priority = int(fifo)
             if not 1 <= priority <= 99:
                 raise ValueError(f"priority {priority} not in 1..99")
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            for tid in tids:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
             done["fifo"] = str(priority)
         except (ValueError, OSError, AttributeError) as err:
+            for tid in tids:  # all or none
+                try:
+                    os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+                except OSError:
+                    pass
             done["fifo"] = f"refused, SCHED_OTHER ({err})"
     mode = env.get("UWARM_GC", "freeze").strip() or "freeze"
     if mode in ("freeze", "off"):
