@@ -6,15 +6,18 @@ Prints:
 
 1. steps per wall second of the three node processes with the recorder (paper
    case), timed in the plant from "peers matched" to "finished" (its log
-   stamps), and the CPU each process used per step over that window
-   (/proc/<pid>/stat), also without the recorder;
+   stamps), min / median / max of --runs runs, and the CPU each process used per
+   step over that window (/proc/<pid>/stat) beside its math (timed in one process)
+   and per message it sends or takes; also without the recorder, and with the
+   processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1,
+   the recorder at nice 19: uw_arm_sim.graph.realtime's options);
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
    (uw_arm_sim.graph.qos.graph_qos) and with rclpy's default QoS; rounds per second
    of the graph's message pattern with no work (three processes: the "hub"
    sends 4 messages, one peer answers 2 once it has 2, the other 3 once it has
-   1); and the ratio of lockstep steps/s to ping-pong round trips/s (issue
-   target: >= 3000 steps/s and >= 0.9 of ping-pong);
+   1); and the ratio of lockstep steps/s to ping-pong round trips/s (issue 14's
+   target: >= 1000 steps/s with the recorder, aiming for 1500);
 3. the parts of one step timed in one process (the math, building messages,
    serialization) and a cProfile of the plant process during a run, summed by
    kind (math / messages / publish / executor).

@@ -9,8 +9,8 @@ next step's deadline), min/median/max over --runs runs of each configuration, in
 alternation: the defaults (the baseline) and the real-time options of
 uw_arm_sim.graph.realtime (the plant alone on CPU 0 at SCHED_FIFO 80, the other
 nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the cyclic
-GC off after start-up; every thread of each process, the middleware's too). Target (issue 14): p99 under 1 ms, under 1 %
-late (aim: 0.5 ms, 0.1 %).
+GC off after start-up; every thread of each process, the middleware's too).
+Target (issue 14): p99 under 1 ms, under 1 % late (aim: 0.5 ms, 0.1 %).
 """
 from __future__ import annotations
 
