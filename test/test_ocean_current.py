@@ -232,16 +232,21 @@ def test_scenario_is_the_paper_case_with_the_gauss_markov_current() -> None:
 
 
 def _feed(node, k: int, dt_ns: int = 1_000_000) -> np.ndarray:
-    """Hand the node step k's /clock and hydro points; the current it published."""
+    """Hand the node step k's /clock and hydro points (serialized, as its raw
+    subscriptions take them); the current it published."""
+    from rclpy.serialization import serialize_message
+
+    from uw_arm_sim.graph import cdr
+
     sent: list = []
     node.pub_current = SimpleNamespace(publish=sent.append)
     clock = Clock()
     clock.clock = convert.stamp_from_ns(k * dt_ns, type(clock.clock))
-    node.on_clock(clock)
-    node.on_points(convert.multiarray_from_points(np.zeros((2, 3)) + [0.1, 0.0, -4.8],
-                                                  Float64MultiArray))
-    (msg,) = sent
-    return convert.points_from_multiarray(msg)
+    node.on_clock(serialize_message(clock))
+    node.on_points(serialize_message(convert.multiarray_from_points(
+        np.zeros((2, 3)) + [0.1, 0.0, -4.8], Float64MultiArray)))
+    (data,) = sent
+    return convert.points_from_multiarray(cdr.parse_multiarray(data))
 
 
 def test_ocean_node_live_change_keeps_the_current(context) -> None:
