@@ -17,6 +17,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from uw_arm_sim.graph import realtime
+
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
 #: itself); then faulthandler prints every thread's stack and exits with 1, so that a
 #: hang in the middleware ends, and shows where it was.
@@ -35,13 +37,15 @@ def spin(node: Node) -> int:
 
 
 def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
-             spin: Callable[[N], int] = spin,
+             refused: str | None = None, spin: Callable[[N], int] = spin,
              interrupted: Callable[[N | None], int] = lambda node: 0,
              close: Callable[[N], None] = lambda node: None) -> int:
     """The ``main`` of every node (ros2/demos' shape): init, make, spin, clean up.
 
     ``make`` builds the node after rclpy.init (a ValueError from it is a refused
-    parameter: one line on stderr, exit EXIT_BAD_PARAMETER); ``spin`` runs it and gives the
+    parameter: one line on stderr after ``refused``, default the name, exit
+    EXIT_BAD_PARAMETER); the real-time options of ``name`` (graph.realtime) are applied
+    to the node's process; ``spin`` runs it and gives the
     exit status; Ctrl-C, SIGINT or SIGTERM give ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
     that order, whatever happened.
@@ -51,11 +55,12 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     node = None
     try:
         node = make()
+        realtime.apply(name, node.get_logger().info)
         return spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         return interrupted(node)
     except ValueError as err:
-        print(f"{name}: {err}", file=sys.stderr)
+        print(f"{refused or name}: {err}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
     finally:
         if node is not None:

@@ -1,6 +1,8 @@
 """The n-link undersea arm by recursive Newton-Euler (paper eq. 1-13; MODEL.md 8).
 
-Pure numpy. H*(q) ddq + C*(q, dq) dq + G*(q) + F(dq) + D = tau (13), for any
+Pure numpy, the readable reference of each equation; :func:`step` runs their compiled
+restatement (:mod:`uw_arm_sim.model.kernels`, tested equal to :func:`reference_step`).
+H*(q) ddq + C*(q, dq) dq + G*(q) + F(dq) + D = tau (13), for any
 :class:`uw_arm_sim.model.arm.ArmModel`: H* and C* include the added mass and inertia (5)-(7)
 as part of each link's 6x6 inertia, G* is gravity less buoyancy (4), F the joint
 friction (8), D the drag from the velocity relative to the water (9)-(12).
@@ -19,12 +21,14 @@ Christoffel terms of that scaling.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uw_arm_sim.model import kernels
 from uw_arm_sim.model.arm import ArmModel, cross3, skew
 
 Array = NDArray[np.float64]
@@ -258,7 +262,19 @@ def _points(fr: Frames, model: ArmModel) -> Array:
 
 def hydro_points(q: ArrayLike, model: ArmModel) -> Array:
     """Where the plant needs the water's velocity: one point per link (lumped model) or
-    the Gauss points of each link (strip model), world, m, (..., P, 3)."""
+    the Gauss points of each link (strip model), world, m, (..., P, 3).
+
+    Compiled (:func:`uw_arm_sim.model.kernels.hydro_points`): the equations of
+    :func:`reference_hydro_points`, one state at a time."""
+    q = np.asarray(q, dtype=np.float64)
+    out = np.empty(q.shape[:-1] + (model.n_points, 3))
+    kernels.hydro_points(kernels.arg(q).reshape(-1, model.dof), kernels.packed(model),
+                         out.reshape(-1, model.n_points, 3))
+    return out
+
+
+def reference_hydro_points(q: ArrayLike, model: ArmModel) -> Array:
+    """:func:`hydro_points` in numpy: the reference that it compiles."""
     return _points(frames(q, model), model)
 
 
@@ -318,9 +334,75 @@ def joint_acceleration(q: ArrayLike, dq: ArrayLike, tau: ArrayLike, u_fluid: Arr
     return cast(Array, np.linalg.solve(_inertia(fr), rhs[..., None])[..., 0])
 
 
+@dataclass(frozen=True)
+class TrueArms:
+    """The true arms of a batch of states that share one geometry (:func:`true_arms`):
+    each its own added mass and inertia (5) and drag coefficients (11)."""
+
+    model: ArmModel  #: the first arm: the geometry, the rigid bodies, buoyancy, friction
+    added_inertia: Array  #: M_A of each arm, link axes, (B, n, 6, 6)
+    drag_weight: Array  #: b at each hydro point of each arm, (B, P)
+
+
+def same_geometry(a: ArmModel, b: ArmModel) -> bool:
+    """Whether two arms differ at most in their added mass and inertia and drag b."""
+    pa, pb = kernels.packed(a), kernels.packed(b)
+    return all(np.array_equal(cast(Array, x), cast(Array, y))
+               for name, x, y in zip(pa._fields, pa, pb, strict=True)
+               if name not in ("added_inertia", "drag_weight"))
+
+
+def true_arms(models: Sequence[ArmModel]) -> TrueArms:
+    """The :class:`TrueArms` of models that share a geometry (ValueError if not)."""
+    first = models[0]
+    for other in models[1:]:
+        if other is not first and not same_geometry(first, other):
+            raise ValueError("true arms of one batch may differ only in added mass and drag")
+    return TrueArms(first, np.stack([kernels.packed(m).added_inertia for m in models]),
+                    np.stack([kernels.packed(m).drag_weight for m in models]))
+
+
 def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
-         model: ArmModel) -> Array:
-    """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n)."""
+         model: ArmModel, arms: TrueArms | None = None) -> Array:
+    """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n).
+
+    With ``arms``, x is (B, 2n) and state b steps the true arm b of ``arms`` (model
+    gives the geometry). Compiled (:func:`uw_arm_sim.model.kernels.rk4`): the equations
+    of :func:`reference_step`, one state at a time.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    u_fluid = np.asarray(u_fluid, dtype=np.float64)
+    n, p = model.dof, model.n_points
+    pk = kernels.packed(model)
+    if arms is None:
+        added, drag_weight = pk.added_inertia[None], pk.drag_weight[None]
+    else:
+        if x.shape != (len(arms.added_inertia), 2 * n):
+            raise ValueError(f"step: x must be (B, 2n) = {(len(arms.added_inertia), 2 * n)} "
+                             f"for B true arms, got {x.shape}")
+        added, drag_weight = arms.added_inertia, arms.drag_weight
+    if x.shape == (2 * n,) and tau.shape == (n,) and u_fluid.shape == (p, 3):  # one arm
+        out = np.empty(2 * n)
+        kernels.rk4(kernels.arg(x).reshape(1, 2 * n), kernels.arg(tau).reshape(1, n),
+                    kernels.arg(u_fluid).reshape(1, p, 3), float(dt), pk, added, drag_weight,
+                    out.reshape(1, 2 * n))
+        return out
+    batch = np.broadcast_shapes(x.shape[:-1], tau.shape[:-1], u_fluid.shape[:-2])
+
+    def flat(a: Array, shape: tuple[int, ...]) -> Array:
+        return kernels.arg(np.broadcast_to(a, batch + shape)).reshape((-1,) + shape)
+
+    out = np.empty(batch + (2 * n,))
+    kernels.rk4(flat(x, (2 * n,)), flat(tau, (n,)), flat(u_fluid, (p, 3)), float(dt), pk,
+                added, drag_weight, out.reshape(-1, 2 * n))
+    return out
+
+
+def reference_step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
+                   model: ArmModel) -> Array:
+    """One classical RK4 step of length dt (s); tau and u_fluid held over it, (..., 2n):
+    numpy, the reference that :func:`step` compiles."""
     x = np.asarray(x, dtype=np.float64)
     n = model.dof
 
