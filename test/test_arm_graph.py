@@ -21,6 +21,7 @@ import yaml
 from numpy.testing import assert_allclose, assert_array_equal
 from test_graph_processes import run_graph
 
+from uw_arm_controller import nlink
 from uw_arm_sim import cli
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment import arm_loop, figures
@@ -29,11 +30,12 @@ from uw_arm_sim.experiment.scenario import node_sections
 from uw_arm_sim.graph import topics
 from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm_files import description_from_yaml, description_yaml, load_description
+from uw_arm_sim.model.sea import OceanParams
 from uw_arm_sim.plant.model import DescribedPlant
 
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 CONFIG = Path(__file__).resolve().parent.parent / "config"
-ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm")
+ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm", "four_link")
 STEPS = 150
 
 #: bag_arrays key -> arm_loop.simulate key
@@ -276,7 +278,9 @@ def test_n_link_gains_change_live_and_bad_ones_are_refused(context):
     node = ControllerNode(context=context, parameter_overrides=[
         Parameter("arm_description", value="three_link")])
     try:
-        assert node.params.K_D == (50.0, 50.0, 50.0)  # the n-link law's defaults
+        # no gains given: the law's defaults, derived for the arm and the step
+        derived = nlink.nlink_controller({}, load_description("three_link"), OceanParams())
+        assert node.params.K_D == derived.K_D and node.params.eps == derived.eps
         (ok,) = node.set_parameters([Parameter("K_D", value=[20.0, 10.0, 3.0])])
         assert ok.successful and node.params.K_D == (20.0, 10.0, 3.0)
         for param, words in ((Parameter("K_D", value=[20.0, 10.0]), "K_D must have 3 entries"),

@@ -15,8 +15,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uw_arm_sim.model import dynamics as dyn
+from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm import ArmDescription, ArmModel, cross3
-from uw_arm_sim.model.arm_files import speed_bound
+from uw_arm_sim.model.arm_files import arm_model, speed_bound
 from uw_arm_sim.model.linear_params import Structure, regressor
 from uw_arm_sim.model.sea import OceanParams
 
@@ -42,7 +43,8 @@ class NLinkControllerParams:
 
     def __post_init__(self) -> None:
         # A field may hold an array with leading batch axes (one value per arm of a batch).
-        if self.mode not in MODES:
+        # mode too: an array of modes runs them side by side (one per arm of a batch).
+        if not np.all(np.isin(np.asarray(self.mode), MODES)):
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         n = np.shape(self.K)[-1]
         for name in ("K_D", "amplitude") + (("q0",) if len(self.q0) else ()):
@@ -121,14 +123,17 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike, mod
     du_r, ddu_r, s = reference(t, q, dq, p)
     y = regressor(q, dq, du_r, ddu_r, model, st)
     tau = np.einsum("...ij,...j->...i", y, theta_hat) - np.asarray(p.K_D) * s
-    if p.mode == "adaptive_robust":
+    mode = np.asarray(p.mode)
+    robust = mode == "adaptive_robust"
+    if np.any(robust):
         b_hat = theta_hat[..., st.n_base:st.n_base + st.n_drag]
         rho = robust_bound(q, dq, b_hat, model, p.fluid_speed_bound)
         norm_s = np.sqrt(np.einsum("...i,...i->...", s, s))
-        tau = tau - s * (rho / (norm_s + p.eps))[..., None]
-    if p.mode == "baseline":
+        tau = tau - s * np.where(robust, rho / (norm_s + p.eps), 0.0)[..., None]
+    adapt = (mode != "baseline")[..., None]  # baseline: the estimates held
+    if not np.any(adapt):
         return tau, np.zeros_like(theta_hat)
-    return tau, -gains(st, p) * np.einsum("...ij,...i->...j", y, s)
+    return tau, np.where(adapt, -gains(st, p) * np.einsum("...ij,...i->...j", y, s), 0.0)
 
 
 def step(theta_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: float,
@@ -138,14 +143,90 @@ def step(theta_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: fl
     return tau, np.asarray(theta_hat, dtype=np.float64) + dt * d_theta
 
 
+#: The sampled loop's budget: the fastest rate (1/s) that the velocity feedback K_D s, the
+#: reference's H^ K de and the robust term's peak gain rho/eps together give any mode of
+#: H*^-1, times dt. The held torque makes a rate r a discrete pole 1 - r dt: unstable past
+#: 2, oscillating past 1; 0.5 leaves room for H^ != H* and for rho beyond its estimate.
+RATE_BUDGET = 0.5
+#: The derived loop's rates, 1/s (docs/tuning.md): at most LAMBDA_MAX for K_D s per
+#: unit articulated inertia, K for e once s is small (at most a quarter of lambda).
+LAMBDA_MAX, K_DEFAULT = 200.0, 10.0
+#: The adaptation's natural frequency per group, as a fraction of K: the estimates move
+#: slower than the error they learn from.
+OMEGA_ADAPT = 0.5
+#: How far the drag estimates may overshoot the described b when sizing eps.
+DRAG_OVERSHOOT = 2.0
+#: Samples per period of the desired trajectory where H*, rho and Y are evaluated.
+TRAJECTORY_SAMPLES = 16
+GAIN_FIELDS = ("K", "K_D", "gamma_inertial", "gamma_drag", "gamma_friction", "eps")
+
+
+def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[float, ...],
+                  omega: float, q0: tuple[float, ...], fluid_speed_bound: float,
+                  given: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Gains for the sampled loop of step dt (s) on the desired trajectory (docs/tuning.md).
+
+    H*, rho and Y are taken at TRAJECTORY_SAMPLES points of one period of qd. A gain in
+    ``given`` is kept; the others are derived:
+
+    - K_D = lambda h: h_i = min 1 / (H*^-1)_ii, the inertia joint i sees with the other
+      joints free (the Jacobi scaling of H*^-1, within a factor n of the best diagonal);
+    - eps = rho_max / (lambda min_i h_i): the robust term's peak gain rho/eps (28) is no
+      faster than K_D on the lightest joint; rho_max is rho along qd with b^ = 2 b;
+    - lambda = min(LAMBDA_MAX, (RATE_BUDGET / dt - K) / mu), mu the largest eigenvalue
+      of H*^-1 (diag h + min h I): the fastest mode of the sampled loop stays in budget;
+    - gamma_g = (OMEGA_ADAPT K)^2 / (3 max eig(H*^-1 Y_g Y_g^T)) per group g (inertial,
+      drag, friction): the adaptation (23) against (26) oscillates at most at that rate.
+    """
+    given = dict(given or {})
+    n = model.dof
+    t = np.arange(TRAJECTORY_SAMPLES) * (2.0 * np.pi / omega / TRAJECTORY_SAMPLES)
+    traj = NLinkControllerParams(K=(1.0,) * n, K_D=(1.0,) * n, amplitude=amplitude,
+                                 omega=omega, q0=q0)
+    qd, dqd, ddqd = desired_trajectory(t, traj)
+    h_all = dyn.inertia(qd, model)  # (S, n, n)
+    h_inv = np.linalg.solve(h_all, np.broadcast_to(np.eye(n), h_all.shape))
+    h = np.min(1.0 / np.diagonal(h_inv, axis1=-2, axis2=-1), axis=0)  # (n,)
+    h_min = float(np.min(h))
+
+    def fastest(gain: Array) -> float:
+        """The largest eigenvalue of H*^-1 gain over the samples, 1/s."""
+        return float(np.max(np.linalg.eigvals(h_inv @ gain).real))
+
+    k = np.asarray(given.get("K", (K_DEFAULT,) * n), dtype=np.float64)
+    mu = fastest(np.diag(h) + h_min * np.eye(n))
+    lam = min(LAMBDA_MAX, (RATE_BUDGET / dt - float(np.max(k))) / mu)
+    if lam <= 0.0:
+        raise ValueError(f"no stable gains: K = {k.tolist()} alone exceeds the sampled "
+                         f"loop's budget at dt = {dt} s")
+    if "K" not in given:
+        k = np.minimum(k, lam / 4.0)
+    b = np.array([link.drag for link in model.description.links])
+    rho = float(np.max(robust_bound(qd, dqd, DRAG_OVERSHOOT * np.broadcast_to(b, (len(t), n)),
+                                    model, fluid_speed_bound)))
+    out: dict[str, Any] = {"K": tuple(float(v) for v in k),
+                           "K_D": tuple(float(v) for v in lam * h),
+                           "eps": max(rho / (lam * h_min), 1e-6)}
+    y = regressor(qd, dqd, dqd, ddqd, model, st)  # (S, n, p)
+    omega_a = OMEGA_ADAPT * float(np.min(k))
+    for name, lo, hi in (("gamma_inertial", 0, st.n_base),
+                         ("gamma_drag", st.n_base, st.n_base + st.n_drag),
+                         ("gamma_friction", st.n_base + st.n_drag, len(st.names))):
+        y_g = y[..., lo:hi]
+        excitation = fastest(np.einsum("...ip,...jp->...ij", y_g, y_g)) if hi > lo else 0.0
+        # A group that the trajectory does not excite (or that is empty): its gain is moot.
+        out[name] = omega_a**2 / (3.0 * excitation) if excitation > 1e-12 else 1.0
+    out.update({name: value for name, value in given.items() if name in GAIN_FIELDS})
+    return out
+
+
 def nlink_controller(values: dict[str, Any], desc: ArmDescription,
-                     ocean: OceanParams) -> NLinkControllerParams:
-    """The n-link law's parameters from a controller section; V_f derived if not given."""
+                     ocean: OceanParams, dt: float = 0.001) -> NLinkControllerParams:
+    """The n-link law's parameters from a controller section; V_f derived if not given,
+    and every gain not given derived for the step dt (:func:`default_gains`)."""
     n = desc.dof
-    defaults: dict[str, Any] = {"K": (10.0,) * n, "K_D": (50.0,) * n,
-                                "amplitude": (0.5,) * n}
     known = {f.name for f in dataclasses.fields(NLinkControllerParams)}
-    kwargs = dict(defaults)
+    kwargs: dict[str, Any] = {"amplitude": (0.5,) * n}
     for name, value in values.items():
         if name in known:
             kwargs[name] = tuple(float(v) for v in value) if isinstance(value, list) else value
@@ -155,4 +236,11 @@ def nlink_controller(values: dict[str, Any], desc: ArmDescription,
                  "fluid_speed_bound"):
         if name in kwargs:
             kwargs[name] = float(kwargs[name])
+    if any(name not in kwargs for name in GAIN_FIELDS):
+        model = arm_model(desc)
+        kwargs.update(default_gains(
+            model, linear_params.structure(model), dt, tuple(kwargs["amplitude"]),
+            float(kwargs.get("omega", np.pi)), tuple(kwargs.get("q0", (0.0,) * n)) or
+            (0.0,) * n, kwargs["fluid_speed_bound"],
+            {name: kwargs[name] for name in GAIN_FIELDS if name in kwargs}))
     return NLinkControllerParams(**kwargs)

@@ -52,12 +52,16 @@ class ControllerNode(Node):
         super().__init__("controller", **kwargs)
         self.input_error = TopicErrors(self.get_logger())
         self.description = declare_arm(self, "law")
+        # dt first: the n-link law's default gains are derived for the step.
+        self.dt = declare_dataclass(self, RunParams, exclude=(
+            "steps", "initial_q", "initial_dq")).dt_ns / 1e9
         self.law: PaperLaw | NLinkLaw
         if self.description is not None:
             model = model_from_description(self.description)
             structure = linear_params.structure(model)
             self.n = model.dof
-            self.law = NLinkLaw(model, structure, declare_nlink(self, self.description))
+            self.law = NLinkLaw(model, structure,
+                                declare_nlink(self, self.description, self.dt))
             self.estimates_label = convert.label(structure.names)
             a_hat0 = linear_params.parameters(np.zeros(self.n), model, structure, dry=True)
         else:
@@ -67,8 +71,6 @@ class ControllerNode(Node):
             a_hat0 = np.asarray(self.law.params.a_hat0, dtype=np.float64)
         self.joint_names = topics.joint_names(self.n)
         self.effort_label = convert.effort_label(self.n)
-        self.dt = declare_dataclass(self, RunParams, exclude=(
-            "steps", "initial_q", "initial_dq")).dt_ns / 1e9
         # Gains and mode may change on the running graph, from the next step on.
         if self.description is None:
             on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
@@ -171,11 +173,13 @@ def joint_arrays(msg: JointState, names: tuple[str, ...] = topics.JOINT_NAMES
     return q, dq
 
 
-def nlink_params(values: dict[str, Any], desc: ArmDescription) -> nlink.NLinkControllerParams:
+def nlink_params(values: dict[str, Any], desc: ArmDescription,
+                 dt: float = 0.001) -> nlink.NLinkControllerParams:
     """The n-link law's parameters from ROS parameter values.
 
     fluid_speed_bound <= 0 derives V_f from the arm and the default ocean
     (arm_scenario.speed_bound); a scenario in another sea sets it (the shipped ones do).
+    Gains not among the values are derived for the step dt (nlink.default_gains).
     """
     plain = {k: list(v) if not isinstance(v, str | int | float) else v
              for k, v in values.items()}
@@ -183,23 +187,29 @@ def nlink_params(values: dict[str, Any], desc: ArmDescription) -> nlink.NLinkCon
         if name in plain and len(plain[name]) != desc.dof:
             raise ValueError(f"{name} must have {desc.dof} entries (one per joint of arm "
                              f"{desc.name!r}), got {plain[name]}")
-    return nlink.nlink_controller(plain, desc, OceanParams())
+    return nlink.nlink_controller(plain, desc, OceanParams(), dt)
 
 
-def declare_nlink(node: Node, desc: ArmDescription) -> nlink.NLinkControllerParams:
-    """Declare the fields of NLinkControllerParams (vectors of one entry per joint)."""
-    defaults = nlink.nlink_controller({}, desc, OceanParams())
+def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkControllerParams:
+    """Declare the fields of NLinkControllerParams (vectors of one entry per joint).
+
+    The trajectory and mode first; then the gains, whose defaults are derived for that
+    trajectory, the arm and the step dt (nlink.default_gains), so a scenario that gives
+    no gains gets the same as the one-process reference (arm_scenario.load_arm_scenario).
+    """
     n = desc.dof
-    for f in dataclasses.fields(defaults):
-        default: Any = getattr(defaults, f.name)
-        if f.name == "fluid_speed_bound":
-            default = 0.0  # derived
-        elif f.name == "q0":
-            default = [0.0] * n
-        elif isinstance(default, tuple):
-            default = [float(v) for v in default]
-        node.declare_parameter(f.name, default, ParameterDescriptor(
-            description=f"NLinkControllerParams.{f.name}"))
+    trajectory: dict[str, Any] = {"mode": "adaptive_robust", "amplitude": [0.5] * n,
+                                  "omega": float(np.pi), "q0": [0.0] * n,
+                                  "fluid_speed_bound": 0.0}  # 0: derived
+    for name, default in trajectory.items():
+        node.declare_parameter(name, default, ParameterDescriptor(
+            description=f"NLinkControllerParams.{name}"))
+    derived = nlink_params(values_from_node(node, list(trajectory)), desc, dt)
+    for name in nlink.GAIN_FIELDS:
+        value: Any = getattr(derived, name)
+        node.declare_parameter(name, [float(v) for v in value] if isinstance(value, tuple)
+                               else float(value), ParameterDescriptor(
+                                   description=f"NLinkControllerParams.{name}"))
     return nlink_params(values_from_node(node, dataclass_names(nlink.NLinkControllerParams)), desc)
 
 
