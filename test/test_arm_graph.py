@@ -35,7 +35,7 @@ from uw_arm_sim.plant.model import DescribedPlant
 
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 CONFIG = Path(__file__).resolve().parent.parent / "config"
-ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm", "four_link")
+ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm", "four_link", "alpha5")
 STEPS = 150
 
 #: bag_arrays key -> arm_loop.simulate key

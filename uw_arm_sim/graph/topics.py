@@ -19,6 +19,10 @@ ACTUAL_PARAMETERS = "/plant/actual_parameters"
 #: The plant's arm as YAML (uw_arm_sim.model.arm.description_to_dict), once per run, latched
 #: (as /robot_description is): published only when the plant runs a described arm.
 ARM_DESCRIPTION = "/plant/arm_description"
+#: The plant's arm as URDF (uw_arm_sim.model.urdf.description_urdf), once per run, latched
+#: as robot_state_publisher offers it: the paper case's arm too. Its joints are those of
+#: /joint_states, so robot_state_publisher on it and /joint_states moves the arm in RViz.
+ROBOT_DESCRIPTION = "/robot_description"
 
 #: topic -> ROS 2 message type, in the order the plant's step produces them.
 GRAPH_TOPICS: dict[str, str] = {
@@ -36,11 +40,12 @@ GRAPH_TOPICS: dict[str, str] = {
 #: Topics with one message per run, not per step: transient local, depth 1.
 LATCHED_TOPICS: dict[str, str] = {
     ARM_DESCRIPTION: "std_msgs/msg/String",
+    ROBOT_DESCRIPTION: "std_msgs/msg/String",
 }
 
 PARAMETER_EVENTS = "/parameter_events"
 
-#: What a recording of the graph holds: the graph topics, the arm's description and
+#: What a recording of the graph holds: the graph topics, the arm's descriptions and
 #: the parameter changes made on the running graph (issued by any node, stamped in
 #: sim time).
 RECORDED_TOPICS: dict[str, str] = {

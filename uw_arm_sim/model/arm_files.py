@@ -1,4 +1,5 @@
-"""Arm files: a described arm from YAML (a shipped name or a path), and back.
+"""Arm files: a described arm from YAML (a shipped name or a path), and back; or from a URDF
+and its hydrodynamics file (``uw_arm_sim.model.urdf``).
 
 The ``arm_description`` parameter names an arm for every node; :func:`arm_from_parameter`
 reads it with errors that name the parameter, the file and the field. Also here: the
@@ -23,15 +24,17 @@ from uw_arm_sim.model.arm import (
 )
 from uw_arm_sim.model.config import CONFIG_DIRS
 from uw_arm_sim.model.sea import OceanParams, fluid_speed_bound
+from uw_arm_sim.model.urdf import description_from_urdf
 
 #: The parameter that names a scenario's arm; "" is the paper case's own plant.
 ARM_PARAMETER = "arm_description"
 
 
 def arm_path(name_or_path: str) -> Path:
-    """A shipped arm by name (config/arms/<name>.yaml), or a path to a file."""
+    """A shipped arm by name (config/arms/<name>.yaml), or a path to a file (an arm file,
+    a URDF's hydrodynamics file, or a bare .urdf)."""
     candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") and candidate.exists():
+    if candidate.suffix in (".yaml", ".yml", ".urdf") and candidate.exists():
         return candidate
     for config_dir in CONFIG_DIRS:
         shipped = config_dir / "arms" / f"{name_or_path}.yaml"
@@ -49,8 +52,8 @@ def load_description(name_or_path: str) -> ArmDescription:
     """
     path = arm_path(name_or_path)
     try:
-        desc = description_from_dict(yaml.safe_load(path.read_text()))
-    except (ValueError, yaml.YAMLError) as err:
+        desc = _read_arm(path)
+    except (ValueError, yaml.YAMLError, OSError) as err:
         raise ValueError(f"{path}: {err}") from None
     bad = dynamics.indefinite_inertia(arm_model(desc))
     if bad is not None:
@@ -63,6 +66,22 @@ def load_description(name_or_path: str) -> ArmDescription:
                          f"at q = {np.round(q, 3).tolist()} rad (smallest eigenvalue "
                          f"{ratio:.3g} of the largest){hint}")
     return desc
+
+
+def _read_arm(path: Path) -> ArmDescription:
+    """An arm file; a hydrodynamics file naming its ``urdf`` (relative to the file); or a
+    bare URDF (a dry arm at the default base)."""
+    if path.suffix == ".urdf":
+        return description_from_urdf(path.read_text(), {}, where=str(path))
+    data = yaml.safe_load(path.read_text())
+    if isinstance(data, dict) and "urdf" in data:
+        if not isinstance(data["urdf"], str):
+            raise ValueError(f"urdf must be a path to a URDF file, got {data['urdf']!r}")
+        urdf = path.parent / data["urdf"]
+        if not urdf.exists():
+            raise ValueError(f"urdf: no file {urdf}")
+        return description_from_urdf(urdf.read_text(), data, where=f"urdf {urdf}")
+    return description_from_dict(data)
 
 
 def arm_from_parameter(name_or_path: str) -> ArmDescription:

@@ -27,6 +27,7 @@ from uw_arm_sim.model.arm import (
     ArmModel,
     model_from_description,
 )
+from uw_arm_sim.model.urdf import description_urdf, paper_description_of
 
 Array = NDArray[np.float64]
 
@@ -48,6 +49,10 @@ class PaperPlant:
 
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
         return paper_arm.step(x, tau, u_fluid, dt, self.arm)
+
+    def urdf(self) -> str:
+        """The arm as URDF (/robot_description): Table 1's rigid links."""
+        return description_urdf(paper_description_of(self.arm))
 
 
 @dataclass(frozen=True)
@@ -84,6 +89,10 @@ class DescribedPlant:
 
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
         return dynamics.step(x, tau, u_fluid, dt, self.model)
+
+    def urdf(self) -> str:
+        """The arm as URDF (/robot_description)."""
+        return description_urdf(self.description)
 
 
 PlantModel = PaperPlant | DescribedPlant

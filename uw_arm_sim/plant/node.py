@@ -94,6 +94,10 @@ class PlantNode(Node):
             self.pub_description = self.create_publisher(
                 String, topics.ARM_DESCRIPTION, latched_qos())
             self.pub_description.publish(String(data=description_yaml(self.model.description)))
+        # The arm as ROS describes arms, as robot_state_publisher offers it (latched).
+        self.pub_robot_description = self.create_publisher(
+            String, topics.ROBOT_DESCRIPTION, latched_qos())
+        self.pub_robot_description.publish(String(data=self.model.urdf()))
         self.joint_names = list(topics.joint_names(n))
         self.effort_label = convert.effort_label(n)
         self.actual_label = convert.label(self.model.labels)
@@ -339,7 +343,7 @@ class PlantNode(Node):
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""
         wait_for_acks((self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
-                       self.pub_description), self.ack_timeout)
+                       self.pub_description, self.pub_robot_description), self.ack_timeout)
 
 
 def declare_run(node: Node, n: int) -> RunParams:
