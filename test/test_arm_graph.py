@@ -28,7 +28,7 @@ from uw_arm_sim.experiment import arm_loop, figures
 from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
 from uw_arm_sim.experiment.scenario import node_sections
 from uw_arm_sim.graph import topics
-from uw_arm_sim.model import linear_params
+from uw_arm_sim.model import linear_params, urdf
 from uw_arm_sim.model.arm_files import description_from_yaml, description_yaml, load_description
 from uw_arm_sim.model.sea import OceanParams
 from uw_arm_sim.plant.model import DescribedPlant
@@ -64,8 +64,10 @@ def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
         topics.GRAPH_TOPICS, STEPS + 1)
     assert counts[topics.ARM_DESCRIPTION] == 1
+    assert counts[topics.ROBOT_DESCRIPTION] == 1
 
     run = bagio.bag_arrays(bag)
+    assert str(run["robot_description"]) == urdf.description_urdf(desc)  # the arm, as URDF
     assert_array_equal(run["t"], ref["t"])
     for key, ref_key in REFERENCE_KEYS.items():
         assert run[key].shape == ref[ref_key].shape, key

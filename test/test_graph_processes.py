@@ -20,6 +20,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment.closed_loop import simulate
 from uw_arm_sim.experiment.scenario import load_scenario
 from uw_arm_sim.graph import topics
+from uw_arm_sim.model import paper_arm, urdf
 
 pytestmark = pytest.mark.integration
 
@@ -75,8 +76,11 @@ def test_process_graph_equals_the_one_process_reference(tmp_path, ros_env, refer
     counts = {t["name"]: t["count"] for t in info["topics"]}
     assert {t: counts[t] for t in topics.GRAPH_TOPICS} == dict.fromkeys(
         topics.GRAPH_TOPICS, STEPS + 1)
+    assert counts[topics.ROBOT_DESCRIPTION] == 1  # the paper arm as URDF, recorded
 
     run, ref = bagio.bag_arrays(bag), reference[mode]
+    assert str(run["robot_description"]) == urdf.description_urdf(
+        urdf.paper_description_of(paper_arm.ArmParams()))
     assert_array_equal(run["t"], ref["t"])
     for key, ref_key in (("q", "q"), ("dq", "dq"), ("effort", "effort"), ("commands", "tau"),
                          ("estimates", "a_hat"), ("actual", "actual"), ("qd", "qd"),

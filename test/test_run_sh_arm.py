@@ -1,6 +1,7 @@
 """./run.sh runs a described arm's scenario through the node graph, end to end.
 
-A short copy of ``config/three_link.yaml`` (strip theory, 15 hydro points): both runs
+A short copy of ``config/three_link.yaml`` (strip theory, 15 hydro points), and of
+``config/alpha5.yaml`` (an arm from its URDF, on the derived default gains): both runs
 recorded, the figures drawn from the bags alone, the table printed, exit status 0.
 """
 from __future__ import annotations
@@ -24,10 +25,11 @@ REPO = Path(__file__).resolve().parent.parent
 STEPS = 120
 
 
-def test_run_sh_runs_an_arm_scenario_records_plots_and_tabulates(tmp_path, ros_env):
+@pytest.mark.parametrize("shipped", ["three_link", "alpha5"])
+def test_run_sh_runs_an_arm_scenario_records_plots_and_tabulates(tmp_path, ros_env, shipped):
     name = f"test_run_sh_arm_{uuid.uuid4().hex[:8]}"
     scenario = tmp_path / f"{name}.yaml"
-    text = (REPO / "config" / "three_link.yaml").read_text()
+    text = (REPO / "config" / f"{shipped}.yaml").read_text()
     assert "    steps: 3000\n" in text
     scenario.write_text(text.replace("    steps: 3000\n", f"    steps: {STEPS}\n"))
     bags, figures = REPO / "bags" / name, REPO / "figures" / name

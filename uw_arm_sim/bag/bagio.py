@@ -280,7 +280,8 @@ def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
     their layout's label gives; ``hydro_points``, ``current``, ``wave`` (N+1, P, 3);
     ``clock`` (s); ``arm_description``, a 0-d string array, the YAML text of
     /plant/arm_description (present for a described arm only:
-    ``uw_arm_sim.plant.model.description_from_yaml`` reads it).
+    ``uw_arm_sim.plant.model.description_from_yaml`` reads it); ``robot_description``,
+    a 0-d string array, the URDF of /robot_description.
     A run cut short may leave topics with different lengths.
     """
     msgs = {topic: [m for _, m in items] for topic, items in read_bag(path).items()}
@@ -327,6 +328,8 @@ def bag_arrays(path: str | Path) -> dict[str, np.ndarray]:
             out[key] = _stack(rows, topic) if rows else np.empty((0, size))
     if msgs.get(topics.ARM_DESCRIPTION):
         out["arm_description"] = np.array(msgs[topics.ARM_DESCRIPTION][-1].data)
+    if msgs.get(topics.ROBOT_DESCRIPTION):
+        out["robot_description"] = np.array(msgs[topics.ROBOT_DESCRIPTION][-1].data)
     points = {
         "hydro_points": topics.HYDRO_POINTS,
         "current": topics.OCEAN_CURRENT,
