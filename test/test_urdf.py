@@ -280,3 +280,16 @@ def test_paper_urdf_is_the_paper_arm():
     for q in np.random.default_rng(1).uniform(-math.pi, math.pi, (5, 2)):
         assert_allclose(pin.crba(model, data, pin_q(model, q)),
                         paper_arm.inertia(q, p), atol=SAME_TOL)
+
+
+def test_a_bare_urdf_is_the_dry_arm_at_the_default_base():
+    """A .urdf as arm_description: its inertials and friction, no water terms; the last
+    link's length reaches the farthest frame fixed to it (alpha5's tool frame)."""
+    bare = arm_files.load_description(str(REPO / "config" / "arms" / "alpha5.urdf"))
+    wet = arm_files.load_description("alpha5")
+    assert bare.base == arm.ArmDescription().base
+    assert [link.length for link in bare.links] == [link.length for link in wet.links]
+    assert all(link.volume == 0.0 and link.drag == 0.0 and link.added_mass == (0.0,) * 3
+               for link in bare.links)
+    assert [(link.coulomb, link.viscous) for link in bare.links] == \
+        [(link.coulomb, link.viscous) for link in wet.links]

@@ -149,7 +149,7 @@ def description_from_urdf(urdf_xml: str, hydro: Mapping[str, Any] | None = None,
     (added_mass, added_inertia, volume, buoyancy_centre, drag, drag_point, length,
     radius, coulomb, viscous, scale_joint).
     A link's ``length`` defaults to the distance to the next joint (for the last link,
-    to the origin of the first link fixed to it); friction to the joint's URDF
+    to the farthest frame fixed to it); friction to the joint's URDF
     ``<dynamics friction damping>``. ValueError naming ``where``, the joint or the link.
     """
     import pinocchio as pin  # here only: the parser (slow to import, and only for URDF)
@@ -250,12 +250,12 @@ def _child_links(model: Any, pin: Any) -> list[str]:
 
 
 def _segment_lengths(model: Any, pin: Any) -> list[float]:
-    """Distance from each joint to the next one; for the last, to the first frame fixed to
-    it away from its origin (0: none)."""
+    """Distance from each joint to the next one; for the last, to the farthest frame fixed
+    to it (a tool or tip frame; 0: none)."""
     out = [float(np.linalg.norm(model.jointPlacements[j + 1].translation))
            for j in range(1, model.njoints - 1)]
     last = model.njoints - 1
     tips = [float(np.linalg.norm(f.placement.translation)) for f in model.frames
             if f.parentJoint == last and f.type == pin.FrameType.FIXED_JOINT]
-    out.append(next((d for d in tips if d > 0.0), 0.0))
+    out.append(max(tips, default=0.0))
     return out
