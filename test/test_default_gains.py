@@ -26,7 +26,8 @@ from uw_arm_sim.plant.supervision import SupervisionParams
 ARMS = 40
 #: A run diverged if its state is not finite or a joint passes the plant's speed limit.
 MAX_SPEED = SupervisionParams().max_joint_speed
-#: Measured: 39 of 40 (the 1 s runs) and see the printed table; "most" is asserted.
+#: Measured: 38 of 40 (median RMS ratio to the baseline 0.974, worst 1.004; 18 min on a
+#: loaded 2-core box, about 7 unloaded). "Most" is asserted.
 MIN_WINS = 30
 AXES = {"horizontal": ((0.0, 0.0, 1.0),), "vertical": ((0.0, -1.0, 0.0),),
         "mixed": ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0))}

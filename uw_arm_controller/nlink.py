@@ -154,6 +154,10 @@ LAMBDA_MAX, K_DEFAULT = 200.0, 10.0
 #: The adaptation's natural frequency per group, as a fraction of K: the estimates move
 #: slower than the error they learn from.
 OMEGA_ADAPT = 0.5
+#: Each group's share of OMEGA_ADAPT^2. The drag group's is a tenth: Y_drag b^ cancels
+#: the water's damping from the measured motion, so a b^ that overshoots b is negative
+#: damping ~ (b^ - b) |v|, which a 6-link arm's adaptation drove to divergence (measured).
+ADAPT_SHARE = {"gamma_inertial": 1.0, "gamma_drag": 0.1, "gamma_friction": 1.0}
 #: How far the drag estimates may overshoot the described b when sizing eps.
 DRAG_OVERSHOOT = 2.0
 #: Samples per period of the desired trajectory where H*, rho and Y are evaluated.
@@ -175,8 +179,9 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
       faster than K_D on the lightest joint; rho_max is rho along qd with b^ = 2 b;
     - lambda = min(LAMBDA_MAX, (RATE_BUDGET / dt - K) / mu), mu the largest eigenvalue
       of H*^-1 (diag h + min h I): the fastest mode of the sampled loop stays in budget;
-    - gamma_g = (OMEGA_ADAPT K)^2 / (3 max eig(H*^-1 Y_g Y_g^T)) per group g (inertial,
-      drag, friction): the adaptation (23) against (26) oscillates at most at that rate.
+    - gamma_g = ADAPT_SHARE_g (OMEGA_ADAPT K)^2 / (3 max eig(H*^-1 Y_g Y_g^T)) per group
+      g (inertial, drag, friction): the adaptation (23) against (26) oscillates at most
+      at OMEGA_ADAPT K (the drag group at a third of that).
     """
     given = dict(given or {})
     n = model.dof
@@ -215,7 +220,8 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
         y_g = y[..., lo:hi]
         excitation = fastest(np.einsum("...ip,...jp->...ij", y_g, y_g)) if hi > lo else 0.0
         # A group that the trajectory does not excite (or that is empty): its gain is moot.
-        out[name] = omega_a**2 / (3.0 * excitation) if excitation > 1e-12 else 1.0
+        out[name] = ADAPT_SHARE[name] * omega_a**2 / (3.0 * excitation) \
+            if excitation > 1e-12 else 1.0
     out.update({name: value for name, value in given.items() if name in GAIN_FIELDS})
     return out
 
