@@ -4,7 +4,9 @@ With ``arm_description`` empty (the default) it is the paper case's plant
 (uw_arm_sim.model.paper_arm, its constants as parameters); with a shipped arm's name
 (config/arms/<name>.yaml) or a path to an arm file, that arm (uw_arm_sim.model.dynamics:
 n joints joint1..jointn, one hydro point per link, or strip_points per link), whose
-description it publishes once on /plant/arm_description.
+description it publishes once on /plant/arm_description. Either arm it publishes once
+as URDF on /robot_description (uw_arm_sim.model.urdf), latched as robot_state_publisher
+offers it.
 
 Per step k it publishes /clock, /joint_states, /plant/hydro_points and
 /plant/actual_parameters. In ``lockstep`` timing it then waits for
