@@ -21,19 +21,21 @@ import yaml
 from graph_harness import interrupt, run_graph, signal_group
 from numpy.testing import assert_allclose, assert_array_equal
 
+from uw_arm_controller import nlink
 from uw_arm_sim import cli
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment import arm_loop, figures
 from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
 from uw_arm_sim.experiment.scenario import node_sections
 from uw_arm_sim.graph import topics
-from uw_arm_sim.model import linear_params
+from uw_arm_sim.model import linear_params, urdf
 from uw_arm_sim.model.arm_files import description_from_yaml, description_yaml, load_description
+from uw_arm_sim.model.sea import OceanParams
 from uw_arm_sim.plant.model import DescribedPlant
 
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 CONFIG = Path(__file__).resolve().parent.parent / "config"
-ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm")
+ARM_SCENARIOS = ("vertical_two_link", "three_link", "paper_arm", "four_link", "alpha5")
 STEPS = 150
 
 #: bag_arrays key -> arm_loop.simulate key
@@ -62,8 +64,10 @@ def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
         topics.GRAPH_TOPICS, STEPS + 1)
     assert counts[topics.ARM_DESCRIPTION] == 1
+    assert counts[topics.ROBOT_DESCRIPTION] == 1
 
     run = bagio.bag_arrays(bag)
+    assert str(run["robot_description"]) == urdf.description_urdf(desc)  # the arm, as URDF
     assert_array_equal(run["t"], ref["t"])
     for key, ref_key in REFERENCE_KEYS.items():
         assert run[key].shape == ref[ref_key].shape, key
@@ -275,7 +279,9 @@ def test_n_link_gains_change_live_and_bad_ones_are_refused(context):
     node = ControllerNode(context=context, parameter_overrides=[
         Parameter("arm_description", value="three_link")])
     try:
-        assert node.params.K_D == (50.0, 50.0, 50.0)  # the n-link law's defaults
+        # no gains given: the law's defaults, derived for the arm and the step
+        derived = nlink.nlink_controller({}, load_description("three_link"), OceanParams())
+        assert node.params.K_D == derived.K_D and node.params.eps == derived.eps
         (ok,) = node.set_parameters([Parameter("K_D", value=[20.0, 10.0, 3.0])])
         assert ok.successful and node.params.K_D == (20.0, 10.0, 3.0)
         for param, words in ((Parameter("K_D", value=[20.0, 10.0]), "K_D must have 3 entries"),

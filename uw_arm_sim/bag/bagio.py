@@ -335,7 +335,8 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
     their layout's label gives; ``hydro_points``, ``current``, ``wave`` (N+1, P, 3);
     ``clock`` (s); ``arm_description``, a 0-d string array, the YAML text of
     /plant/arm_description (present for a described arm only:
-    ``uw_arm_sim.plant.model.description_from_yaml`` reads it).
+    ``uw_arm_sim.plant.model.description_from_yaml`` reads it); ``robot_description``,
+    a 0-d string array, the URDF of /robot_description.
     A run cut short may leave topics with different lengths.
 
     A damaged bag raises integrity.DamagedBagError unless ``allow_damaged``; then the
@@ -393,6 +394,8 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
             out[key] = _stack(rows, topic) if rows else np.empty((0, size))
     if msgs.get(topics.ARM_DESCRIPTION):
         out["arm_description"] = np.array(msgs[topics.ARM_DESCRIPTION][-1].data)
+    if msgs.get(topics.ROBOT_DESCRIPTION):
+        out["robot_description"] = np.array(msgs[topics.ROBOT_DESCRIPTION][-1].data)
     points = {
         "hydro_points": topics.HYDRO_POINTS,
         "current": topics.OCEAN_CURRENT,

@@ -680,12 +680,12 @@ MODE_CODES = {"adaptive_robust": 0, "adaptive": 1, "baseline": 2}
 
 @jit
 def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, amplitude: Any,
-            q0: Any, omega: Any, eps: Any, fluid_speed_bound: Any, gamma: Any, mode: int,
+            q0: Any, omega: Any, eps: Any, fluid_speed_bound: Any, gamma: Any, mode: Any,
             columns: Any, n_base: int, n_drag: int, n_full: int, pk: Any, tau: Any,
             d_theta: Any) -> None:
     """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s of each of B arms
-    (nlink.control): t, omega, eps, fluid_speed_bound (B,); q, dq, K, K_D, A, q0, tau
-    (B, n); theta_hat, gamma (Gamma's diagonal), d_theta (B, n_params)."""
+    (nlink.control): t, omega, eps, fluid_speed_bound, mode (B,: MODE_CODES); q, dq, K,
+    K_D, A, q0, tau (B, n); theta_hat, gamma (Gamma's diagonal), d_theta (B, n_params)."""
     n = q.shape[1]
     n_params = columns.shape[0]
     y_full = np.empty((n, n_full))
@@ -711,7 +711,7 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
             for m in range(n_params):
                 acc += y_full[i, columns[m]] * theta_hat[b, m]
             tau[b, i] = acc - k_d[b, i] * s[i]
-        if mode == 0:
+        if mode[b] == 0:
             for m in range(n_drag):
                 b_hat[m] = theta_hat[b, n_base + m]
             rho = _rho_one(q[b], dq[b], b_hat, fluid_speed_bound[b], pk)
@@ -719,7 +719,7 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
             for i in range(n):
                 tau[b, i] = tau[b, i] - s[i] * gain
         for m in range(n_params):
-            if mode == 2:
+            if mode[b] == 2:
                 d_theta[b, m] = 0.0
                 continue
             acc = 0.0

@@ -4,7 +4,9 @@ With ``arm_description`` empty (the default) it is the paper case's plant
 (uw_arm_sim.model.paper_arm, its constants as parameters); with a shipped arm's name
 (config/arms/<name>.yaml) or a path to an arm file, that arm (uw_arm_sim.model.dynamics:
 n joints joint1..jointn, one hydro point per link, or strip_points per link), whose
-description it publishes once on /plant/arm_description.
+description it publishes once on /plant/arm_description. Either arm it publishes once
+as URDF on /robot_description (uw_arm_sim.model.urdf), latched as robot_state_publisher
+offers it.
 
 Per step k it publishes /clock, /joint_states, /plant/hydro_points and
 /plant/actual_parameters. In ``lockstep`` timing it then waits for
@@ -90,6 +92,10 @@ class PlantNode(Node):
             self.pub_description = self.create_publisher(
                 String, topics.ARM_DESCRIPTION, latched_qos())
             self.pub_description.publish(String(data=description_yaml(self.model.description)))
+        # The arm as ROS describes arms, as robot_state_publisher offers it (latched).
+        self.pub_robot_description = self.create_publisher(
+            String, topics.ROBOT_DESCRIPTION, latched_qos())
+        self.pub_robot_description.publish(String(data=self.model.urdf()))
         self.joint_names = list(topics.joint_names(n))
         self.effort_label = convert.effort_label(n)
         self.actual_label = convert.label(self.model.labels)
@@ -341,7 +347,7 @@ class PlantNode(Node):
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""
         wait_for_acks((self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
-                       self.pub_description), self.ack_timeout)
+                       self.pub_description, self.pub_robot_description), self.ack_timeout)
 
 
 #: How often a plant waiting to start says what for, s.
