@@ -748,6 +748,7 @@ def warm_up() -> float:
     hydro_points(one, pk, np.empty((1, 1, 3)))
     columns = np.arange(n_full, dtype=np.int64)
     control(np.zeros(1), one, one, np.zeros((1, n_full)), one, one, one, one, np.ones(1),
-            np.ones(1), np.zeros(1), np.ones((1, n_full)), 0, columns, 0, 1, n_full, pk,
+            np.ones(1), np.zeros(1), np.ones((1, n_full)), np.zeros(1, dtype=np.int64),
+            columns, 0, 1, n_full, pk,
             np.empty((1, 1)), np.empty((1, n_full)))
     return time.perf_counter() - start
