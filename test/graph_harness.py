@@ -92,6 +92,10 @@ class Processes:
         self.procs.append(proc)
         return proc
 
+    def signal(self, proc: subprocess.Popen, sig: int) -> None:
+        """``sig`` to the process group ``proc`` leads (SIGINT: a terminal's Ctrl-C)."""
+        signal_group(proc, sig)
+
     def stop(self, grace: float = 15.0) -> list[subprocess.Popen]:
         """End whatever still runs: Ctrl-C each group, SIGKILL it after ``grace`` s."""
         alive = [p for p in self.procs if p.poll() is None]
@@ -141,14 +145,15 @@ class Graph:
         self.prefix = prefix
         self.logs = Path(logs) if logs is not None else self.bag.parent / f"{self.bag.name}.logs"
         exe = {node: command(node, ros2_run) for node in NODES} | dict(executables or {})
-        common = ["--ros-args", "--params-file", str(params)]
+        # Readers each node's first answers must reach: the peers (1), and the recorder.
+        readers = ["-p", f"min_subscriptions:={2 if recorder else 1}"]
+        common = ["--ros-args", "--params-file", str(params), *readers]
         self.commands = {
             "recorder": [*exe["recorder"], "--ros-args", "-p", f"recorder:bag_path:={self.bag}",
                          *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
             "ocean": [*exe["ocean"], *common],
             "controller": [*exe["controller"], *common, "-p", f"controller:mode:={mode}"],
             "plant": [*exe["plant"], *common, "-p", f"plant:steps:={steps}",
-                      "-p", f"plant:min_subscriptions:={2 if recorder else 1}",
                       *(a for p in plant_params for a in ("-p", f"plant:{p}"))],
         }
         if not recorder:

@@ -17,6 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -144,9 +145,11 @@ def started_plant(context, *overrides: Parameter) -> Harness:
     for topic in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
         h.publisher(topic, Float64MultiArray)
     h.listen(topics.JOINT_STATES, JointState)
-    # The plant starts once /plant/hydro_points has a reader too.
+    # The plant starts once /plant/hydro_points has a reader too, and each publisher of
+    # an input (the stranger, as ocean and controller) reads what it answers.
     h.stranger.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda _: None,
                                    graph_qos())
+    h.stranger.create_subscription(Clock, topics.CLOCK, lambda _: None, graph_qos())
     h.spin_until(lambda: plant.started and h.outputs)
     return h
 
@@ -219,6 +222,9 @@ def test_ocean_refuses_bad_points(context, case, bad, words):
     h = Harness(context, OceanNode(context=context))
     try:
         h.listen(topics.OCEAN_WAVE_VELOCITY, Float64MultiArray)
+        # The ocean takes inputs once both its answers have a reader (the plant's part).
+        h.stranger.create_subscription(Float64MultiArray, topics.OCEAN_CURRENT, lambda _: None,
+                                       graph_qos())
         clock = h.publisher(topics.CLOCK, Clock)
         pts = h.publisher(topics.HYDRO_POINTS, Float64MultiArray)
         h.spin_until(lambda: pts.get_subscription_count() >= 1)

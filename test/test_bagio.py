@@ -198,8 +198,10 @@ def test_metadata_records_the_contract_qos(run_bag):
     for entry in meta["topics_with_message_count"]:
         (qos,) = entry["topic_metadata"]["offered_qos_profiles"]
         assert qos["reliability"] == "reliable"
-        assert qos["durability"] == "transient_local"
-        assert qos["history"] == "keep_last" and qos["depth"] == topics.QOS_DEPTH
+        latched = entry["topic_metadata"]["name"] in topics.LATCHED_TOPICS
+        assert qos["durability"] == ("transient_local" if latched else "volatile")
+        assert qos["history"] == "keep_last"
+        assert qos["depth"] == (1 if latched else topics.QOS_DEPTH)
         assert entry["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
 
 

@@ -28,18 +28,18 @@ UWARM = [sys.executable, "-m", "uw_arm_sim.cli"]
 DT_NS = 20_000_000  # 20 ms steps: a 1 s bag of 51 steps
 STEPS = 50
 
-# A process that publishes one /controller/estimates message (graph QoS: reliable,
-# transient local), says "ready" and stays until SIGINT/SIGTERM.
+# A process that publishes one /controller/estimates message (reliable, transient local,
+# depth 1: a latched publisher), says "ready" and stays until SIGINT/SIGTERM.
 PUBLISHER = """
 import rclpy, rclpy.signals
 from std_msgs.msg import Float64MultiArray
 from uw_arm_sim.graph import convert, topics
-from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.graph.qos import latched_qos
 from uw_arm_sim.graph.runtime import install_sigterm
 rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 install_sigterm()
 node = rclpy.create_node("estimates_source")
-pub = node.create_publisher(Float64MultiArray, topics.ESTIMATES, graph_qos())
+pub = node.create_publisher(Float64MultiArray, topics.ESTIMATES, latched_qos())
 pub.publish(convert.multiarray_from_vector([2.5, 0.25, 0.5, 0.0, 1e-05],
                                            convert.ESTIMATES_LABEL, Float64MultiArray))
 print("ready", flush=True)

@@ -144,7 +144,7 @@ def test_bag_playback_offers_the_recorded_qos(tmp_path):
             assert topic.qos == bagio.contract_qos()
             profile = qos_profile(topic.qos)
             assert profile.reliability == ReliabilityPolicy.RELIABLE
-            assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            assert profile.durability == DurabilityPolicy.VOLATILE  # as the graph offers
             assert profile.history == HistoryPolicy.KEEP_LAST
             assert profile.depth == topics.QOS_DEPTH
 

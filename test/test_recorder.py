@@ -105,11 +105,6 @@ def assert_bag_holds_steps(path: Path, steps: int) -> None:
 def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
     source = Node("step_source", context=context)
     publisher = StepPublisher(source)
-    # The first half goes out before the recorder exists: transient local
-    # delivers it late, all topics at once, in no particular order.
-    for k in range(STEPS // 2):
-        publisher.publish(k)
-
     bag_path = tmp_path / "bag"
     recorder = Recorder(
         context=context,
@@ -122,8 +117,13 @@ def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
     executor.add_node(source)
     executor.add_node(recorder)
     try:
-        spin_until(executor, lambda: sum(recorder.bag.counts.values()) == 5 * (STEPS // 2))
+        # The graph's topics are volatile: a recorder gets what is published once it has
+        # matched. The first half goes out before the recorder spins: it is taken in a
+        # burst, all topics at once, in no particular order.
         spin_until(executor, publisher.matched)
+        for k in range(STEPS // 2):
+            publisher.publish(k)
+        spin_until(executor, lambda: sum(recorder.bag.counts.values()) == 5 * (STEPS // 2))
         for k in range(STEPS // 2, STEPS):
             publisher.publish(k)
         # No spinning in between: the drain itself must take what is in flight.

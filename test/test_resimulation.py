@@ -42,7 +42,8 @@ def record_run(bag: Path, env: dict[str, str]) -> None:
 class Resim:
     """A probe taking the plant's /joint_states, a player of the bag's inputs, the plant."""
 
-    def __init__(self, bag: Path, context, env: dict[str, str]) -> None:
+    def __init__(self, bag: Path, context, env: dict[str, str],
+                 points_reader: bool = True) -> None:
         self.bag, self.env = bag, env
         self.recorded = bagio.bag_arrays(bag)
         self.steps = len(self.recorded["commands"]) - 1  # the plant's `steps` must match
@@ -50,15 +51,19 @@ class Resim:
         self.joints: list[JointState] = []
         self.probe.create_subscription(JointState, topics.JOINT_STATES, self.joints.append,
                                        graph_qos())
-        # The plant starts once its outputs have a reader and its inputs a publisher.
-        self.probe.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda m: None,
-                                       graph_qos())
+        if points_reader:
+            self.read_points()
         self.playback = BagPlayback(bag, INPUTS)
         self.player = Player(self.playback, context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.probe)
         self.processes = Processes(env)
         self.plant: subprocess.Popen | None = None
+
+    def read_points(self) -> None:
+        """The plant starts once its outputs have a reader and its inputs a publisher."""
+        self.probe.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, lambda m: None,
+                                       graph_qos())
 
     def start_plant(self) -> None:
         self.plant = self.processes.start(
@@ -114,13 +119,19 @@ def test_replayed_inputs_reproduce_the_recorded_joint_states(tmp_path, context, 
     resim.assert_bit_equal()
 
 
-def test_inputs_published_before_the_plant_exists_still_reproduce_the_run(
+def test_inputs_that_all_come_before_step_0_still_reproduce_the_run(
         tmp_path, context, ros_env):
+    # The topics are volatile: a re-simulation gets every input by matching the player
+    # before it plays (uwarm play --wait-for-subscribers), however early it plays.
     record_run(tmp_path / "run", ros_env)
-    resim = Resim(tmp_path / "run", context, ros_env)
+    resim = Resim(tmp_path / "run", context, ros_env, points_reader=False)
     try:
-        assert resim.player.play(1000.0) == 3 * (STEPS + 1)  # all out, nobody listening
-        resim.start_plant()  # matches late: the history comes from transient local
+        resim.start_plant()  # it waits for a reader of /plant/hydro_points
+        resim.player.wait_for_subscribers(30.0)
+        assert resim.player.play(1000.0) == 3 * (STEPS + 1)  # all out before step 0
+        assert resim.player.wait_for_acks(30.0)
+        assert resim.joints == []
+        resim.read_points()
         resim.wait_for_the_run()
     finally:
         resim.close()

@@ -85,6 +85,10 @@ class ControllerParams:
         v_f = np.asarray(self.fluid_speed_bound, dtype=np.float64)
         if not np.all((v_f >= 0.0) & np.isfinite(v_f)):
             raise ValueError(f"fluid_speed_bound must be >= 0, got {self.fluid_speed_bound!r}")
+        for name in ("L1", "Lc1", "Lc2"):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if not np.all((value > 0.0) & np.isfinite(value)):
+                raise ValueError(f"{name} must be finite and positive, got {value!r}")
 
 
 def desired_trajectory(t: ArrayLike) -> tuple[Array, Array, Array]:

@@ -56,6 +56,9 @@ class NLinkControllerParams:
         v_f = np.asarray(self.fluid_speed_bound, dtype=np.float64)
         if not np.all((v_f >= 0.0) & np.isfinite(v_f)):
             raise ValueError(f"fluid_speed_bound must be >= 0, got {self.fluid_speed_bound!r}")
+        for name in ("amplitude", "omega", "q0"):
+            if not np.all(np.isfinite(np.asarray(getattr(self, name), dtype=np.float64))):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
 
 
 def gains(st: Structure, p: NLinkControllerParams) -> Array:

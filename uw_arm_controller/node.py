@@ -29,11 +29,12 @@ from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_arm,
     declare_dataclass,
+    declare_min_subscriptions,
     on_valid_change,
     values_from_node,
 )
-from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos
-from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks
+from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos, readers_needed
+from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks, when_matched
 from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm import ArmDescription, model_from_description
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, description_from_yaml
@@ -64,7 +65,8 @@ class ControllerNode(Node):
         self.joint_names = topics.joint_names(self.n)
         self.effort_label = convert.effort_label(self.n)
         self.dt = declare_dataclass(self, RunParams, exclude=(
-            "steps", "initial_q", "initial_dq")).dt_ns / 1e9
+            "steps", "initial_q", "initial_dq"), read_only=True).dt_ns / 1e9
+        self.min_subscriptions = declare_min_subscriptions(self)
         # Gains and mode may change on the running graph, from the next step on.
         if self.description is None:
             on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
@@ -80,12 +82,17 @@ class ControllerNode(Node):
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
         self.pub_estimates = self.create_publisher(Float64MultiArray, topics.ESTIMATES, qos)
         self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
-                                 peer_qos())
         self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
                                  latched_qos())
-
         self.a_hat = a_hat0
+        # /joint_states is taken once the answers reach the plant (and a recorder).
+        when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
+                            for pub in (self.pub_effort, self.pub_estimates, self.pub_desired)},
+                     self.subscribe_inputs)
+
+    def subscribe_inputs(self) -> None:
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
+                                 peer_qos())
 
     def on_arm_description(self, msg: String) -> None:
         """The plant's arm: a controller for another arm must not command it."""

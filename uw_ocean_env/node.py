@@ -21,9 +21,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim.graph import convert, topics
-from uw_arm_sim.graph.params import dataclass_names, declare_dataclass, on_valid_change
-from uw_arm_sim.graph.qos import graph_qos
-from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks
+from uw_arm_sim.graph.params import (
+    dataclass_names,
+    declare_dataclass,
+    declare_min_subscriptions,
+    on_valid_change,
+)
+from uw_arm_sim.graph.qos import graph_qos, readers_needed
+from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks, when_matched
 from uw_ocean_env import ocean
 
 #: Beyond this a hydro point is absurd, not a point of the arm (m).
@@ -48,11 +53,18 @@ class OceanNode(Node):
         self.pub_current = self.create_publisher(Float64MultiArray, topics.OCEAN_CURRENT, qos)
         self.pub_wave = self.create_publisher(
             Float64MultiArray, topics.OCEAN_WAVE_VELOCITY, qos)
-        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos)
-        self.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, self.on_points, qos)
-
         self.times: deque[int] = deque()  #: ns
         self.points: deque[np.ndarray] = deque()
+        # The plant's steps are taken once the answers reach the plant (and a recorder).
+        self.min_subscriptions = declare_min_subscriptions(self)
+        when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
+                            for pub in (self.pub_current, self.pub_wave)},
+                     self.subscribe_inputs)
+
+    def subscribe_inputs(self) -> None:
+        qos = graph_qos()  # /clock first: the plant matches it before /plant/hydro_points
+        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos)
+        self.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, self.on_points, qos)
 
     def on_clock(self, msg: Clock) -> None:
         self.times.append(convert.ns_from_stamp(msg.clock))

@@ -44,13 +44,14 @@ _BAG_FILE_NAMES = ("metadata.yaml", "metadata.yaml.tmp")
 _BAG_FILE_SUFFIXES = (".mcap", ".db3", ".zstd", ".orig")
 
 
-def contract_qos(depth: int = topics.QOS_DEPTH) -> Qos:
-    """The graph's QoS (topics.QOS_DEPTH, reliable, transient local) as rosbags Qos."""
+def contract_qos(depth: int = topics.QOS_DEPTH, latched: bool = False) -> Qos:
+    """The graph's QoS as rosbags Qos: reliable, keep last ``depth``, volatile (the
+    per-step topics) or, ``latched``, transient local, as uw_arm_sim.graph.qos offers them."""
     return Qos(
         history=QosHistory.KEEP_LAST,
         depth=depth,
         reliability=QosReliability.RELIABLE,
-        durability=QosDurability.TRANSIENT_LOCAL,
+        durability=QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
         deadline=_INFINITE,
         lifespan=_INFINITE,
         liveliness=QosLiveliness.AUTOMATIC,
@@ -61,7 +62,7 @@ def contract_qos(depth: int = topics.QOS_DEPTH) -> Qos:
 
 def offered_qos(topic: str) -> Qos:
     """What the graph offers on ``topic``: depth 1 for the latched topics, else the contract's."""
-    return contract_qos(1) if topic in topics.LATCHED_TOPICS else contract_qos()
+    return contract_qos(1, latched=True) if topic in topics.LATCHED_TOPICS else contract_qos()
 
 
 def _remove_bag_dir(path: Path) -> None:

@@ -54,12 +54,18 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
-def _seconds(description: str, low: float, high: float) -> ParameterDescriptor:
+def _seconds(description: str, low: float, high: float,
+             read_only: bool = False) -> ParameterDescriptor:
     return ParameterDescriptor(
         type=ParameterType.PARAMETER_DOUBLE,
         description=description,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+        read_only=read_only,
     )
+
+#: The recorder's parameters that apply live (validated by their ranges); the others are
+#: read-only.
+LIVE_PARAMETERS = ("drain_quiet_s", "drain_linger_s", "drain_timeout_s")
 
 
 class Recorder(Node):
@@ -83,7 +89,8 @@ class Recorder(Node):
             ParameterDescriptor(description="replace an existing bag", read_only=True),
         ).value
         flush_period = self.declare_parameter(
-            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0)
+            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0,
+                                            read_only=True)
         ).value
         self.drain_quiet_s = self.declare_parameter(
             "drain_quiet_s", 0.3, _seconds("quiet time that ends the drain", 0.01, 10.0)
@@ -97,6 +104,8 @@ class Recorder(Node):
         self.drain_timeout_s = self.declare_parameter(
             "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
         ).value
+
+        self.add_post_set_parameters_callback(self.on_parameters_set)
 
         if not bag_path:
             raise ValueError("parameter 'bag_path' must be a non-empty path")
@@ -135,6 +144,12 @@ class Recorder(Node):
         ]
         self.flush_timer = self.create_timer(self.bag.flush_period_s / 2, self.bag.flush_if_due)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
+
+    def on_parameters_set(self, params: list[Parameter]) -> None:
+        """The drain's times, live (ranges checked by rclpy); the rest is read-only."""
+        for p in params:
+            if p.name in LIVE_PARAMETERS:
+                setattr(self, p.name, p.value)
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         if topic == topics.CLOCK:

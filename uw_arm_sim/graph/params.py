@@ -10,7 +10,7 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -30,14 +30,21 @@ def dataclass_names(cls: type, exclude: tuple[str, ...] = ()) -> list[str]:
     return [f.name for f in dataclasses.fields(cls) if f.name not in exclude]
 
 
-def declare_dataclass(node: Node, cls: type[T], exclude: tuple[str, ...] = ()) -> T:
-    """Declare every field of ``cls`` on ``node``; the instance from the values given."""
+def declare_dataclass(node: Node, cls: type[T], exclude: tuple[str, ...] = (),
+                      read_only: bool = False) -> T:
+    """Declare every field of ``cls`` on ``node``; the instance from the values given.
+
+    ``read_only``: the node takes the values at start only, so ``ros2 param set`` is
+    refused (a parameter is either applied live, see :func:`on_valid_change`, or read-only).
+    """
     defaults = cls()
     names = dataclass_names(cls, exclude)
     for name in names:
         node.declare_parameter(
             name, _ros_default(getattr(defaults, name)),
-            ParameterDescriptor(description=f"{cls.__name__}.{name}"))
+            ParameterDescriptor(description=f"{cls.__name__}.{name}"
+                                + (" (read-only: set at start)" if read_only else ""),
+                                read_only=read_only))
     return dataclass_from_node(node, cls, names)
 
 
@@ -92,3 +99,12 @@ def declare_arm(node: Node, owner: str) -> ArmDescription | None:
         description=f"an arm of config/arms by name, or an arm file; '': the paper "
         f"case's {owner}", read_only=True)).value
     return arm_from_parameter(name) if name else None
+
+
+def declare_min_subscriptions(node: Node) -> int:
+    """Declare the read-only ``min_subscriptions`` of the controller and the ocean: as the
+    plant's, 1 for the graph's peers alone, 2 with a recorder (uw_arm_sim.graph.qos)."""
+    return node.declare_parameter("min_subscriptions", 1, ParameterDescriptor(
+        description="readers each answer must have matched before the first input is taken: "
+        "1 the peers alone, 2 with a recorder (one fewer on topics only a recorder reads)",
+        read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])).value

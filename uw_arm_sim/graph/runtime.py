@@ -11,11 +11,14 @@ from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+from uw_arm_sim.graph.qos import matched
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
 #: itself); then faulthandler prints every thread's stack and exits with 1, so that a
@@ -42,16 +45,18 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
 
     ``make`` builds the node after rclpy.init (a ValueError from it is a refused
     parameter: one line on stderr, exit EXIT_BAD_PARAMETER); ``spin`` runs it and gives the
-    exit status; Ctrl-C, SIGINT or SIGTERM give ``interrupted(node)``. Then ``close``,
+    exit status; Ctrl-C, SIGINT or SIGTERM end the spin between callbacks
+    (:func:`install_stop_handlers`) and give ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
     that order, whatever happened.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    install_sigterm()
+    install_stop_handlers()
     node = None
     try:
         node = make()
-        return spin(node)
+        status = spin(node)
+        return interrupted(node) if stop_requested() else status
     except (KeyboardInterrupt, ExternalShutdownException):
         return interrupted(node)
     except ValueError as err:
@@ -69,6 +74,18 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+_STOP = threading.Event()
+
+
+def _request_stop(signum: int, frame: object) -> None:
+    _STOP.set()
+
+
+def stop_requested() -> bool:
+    """A SIGINT or SIGTERM came (:func:`install_stop_handlers`): spin loops end."""
+    return _STOP.is_set()
+
+
 def _watch_for_signal(wakeup: int) -> None:
     # The C-level handler writes to the wakeup fd even while the main thread is stuck in
     # C code and cannot run _interrupt; this thread then starts the grace period.
@@ -76,14 +93,31 @@ def _watch_for_signal(wakeup: int) -> None:
     faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
 
 
+def install_stop_handlers() -> None:
+    """SIGINT and SIGTERM set a flag (:func:`stop_requested`) that the node's spin loop
+    checks between callbacks, so a node ends cleanly (no exception can land inside a
+    callback), within SHUTDOWN_GRACE_S.
+
+    SIGINT is set too because a shell starts background jobs with it ignored.
+    """
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    _start_watchdog()
+
+
 def install_sigterm() -> None:
-    """SIGINT and SIGTERM end a node as Ctrl-C does, so its finally block still runs,
-    within SHUTDOWN_GRACE_S.
+    """For tools without callbacks of their own to protect (uwarm topics, echo, play):
+    SIGINT and SIGTERM raise KeyboardInterrupt, as Ctrl-C does, so a blocking call ends
+    and the finally blocks run, within SHUTDOWN_GRACE_S.
 
     SIGINT is set too because a shell starts background jobs with it ignored.
     """
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
+    _start_watchdog()
+
+
+def _start_watchdog() -> None:
     if not any(t.name == WATCHDOG for t in threading.enumerate()):
         wakeup, notify = os.pipe()
         os.set_blocking(notify, False)
@@ -93,15 +127,32 @@ def install_sigterm() -> None:
 
 
 def spin_until(node: Node, stop: Callable[[], bool] = lambda: False) -> None:
-    """Spin ``node`` alone until ``stop()`` is true, the context shuts down or Ctrl-C."""
+    """Spin ``node`` alone until ``stop()`` is true, the context shuts down or a stop is
+    requested (SIGINT, SIGTERM)."""
     executor = fast_executor(node.context)
     executor.add_node(node)
     try:
-        while node.context.ok() and not stop():
+        while node.context.ok() and not stop() and not stop_requested():
             executor.spin_once(timeout_sec=0.1)
     finally:
         executor.remove_node(node)
         executor.shutdown()
+
+
+def when_matched(node: Node, needed: dict[Any, int], then: Callable[[], None],
+                 period_s: float = 0.01) -> None:
+    """Call ``then()`` (once) when each publisher of ``needed`` has matched its readers
+    (:func:`uw_arm_sim.graph.qos.matched`): the graph's publishers are volatile, so a node
+    takes its first input only when what it will publish in answer reaches every reader
+    that needs it from the first message on (a peer, a recorder)."""
+    def check() -> None:
+        if all(matched(node, pub, n) for pub, n in needed.items()):
+            timer.cancel()
+            node.destroy_timer(timer)
+            then()
+
+    # Wall time: on sim time (use_sim_time) the node's clock stands still until /clock.
+    timer = node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
 def fast_executor(context: Context | None = None) -> Executor:

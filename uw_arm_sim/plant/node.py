@@ -21,7 +21,7 @@ from collections import deque
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -29,13 +29,14 @@ from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.params import declare_arm, declare_dataclass
-from uw_arm_sim.graph.qos import graph_qos, latched_qos
+from uw_arm_sim.graph.qos import graph_qos, latched_qos, matched
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
     Progress,
     TopicErrors,
     fast_executor,
     run_node,
+    stop_requested,
     wait_for_acks,
 )
 from uw_arm_sim.model import paper_arm
@@ -46,6 +47,10 @@ from uw_arm_sim.plant.pacing import Pacer
 from uw_arm_sim.plant.supervision import SupervisionParams, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
+#: input -> the plant's topics its publisher answers (the lockstep order of CONTRACT.md)
+ANSWERS = {topics.EFFORT_COMMANDS: (topics.JOINT_STATES,),
+           topics.OCEAN_CURRENT: (topics.CLOCK, topics.HYDRO_POINTS),
+           topics.OCEAN_WAVE_VELOCITY: (topics.CLOCK, topics.HYDRO_POINTS)}
 
 #: Answers a lost controller must give before lockstep resumes, and steps under the
 #: safe action after that while answers still in flight drain.
@@ -63,20 +68,30 @@ class PlantNode(Node):
         self.input_error = TopicErrors(self.get_logger())
         desc = declare_arm(self, "plant")
         self.model = DescribedPlant(desc) if desc is not None else \
-            PaperPlant(declare_dataclass(self, paper_arm.ArmParams))
+            PaperPlant(declare_dataclass(self, paper_arm.ArmParams, read_only=True))
         self.n = n = self.model.dof
+        # The arm, the run and its supervision are fixed at start (read-only).
         self.run = declare_run(self, n)
-        self.sup = declare_dataclass(self, SupervisionParams)
+        self.sup = declare_dataclass(self, SupervisionParams, read_only=True)
         # Readers each of /joint_states and /plant/hydro_points must have before
         # step 0: 1 for the peers alone, 2 with a recorder.
         self.min_subscriptions = self.declare_parameter(
-            "min_subscriptions", 1, ParameterDescriptor(read_only=True)).value
-        self.ack_timeout = self.declare_parameter("ack_timeout", 5.0).value
+            "min_subscriptions", 1, ParameterDescriptor(
+                description="readers each of /joint_states and /plant/hydro_points must "
+                "have before step 0: 1 the peers alone, 2 with a recorder", read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])).value
+        # Live: the wait for acknowledgements at the end takes the value set last.
+        self.ack_timeout = self.declare_parameter("ack_timeout", 5.0, ParameterDescriptor(
+            description="s to wait at the end until every reader has the last messages",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0)])).value
+        self.add_post_set_parameters_callback(self.on_parameters_set)
         # "answer": peers answer the step just published (a second message for a step
         # is refused). "queue": re-simulation from a recording: the k-th message of
         # each input topic is step k's, whenever it comes, before step 0 too.
         self.input_mode = self.declare_parameter(
-            "input_mode", "answer", ParameterDescriptor(read_only=True)).value
+            "input_mode", "answer", ParameterDescriptor(
+                description="'answer' (the peers answer each step) or 'queue' "
+                "(re-simulation from a recording)", read_only=True)).value
         if self.input_mode not in ("answer", "queue"):
             raise ValueError(f"input_mode must be 'answer' or 'queue', got {self.input_mode!r}")
 
@@ -86,11 +101,18 @@ class PlantNode(Node):
         self.pub_points = self.create_publisher(Float64MultiArray, topics.HYDRO_POINTS, qos)
         self.pub_actual = self.create_publisher(
             Float64MultiArray, topics.ACTUAL_PARAMETERS, qos)
-        self.pub_description = None
+        # Offered in the paper case too (with no message), so that the controller's
+        # reader of it is no "subscriber without publisher" (ros2 doctor).
+        self.pub_description = self.create_publisher(
+            String, topics.ARM_DESCRIPTION, latched_qos())
         if self.model.description is not None:  # latched: once, for any reader, any time
-            self.pub_description = self.create_publisher(
-                String, topics.ARM_DESCRIPTION, latched_qos())
             self.pub_description.publish(String(data=description_yaml(self.model.description)))
+        # Step 0 waits until each publisher has matched these readers and every one of its
+        # topic discovered (qos.matched): the topics are volatile. /clock's readers (the
+        # ocean, a recorder) are discovered with their node's /plant/hydro_points reader.
+        m = self.min_subscriptions
+        self.readers_needed = {self.pub_joints: m, self.pub_points: m,
+                               self.pub_clock: m - 1, self.pub_actual: m - 1}
         self.joint_names = list(topics.joint_names(n))
         self.effort_label = convert.effort_label(n)
         self.actual_label = convert.label(self.model.labels)
@@ -129,6 +151,12 @@ class PlantNode(Node):
         self.exit_status = EXIT_DONE
         self.progress = Progress(self.get_logger(), self.run.steps, self.run.dt_ns / 1e9)
 
+    def on_parameters_set(self, params: list) -> None:
+        """The live parameters (the others are read-only), validated by their ranges."""
+        for p in params:
+            if p.name == "ack_timeout":
+                self.ack_timeout = p.value
+
     # -- the schedule: main() calls tick() between callbacks -----------------------------
 
     def tick(self) -> float:
@@ -148,8 +176,9 @@ class PlantNode(Node):
 
     def try_start(self) -> None:
         """Publish step 0 once the peers (and a recorder, if asked for) have matched."""
-        if min(p.get_subscription_count() for p in (self.pub_joints, self.pub_points)) \
-                < self.min_subscriptions:
+        if not all(matched(self, pub, n) for pub, n in self.readers_needed.items()):
+            return
+        if self.input_mode == "answer" and not self.answerers_listen():
             return
         if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
@@ -164,6 +193,20 @@ class PlantNode(Node):
         self.step_queued()
         if self.sup.timing == "realtime":
             self.pacer = Pacer(self.run.dt / self.sup.real_time_factor, time.monotonic())
+
+    def answerers_listen(self) -> bool:
+        """Every node that publishes an input reads what it answers (the topics are
+        volatile: a peer that has not matched step 0 would never answer it). Peers
+        subscribe once their own answers are matched (controller, ocean: when_matched)."""
+        def nodes(infos: list) -> set[tuple[str, str]]:
+            return {(i.node_name, i.node_namespace) for i in infos}
+
+        for topic, answered in ANSWERS.items():
+            writers = nodes(self.get_publishers_info_by_topic(topic))
+            for read in answered:
+                if not writers <= nodes(self.get_subscriptions_info_by_topic(read)):
+                    return False
+        return True
 
     # -- inputs -------------------------------------------------------------------------
 
@@ -341,9 +384,10 @@ class PlantNode(Node):
 
 def declare_run(node: Node, n: int) -> RunParams:
     """RunParams from the node's parameters, initial_q and initial_dq of n zeros by default."""
-    run = declare_dataclass(node, RunParams, exclude=("initial_q", "initial_dq"))
+    run = declare_dataclass(node, RunParams, exclude=("initial_q", "initial_dq"), read_only=True)
     initial = {name: tuple(float(v) for v in node.declare_parameter(
-        name, [0.0] * n, ParameterDescriptor(description=f"RunParams.{name}")).value)
+        name, [0.0] * n, ParameterDescriptor(
+            description=f"RunParams.{name} (read-only: set at start)", read_only=True)).value)
         for name in ("initial_q", "initial_dq")}
     return dataclasses.replace(run, **initial)
 
@@ -351,12 +395,23 @@ def declare_run(node: Node, n: int) -> RunParams:
 def _spin(node: PlantNode) -> int:
     executor = fast_executor(node.context)
     executor.add_node(node)
-    while node.context.ok() and not node.done:
+    while node.context.ok() and not node.done and not stop_requested():
         executor.spin_once(timeout_sec=node.tick())
     return node.exit_status
 
 
+def _interrupted(node: PlantNode | None) -> int:
+    """A stop by SIGINT or SIGTERM is clean (0); the log says the run was cut short."""
+    if node is None:
+        return EXIT_DONE
+    if node.done:
+        return node.exit_status
+    node.progress.close()
+    node.get_logger().info(f"interrupted at step {node.k} of {node.run.steps}: "
+                           f"the run did not finish")
+    return EXIT_DONE
+
+
 def main(args=None) -> int:
     return run_node("plant: bad parameter", PlantNode, args, spin=_spin,
-                    interrupted=lambda node: EXIT_DONE if node is not None and node.done else 130,
-                    close=lambda node: node.progress.close())
+                    interrupted=_interrupted, close=lambda node: node.progress.close())
