@@ -96,6 +96,28 @@ def test_topics_lists_names_and_types_of_another_process(publisher, ros_env):
     assert topics.ESTIMATES in names and all(" " not in n for n in names)
 
 
+def test_topics_lists_a_live_graph_the_same_way_on_every_call(tmp_path, ros_env):
+    from graph_harness import Graph
+
+    wanted = [f"{t} [{m}]" for t, m in sorted({**topics.GRAPH_TOPICS,
+                                                **topics.LATCHED_TOPICS}.items())]
+    with Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=10_000_000) as graph:
+        graph.wait_for_log("plant", "peers matched")
+        listings = []
+        for _ in range(5):
+            out = uwarm(["topics"], ros_env)  # the default --spin-time
+            assert out.returncode == 0, out.stderr
+            listings.append(out.stdout.splitlines())
+    differ = [sorted(set(listing) ^ set(listings[0])) for listing in listings]
+    assert differ == [[]] * len(listings), differ
+    assert [line for line in listings[0] if line in wanted] == wanted, listings[0]
+
+
+def test_topics_refuses_a_bad_spin_time(ros_env):
+    out = uwarm(["topics", "--spin-time", "-1"], ros_env)
+    assert out.returncode != 0 and "--spin-time" in out.stderr, out.stderr
+
+
 def test_echo_once_prints_the_transient_local_history_as_ros2_yaml(publisher, ros_env):
     # The message was published before echo started: only a reader that adapted to
     # the transient-local publisher gets it.

@@ -109,7 +109,8 @@ def cmd_topics(args: argparse.Namespace) -> int:
     from uw_arm_sim.bag import introspect
 
     with introspect.graph_node(args.ros_args) as node:
-        rows = introspect.discover_topics(node, args.wait, args.include_hidden_topics)
+        rows = introspect.discover_topics(node, args.wait, args.include_hidden_topics,
+                                          args.spin_time)
     print(introspect.format_topics(rows, show_types=not args.no_types))
     return 0
 
@@ -120,9 +121,13 @@ def setup_topics(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-types", action="store_true", help="names only, without [type]")
     parser.add_argument(
-        "--wait", type=float, default=2.0, metavar="S",
-        help="longest wait for discovery, s; the list is printed once the graph has been "
-        "quiet for 0.5 s (%(default)s)",
+        "--spin-time", type=float, default=3.5, metavar="S",
+        help="least time to wait for discovery, s, as ros2cli's (%(default)s: one discovery "
+        "announcement period and a margin); then until the graph has not changed for 0.5 s",
+    )
+    parser.add_argument(
+        "--wait", type=float, default=10.0, metavar="S",
+        help="longest wait for discovery, s (%(default)s)",
     )
     parser.add_argument(
         "--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],

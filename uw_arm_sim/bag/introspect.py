@@ -2,8 +2,8 @@
 
 A hidden node (``_uwarm``, like ros2cli's ``_ros2cli_node``) in a private context
 looks at the live graph. Discovery has no end signal, so both wait on conditions
-with a deadline: ``topics`` until the graph has been quiet for ``SETTLE_S``
-(another node seen), ``echo`` until the topic has a publisher. The echo reader
+with a deadline: ``topics`` for ``--spin-time`` and then until what discovery finds has
+not changed for ``SETTLE_S``, ``echo`` until the topic has a publisher. The echo reader
 adapts to the publishers as ros2 does: reliable if all offer reliable, transient
 local if all offer it (so it matches the graph's reliable, transient-local
 publishers and gets their history), over the ``sensor_data`` profile.
@@ -33,6 +33,11 @@ from uw_arm_sim.graph.runtime import install_sigterm
 
 #: Quiet time after which ``topics`` takes discovery as done.
 SETTLE_S = 0.5
+#: The least time ``topics`` gives discovery (``--spin-time``; ros2cli's default is 0.5 s,
+#: made up for by its daemon). Fast DDS announces each participant every 3 s: a node
+#: whose first announcements were missed (a loaded machine: gaps of 2 s were measured
+#: between one node's discovery and the next) is seen within one period.
+SPIN_TIME_S = 3.5
 #: The profile ros2 topic echo starts from before adapting to the publishers.
 BASE_PROFILE = "sensor_data"
 _POLL_S = 0.02
@@ -76,27 +81,42 @@ def full_topic_name(name: str) -> str:
         raise ValueError(f"invalid topic name {name!r}") from None
 
 
+def graph_snapshot(node: Node) -> tuple:
+    """What discovery has found so far: nodes, topics with types, endpoints per topic."""
+    names = sorted(node.get_node_names_and_namespaces())
+    found = sorted((name, tuple(types)) for name, types in node.get_topic_names_and_types())
+    counts = tuple((name, node.count_publishers(name), node.count_subscribers(name))
+                   for name, _ in found)
+    return tuple(names), tuple(found), counts
+
+
 def discover_topics(
-    node: Node, wait_s: float, include_hidden: bool = False
+    node: Node, wait_s: float, include_hidden: bool = False, spin_time_s: float = SPIN_TIME_S
 ) -> list[tuple[str, list[str]]]:
-    """(name, types) of the graph's topics, sorted, once discovery settles or at wait_s."""
+    """(name, types) of the graph's topics, sorted, once discovery has settled.
+
+    Discovery has no end signal: this waits ``spin_time_s`` at least (as ros2cli's
+    ``--spin-time``), then until nothing discovery finds (nodes, topics, types, the
+    endpoints of each topic) has changed for SETTLE_S; at ``wait_s`` at the latest.
+    """
     check_seconds("--wait", wait_s)
+    check_seconds("--spin-time", spin_time_s, allow_zero=True)
     start = time.monotonic()
-    deadline = start + wait_s
-    seen = node.get_topic_names_and_types()
+    deadline = start + max(wait_s, spin_time_s)
+    seen = graph_snapshot(node)
     changed = start
     while True:
         now = time.monotonic()
-        current = node.get_topic_names_and_types()
+        current = graph_snapshot(node)
         if current != seen:
             seen, changed = current, now
-        others = len(node.get_node_names_and_namespaces()) > 1
-        if (others and now - changed >= SETTLE_S) or now >= deadline:
+        settled = now - start >= spin_time_s and now - changed >= SETTLE_S
+        if settled or now >= deadline:
             break
         time.sleep(_POLL_S)
     return sorted(
         (name, list(types))
-        for name, types in seen
+        for name, types in seen[1]
         if include_hidden or not topic_or_service_is_hidden(name)
     )
 
