@@ -341,8 +341,8 @@ class PlantNode(Node):
         self.lost = set(missing)
         self.commands_since_loss = 0
         self.safe_until_k = self.k + round(self.sup.safe_duration / self.run.dt)
-        # A new ocean would answer the whole transient-local history, so only a
-        # lost controller can be resumed from (a late but living ocean is fine).
+        # A new ocean would count the steps from its own start, not from step 0, so only
+        # a lost controller can be resumed from (a late but living ocean is fine).
         ocean_alive = all(self.subs[t].get_publisher_count() > 0 for t in self.ocean_answers)
         self.resumable = (self.sup.on_peer_loss == "resume"
                           and topics.EFFORT_COMMANDS in missing and ocean_alive)
