@@ -100,6 +100,7 @@ def launch(ros_env: dict[str, str]):
 
     yield start
     processes.stop(grace=5.0)
+    assert processes.left_running() == [], "a started process (or its group) outlived the test"
 
 
 class Probe:
