@@ -68,7 +68,12 @@ class Resim:
     def start_plant(self) -> None:
         self.plant = self.processes.start(
             "plant", "--ros-args", "--params-file", PARAMS,
-            "-p", f"plant:steps:={self.steps}", "-p", "plant:input_mode:=queue")
+            "-p", f"plant:steps:={self.steps}", "-p", "plant:input_mode:=queue",
+            # A burst (rate 1000) may lose samples on the way that the player's writer
+            # repairs only at its next heartbeat (up to ~3 s with Fast DDS's defaults):
+            # longer than the default peer_timeout (2 s). Measured: 2 of 4 runs at 2 s,
+            # 0 of 3 at 10 s.
+            "-p", "plant:peer_timeout:=10.0")
 
     def spin_until(self, condition, deadline_s: float) -> None:
         deadline = time.monotonic() + deadline_s
