@@ -31,6 +31,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -43,6 +44,11 @@ from uw_arm_sim.graph.runtime import fast_executor
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
+
+#: The plant's topics, and those its peers answer it on (CONTRACT.md, Lockstep order).
+PLANT_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.HYDRO_POINTS,
+                topics.ACTUAL_PARAMETERS, topics.ARM_DESCRIPTION)
+ANSWER_TOPICS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
 
 #: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock) in sim time.
 STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
@@ -132,18 +138,29 @@ class Recorder(Node):
         self.abort_drain = False
 
         # /clock is always taken (it times the other topics), written if asked for.
-        self.subs = [
-            self.create_subscription(
-                message_class(topics.RECORDED_TOPICS[topic]),
-                topic,
-                self._callback(topic),
-                qos_for(topic),
-                raw=True,
-            )
-            for topic in dict.fromkeys([topics.CLOCK, *self.topics])
-        ]
+        wanted = list(dict.fromkeys([topics.CLOCK, *self.topics]))
+        self.subs = [self._subscribe(t) for t in wanted if t not in PLANT_TOPICS]
+        # The topics are volatile: what a peer publishes before this recorder has matched
+        # it is lost to the bag. The plant's topics are subscribed to only once every
+        # peer that answers the plant has been matched, so a plant that waits for this
+        # recorder (min_subscriptions 2) starts after that.
+        answers = [s for s in self.subs if s.topic_name in ANSWER_TOPICS]
+        later = [t for t in wanted if t in PLANT_TOPICS]
+
+        def subscribe_plant_topics() -> None:
+            if all(sub.get_publisher_count() > 0 for sub in answers):
+                self.subs += [self._subscribe(t) for t in later]
+                timer.cancel()
+                self.destroy_timer(timer)
+
+        timer = self.create_timer(0.01, subscribe_plant_topics,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.flush_timer = self.create_timer(self.bag.flush_period_s / 2, self.bag.flush_if_due)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
+
+    def _subscribe(self, topic: str) -> Any:
+        return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]), topic,
+                                        self._callback(topic), qos_for(topic), raw=True)
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """The drain's times, live (ranges checked by rclpy); the rest is read-only."""
