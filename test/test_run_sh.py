@@ -23,6 +23,9 @@ from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import topics
+
 pytestmark = pytest.mark.integration
 
 REPO = Path(__file__).resolve().parent.parent
@@ -104,8 +107,10 @@ def test_run_sh_stopped_mid_run_ends_every_node_and_closes_the_bag(tmp_path, ros
         assert doctor.returncode == 0 and summary["errors"] == 0, doctor.stdout
         # Nothing published before the stop is missing: every topic to within the
         # step in flight, and that much is the reference run.
-        counts = topic_counts(bag)
-        assert sum(counts.values()) >= on_disk, counts
+        counts = topic_counts(bag)  # the graph topics; on_disk counted every topic
+        events = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}.get(
+            topics.PARAMETER_EVENTS, 0)
+        assert sum(counts.values()) + events >= on_disk, (counts, events)
         assert max(counts.values()) - min(counts.values()) <= 2, counts
         assert_bag_is_reference(bag, reference("adaptive_robust", 3000),
                                 steps=min(counts.values()) - 1)
