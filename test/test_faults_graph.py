@@ -171,12 +171,16 @@ def test_recorder_waits_for_repairs_while_publishers_remain(tmp_path, context):
     executor.add_node(source)
     try:
         assert recorder.quiet_needed() == 0.2
+        # The recorder takes the plant's topics once the plant's peers are there.
+        peers = [source.create_publisher(Float64MultiArray, t, graph_qos()) for t in
+                 (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)]
         pub = source.create_publisher(Clock, topics.CLOCK, graph_qos())
         deadline = time.monotonic() + 20
         while recorder.quiet_needed() != 2.0:
             assert time.monotonic() < deadline, "publisher never matched"
             executor.spin_once(timeout_sec=0.05)
-        source.destroy_publisher(pub)
+        for p in (pub, *peers):
+            source.destroy_publisher(p)
         while recorder.quiet_needed() != 0.2:
             assert time.monotonic() < deadline, "publisher never unmatched"
             executor.spin_once(timeout_sec=0.05)
