@@ -28,18 +28,18 @@ UWARM = [sys.executable, "-m", "uw_arm_sim.cli"]
 DT_NS = 20_000_000  # 20 ms steps: a 1 s bag of 51 steps
 STEPS = 50
 
-# A process that publishes one /controller/estimates message (graph QoS: reliable,
-# transient local), says "ready" and stays until SIGINT/SIGTERM.
+# A process that publishes one /controller/estimates message (reliable, transient local,
+# depth 1: a latched publisher), says "ready" and stays until SIGINT/SIGTERM.
 PUBLISHER = """
 import rclpy, rclpy.signals
 from std_msgs.msg import Float64MultiArray
 from uw_arm_sim.graph import convert, topics
-from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.graph.qos import latched_qos
 from uw_arm_sim.graph.runtime import install_sigterm
 rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 install_sigterm()
 node = rclpy.create_node("estimates_source")
-pub = node.create_publisher(Float64MultiArray, topics.ESTIMATES, graph_qos())
+pub = node.create_publisher(Float64MultiArray, topics.ESTIMATES, latched_qos())
 pub.publish(convert.multiarray_from_vector([2.5, 0.25, 0.5, 0.0, 1e-05],
                                            convert.ESTIMATES_LABEL, Float64MultiArray))
 print("ready", flush=True)
@@ -94,6 +94,28 @@ def test_topics_lists_names_and_types_of_another_process(publisher, ros_env):
     assert lines == sorted(lines)
     names = uwarm(["topics", "--no-types", "--wait", "5"], ros_env).stdout.splitlines()
     assert topics.ESTIMATES in names and all(" " not in n for n in names)
+
+
+def test_topics_lists_a_live_graph_the_same_way_on_every_call(tmp_path, ros_env):
+    from graph_harness import Graph
+
+    wanted = [f"{t} [{m}]" for t, m in sorted({**topics.GRAPH_TOPICS,
+                                                **topics.LATCHED_TOPICS}.items())]
+    with Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=10_000_000) as graph:
+        graph.wait_for_log("plant", "peers matched")
+        listings = []
+        for _ in range(5):
+            out = uwarm(["topics"], ros_env)  # the default --spin-time
+            assert out.returncode == 0, out.stderr
+            listings.append(out.stdout.splitlines())
+    differ = [sorted(set(listing) ^ set(listings[0])) for listing in listings]
+    assert differ == [[]] * len(listings), differ
+    assert [line for line in listings[0] if line in wanted] == wanted, listings[0]
+
+
+def test_topics_refuses_a_bad_spin_time(ros_env):
+    out = uwarm(["topics", "--spin-time", "-1"], ros_env)
+    assert out.returncode != 0 and "--spin-time" in out.stderr, out.stderr
 
 
 def test_echo_once_prints_the_transient_local_history_as_ros2_yaml(publisher, ros_env):

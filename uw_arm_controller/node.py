@@ -29,11 +29,12 @@ from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_arm,
     declare_dataclass,
+    declare_min_subscriptions,
     on_valid_change,
     values_from_node,
 )
-from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos
-from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks
+from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos, readers_needed
+from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks, when_matched
 from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm import ArmDescription, model_from_description
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, description_from_yaml
@@ -50,7 +51,7 @@ class ControllerNode(Node):
         self.description = declare_arm(self, "law")
         # dt first: the n-link law's default gains are derived for the step.
         self.dt = declare_dataclass(self, RunParams, exclude=(
-            "steps", "initial_q", "initial_dq")).dt_ns / 1e9
+            "steps", "initial_q", "initial_dq"), read_only=True).dt_ns / 1e9
         self.law: PaperLaw | NLinkLaw
         if self.description is not None:
             model = model_from_description(self.description)
@@ -67,6 +68,7 @@ class ControllerNode(Node):
             a_hat0 = np.asarray(self.law.params.a_hat0, dtype=np.float64)
         self.joint_names = topics.joint_names(self.n)
         self.effort_label = convert.effort_label(self.n)
+        self.min_subscriptions = declare_min_subscriptions(self)
         # Gains and mode may change on the running graph, from the next step on.
         if self.description is None:
             on_valid_change(self, law.ControllerParams, dataclass_names(law.ControllerParams),
@@ -82,16 +84,21 @@ class ControllerNode(Node):
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
         self.pub_estimates = self.create_publisher(Float64MultiArray, topics.ESTIMATES, qos)
         self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
-        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
-                                 peer_qos(), raw=True)
         self.pack_effort = cdr.vector_packer(self.effort_label)
         self.pack_estimates = cdr.vector_packer(self.estimates_label)
         self.pack_desired = cdr.JointStatePacker(self.joint_names)
         self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
                                  latched_qos())
-
         self.a_hat = a_hat0
+        # /joint_states is taken once the answers reach the plant (and a recorder).
+        when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
+                            for pub in (self.pub_effort, self.pub_estimates, self.pub_desired)},
+                     self.subscribe_inputs)
+
+    def subscribe_inputs(self) -> None:
+        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
+        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
+                                 peer_qos(), raw=True)
 
     def on_arm_description(self, msg: String) -> None:
         """The plant's arm: a controller for another arm must not command it."""

@@ -31,6 +31,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -44,6 +45,11 @@ from uw_arm_sim.graph.runtime import fast_executor
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
 
+#: The plant's topics, and those its peers answer it on (CONTRACT.md, Lockstep order).
+PLANT_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.HYDRO_POINTS,
+                topics.ACTUAL_PARAMETERS, topics.ARM_DESCRIPTION)
+ANSWER_TOPICS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
+
 #: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock) in sim time.
 STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
 
@@ -54,12 +60,18 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
-def _seconds(description: str, low: float, high: float) -> ParameterDescriptor:
+def _seconds(description: str, low: float, high: float,
+             read_only: bool = False) -> ParameterDescriptor:
     return ParameterDescriptor(
         type=ParameterType.PARAMETER_DOUBLE,
         description=description,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+        read_only=read_only,
     )
+
+#: The recorder's parameters that apply live (validated by their ranges); the others are
+#: read-only.
+LIVE_PARAMETERS = ("drain_quiet_s", "drain_linger_s", "drain_timeout_s")
 
 
 class Recorder(Node):
@@ -83,7 +95,8 @@ class Recorder(Node):
             ParameterDescriptor(description="replace an existing bag", read_only=True),
         ).value
         flush_period = self.declare_parameter(
-            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0)
+            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0,
+                                            read_only=True)
         ).value
         self.drain_quiet_s = self.declare_parameter(
             "drain_quiet_s", 0.3, _seconds("quiet time that ends the drain", 0.01, 10.0)
@@ -97,6 +110,8 @@ class Recorder(Node):
         self.drain_timeout_s = self.declare_parameter(
             "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
         ).value
+
+        self.add_post_set_parameters_callback(self.on_parameters_set)
 
         if not bag_path:
             raise ValueError("parameter 'bag_path' must be a non-empty path")
@@ -123,18 +138,35 @@ class Recorder(Node):
         self.abort_drain = False
 
         # /clock is always taken (it times the other topics), written if asked for.
-        self.subs = [
-            self.create_subscription(
-                message_class(topics.RECORDED_TOPICS[topic]),
-                topic,
-                self._callback(topic),
-                qos_for(topic),
-                raw=True,
-            )
-            for topic in dict.fromkeys([topics.CLOCK, *self.topics])
-        ]
+        wanted = list(dict.fromkeys([topics.CLOCK, *self.topics]))
+        self.subs = [self._subscribe(t) for t in wanted if t not in PLANT_TOPICS]
+        # The topics are volatile: what a peer publishes before this recorder has matched
+        # it is lost to the bag. The plant's topics are subscribed to only once every
+        # peer that answers the plant has been matched, so a plant that waits for this
+        # recorder (min_subscriptions 2) starts after that.
+        answers = [s for s in self.subs if s.topic_name in ANSWER_TOPICS]
+        later = [t for t in wanted if t in PLANT_TOPICS]
+
+        def subscribe_plant_topics() -> None:
+            if all(sub.get_publisher_count() > 0 for sub in answers):
+                self.subs += [self._subscribe(t) for t in later]
+                timer.cancel()
+                self.destroy_timer(timer)
+
+        timer = self.create_timer(0.01, subscribe_plant_topics,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.flush_timer = self.create_timer(self.bag.flush_period_s / 2, self.bag.flush_if_due)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
+
+    def _subscribe(self, topic: str) -> Any:
+        return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]), topic,
+                                        self._callback(topic), qos_for(topic), raw=True)
+
+    def on_parameters_set(self, params: list[Parameter]) -> None:
+        """The drain's times, live (ranges checked by rclpy); the rest is read-only."""
+        for p in params:
+            if p.name in LIVE_PARAMETERS:
+                setattr(self, p.name, p.value)
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         if topic == topics.CLOCK:
