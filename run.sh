@@ -167,9 +167,10 @@ for mode in "${modes[@]}"; do
     pids=()
     start recorder --ros-args -p recorder:bag_path:="$new" -p recorder:overwrite:=true
     recorder=$started
-    start ocean --ros-args --params-file "$params"
+    start ocean --ros-args --params-file "$params" -p ocean:min_subscriptions:=2
     ocean=$started
-    start controller --ros-args --params-file "$params" -p controller:mode:="$mode"
+    start controller --ros-args --params-file "$params" -p controller:mode:="$mode" \
+        -p controller:min_subscriptions:=2
     controller=$started
     # The plant's log is kept to say why a run stopped; tail shows it as it comes.
     plant_log="$logs/$mode.plant.log"

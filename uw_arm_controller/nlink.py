@@ -176,7 +176,7 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike, mod
         vec = [flat(v, (n,)) for v in vectors]
         sca = [flat(v, ()) for v in scalars]
         theta, gamma = flat(theta_hat, (n_params,)), flat(gamma_b, (n_params,))
-        codes = np.ascontiguousarray(np.broadcast_to(mode_codes, batch).reshape(-1))
+        codes = kernels.arg(np.broadcast_to(mode_codes, batch).reshape(-1), np.int64)
     tau, d_theta = np.empty(batch + (n,)), np.empty(batch + (n_params,))
     kernels.control(sca[0], vec[0], vec[1], theta, vec[2], vec[3], vec[4], vec[5], sca[1],
                     sca[2], sca[3], gamma, codes, _columns(st),
