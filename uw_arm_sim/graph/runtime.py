@@ -150,10 +150,9 @@ def when_matched(node: Node, needed: dict[Any, int], then: Callable[[], None],
     takes its first input only when what it will publish in answer reaches every reader
     that needs it from the first message on (a peer, a recorder)."""
     def check() -> None:
-        if not timer.is_canceled() and all(matched(node, pub, n) for pub, n in needed.items()):
-            # Cancelled, not destroyed: destroying a timer inside its own callback under
-            # the events executor is not safe; destroy_node takes it with the node.
+        if all(matched(node, pub, n) for pub, n in needed.items()):
             timer.cancel()
+            node.destroy_timer(timer)
             then()
 
     # Wall time: on sim time (use_sim_time) the node's clock stands still until /clock.
