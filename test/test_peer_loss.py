@@ -76,11 +76,13 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
 
 def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     bag = tmp_path / "bag"
-    # Under the brake the plant steps at a tenth of real time (10 ms a step), so a
-    # new controller has time to start; past the limit of 20 rad/s a fresh
-    # controller far from its trajectory could be stopped as diverging.
+    # Under the brake the plant steps at a tenth of real time (10 ms a step): 6,000 steps
+    # leave the new controller at least 30 s to start however late the kill lands (a
+    # loaded machine has taken 13 s). Past the limit of 20 rad/s a fresh controller far
+    # from its trajectory could be stopped as diverging.
+    steps = 6000
     recorder, ocean, controller, plant = start_graph(
-        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", "plant:steps:=3000",
+        launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", f"plant:steps:={steps}",
         "-p", "plant:real_time_factor:=0.1", "-p", "plant:max_joint_speed:=1000.0")
     probe.spin_until(lambda: probe.latest_ns >= KILL_AT_NS)
     controller.kill()
@@ -89,20 +91,27 @@ def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     # The baseline law: an adaptive one would integrate the large s of the braked arm
     # into estimates whose torques pass the plant's limit, and the run would keep braking.
     replacement = launch("controller", "-p", "controller:mode:=baseline")
-    _, log = plant.communicate(timeout=120)
+    _, log = plant.communicate(timeout=180)
     assert plant.returncode == EXIT_DONE, log
     assert "peers back" in log, log
     assert interrupt(ocean, replacement, recorder) == [0, 0, 0]
 
     run = bagio.bag_arrays(bag)
-    assert len(run["t"]) == 3001
+    assert len(run["t"]) == steps + 1
     braked = braked_steps(run)
     assert braked.size >= 20  # until the new controller answered 10 steps, and 10 more
-    # The new controller is heard within seconds (its start-up): 300-500 steps of 10 ms
-    # measured. A late reader used to be sent the plant's history first (qos.peer_qos):
-    # some 2,000 steps, 20 s, of brake.
-    assert braked.size < 1200, log
-    after = np.arange(braked[-1] + 1, 3001)
+    # Each controller answered the states it was sent in order: the new one began at the
+    # plant's newest state. A late reader used to be sent the plant's history first
+    # (qos.peer_qos), some 2,000 old steps, and answered them while the arm braked.
+    answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
+    assert np.all(np.diff(answered) > 0), log
+    old_last = np.flatnonzero(answered < braked[0])[-1]
+    first_new = answered[old_last + 1]
+    assert first_new > braked[0], log
+    # Once the new controller is heard, lockstep follows within its 10 answers, the 10
+    # settling steps and the answers in flight (measured: 20-30 steps).
+    assert braked[-1] - first_new < 200, log
+    after = np.arange(braked[-1] + 1, steps + 1)
     assert after.size > 200, log  # and lockstep control again afterwards
     commanded = run["effort"][after]
     assert not np.allclose(commanded, -BRAKE_GAIN * run["dq"][after - 1], atol=1e-9)
