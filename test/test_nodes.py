@@ -71,3 +71,35 @@ def test_graph_in_one_process_equals_reference(context, mode):
                        np.arange(STEPS + 1) * 1_000_000)
     estimates = [convert.vector_from_multiarray(m, 5) for m in seen[topics.ESTIMATES]]
     assert_array_equal(np.array(estimates), ref["a_hat"])
+
+
+def test_nodes_on_sim_time_take_the_step_time_without_a_clock_subscription(context):
+    """use_sim_time: each node is at the time of the step it last took (graph.sim_clock),
+    from the stamps it reads anyway; a user's node on sim time gets it from /clock."""
+    sim_time = Parameter("use_sim_time", value=True)
+    plant = PlantNode(context=context, parameter_overrides=[Parameter("steps", value=STEPS),
+                                                            sim_time])
+    ocean = OceanNode(context=context, parameter_overrides=[sim_time])
+    controller = ControllerNode(context=context, parameter_overrides=[sim_time])
+    user = Node("user_node", context=context, parameter_overrides=[sim_time])
+    executor = SingleThreadedExecutor(context=context)
+    nodes = (plant, ocean, controller, user)
+    for node in nodes:
+        executor.add_node(node)
+    last_ns = STEPS * 1_000_000
+    try:
+        spin_until(executor, plant, lambda: plant.done and all(
+            n.get_clock().now().nanoseconds == last_ns for n in nodes), 20.0)
+        readers = {i.node_name for i in user.get_subscriptions_info_by_topic(topics.CLOCK)}
+        assert readers == {"ocean", "user_node"}  # the ocean's input; the user's TimeSource
+        # Off, the node has wall time; on again, the step's time, still with no subscription.
+        controller.set_parameters([Parameter("use_sim_time", value=False)])
+        assert controller.get_clock().now().nanoseconds > 1_000_000_000 * 1_000_000_000
+        controller.set_parameters([sim_time])
+        assert controller.get_clock().now().nanoseconds == last_ns
+        readers = {i.node_name for i in user.get_subscriptions_info_by_topic(topics.CLOCK)}
+        assert "controller" not in readers
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()

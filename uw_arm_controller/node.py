@@ -35,6 +35,7 @@ from uw_arm_sim.graph.params import (
 )
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos, readers_needed
 from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks, when_matched
+from uw_arm_sim.graph.sim_clock import StepClock
 from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm import ArmDescription, model_from_description
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, description_from_yaml
@@ -47,6 +48,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
+        self.step_clock = StepClock(self)  # on sim time, from the /joint_states it answers
         self.input_error = TopicErrors(self.get_logger())
         self.description = declare_arm(self, "law")
         # dt first: the n-link law's default gains are derived for the step.
@@ -129,7 +131,9 @@ class ControllerNode(Node):
             self.input_error(topics.JOINT_STATES, f"dropped message: {err}")
             return
         stamp = msg.header.stamp
-        t = convert.ns_from_stamp(stamp) / 1e9
+        t_ns = convert.ns_from_stamp(stamp)
+        self.step_clock.set(t_ns)
+        t = t_ns / 1e9
         tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
         self.pub_effort.publish(self.pack_effort.pack(tau))  # what the plant waits for
         qd, dqd = self.law.desired(t)

@@ -29,6 +29,7 @@ from uw_arm_sim.graph.params import (
 )
 from uw_arm_sim.graph.qos import graph_qos, readers_needed
 from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks, when_matched
+from uw_arm_sim.graph.sim_clock import StepClock
 from uw_ocean_env import ocean
 
 #: Beyond this a hydro point is absurd, not a point of the arm (m).
@@ -40,6 +41,7 @@ class OceanNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("ocean", **kwargs)
+        self.step_clock = StepClock(self)  # on sim time, from the /clock it answers
         self.input_error = TopicErrors(self.get_logger())
         self.params = declare_dataclass(self, ocean.OceanParams)
         ocean.check_unbroken(self.params)
@@ -76,6 +78,7 @@ class OceanNode(Node):
             self.input_error(topics.CLOCK, f"dropped message: {err}")
             return
         self.times.append(convert.ns_from_stamp(stamp))
+        self.step_clock.set(self.times[-1])
         self.answer()
 
     def on_points(self, data: bytes) -> None:

@@ -41,6 +41,7 @@ from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import realtime, topics
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import fast_executor
+from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
@@ -79,6 +80,7 @@ class Recorder(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
+        self.step_clock = StepClock(self)  # on sim time, from the /clock it records
         bag_path = self.declare_parameter(
             "bag_path",
             "",
@@ -180,6 +182,7 @@ class Recorder(Node):
     def on_clock(self, data: bytes) -> None:
         self.last_rx = time.monotonic()
         self.clock_ns.append(cdr_stamp_ns(data))
+        self.step_clock.set(self.clock_ns[-1])
         if self.record_clock:
             self.bag.write(topics.CLOCK, self.clock_ns[-1], data)
         for topic, queue in self.pending.items():

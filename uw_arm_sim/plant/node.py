@@ -40,6 +40,7 @@ from uw_arm_sim.graph.runtime import (
     stop_requested,
     wait_for_acks,
 )
+from uw_arm_sim.graph.sim_clock import StepClock
 from uw_arm_sim.model import paper_arm
 from uw_arm_sim.model.arm_files import description_yaml
 from uw_arm_sim.model.config import RunParams
@@ -66,6 +67,7 @@ class PlantNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("plant", **kwargs)
+        self.step_clock = StepClock(self)  # on sim time, the node is at the step it published
         self.input_error = TopicErrors(self.get_logger())
         desc = declare_arm(self, "plant")
         self.model = DescribedPlant(desc) if desc is not None else \
@@ -329,6 +331,7 @@ class PlantNode(Node):
 
     def publish_step(self) -> None:
         sec, nanosec = divmod(self.k * self.run.dt_ns, 1_000_000_000)
+        self.step_clock.set(self.k * self.run.dt_ns)
         q, dq = self.x[:self.n], self.x[self.n:]
         self.points = self.model.hydro_points(q)
         pack_points = self.pack_points.get(len(self.points))
