@@ -2,16 +2,17 @@
 
 Each arm has its own gains, current, waves and added mass/drag (a seeded Monte
 Carlo batch, as ``uwarm sweep`` runs it); one closed-loop step is MODEL.md 6 for
-all N at once: centroids, ocean, controller, one RK4 plant step. The baseline,
-measured in the same run, is N = 1: N separate single-arm runs.
+all N at once: centroids, ocean, controller, one RK4 plant step (N > 1: one call of
+the compiled kernel ``paper_kernels.closed_loop_step``; N = 1: numpy, as a node). The
+baseline, measured in the same run, is N = 1: N separate single-arm runs.
 
 Each configuration runs in a fresh process, REPEATS times, in alternation; the
 medians and the best runs are printed (on a shared machine the best run is the one
 least disturbed by other work; the load average is printed too). "2 cores" splits
 the 10,000 arms over two processes (they share nothing; the wall time from a common
 start to the last one done counts).
-A breakdown then times the parts of one step at the per-process batch size, to
-show what bounds the rate.
+A breakdown then times the parts of one step at the per-process batch size: the
+numpy reference's parts and the whole compiled step.
 
     .venv/bin/python benchmarks/batched.py [--repeats 5] [--steps 200]
 """
@@ -29,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-TARGET = 2e6  #: arm-steps/s at N = 10,000 on 2 cores
+TARGET = 2.5e6  #: arm-steps/s at N = 10,000 on 2 cores (issue 14)
 #: glibc: keep freed memory instead of returning it to the kernel after each temporary
 MALLOC_ENV = {"MALLOC_TRIM_THRESHOLD_": str(1 << 30), "MALLOC_TOP_PAD_": str(1 << 26),
               "MALLOC_MMAP_THRESHOLD_": str(1 << 30)}
@@ -109,6 +110,8 @@ def breakdown(n: int, env_note: str) -> None:
     h = paper_arm.inertia(q, sc.arm)
     rhs = rng.normal(size=(n, 2, 1))
     number = max(3, 20000 // n)
+    kernel = closed_loop._CompiledStep(sc, (n,))
+    kernel(0.0, 1e-3, True, x, a_hat, current[:, 0])  # compiled or loaded now
     parts = {
         "paper_arm.step (4 derivatives)": lambda: paper_arm.step(x, tau, u, 1e-3, sc.arm),
         "  4 x np.linalg.solve (no more in it)": lambda: [np.linalg.solve(h, rhs)
@@ -117,6 +120,8 @@ def breakdown(n: int, env_note: str) -> None:
         "hydro_points + ocean": lambda: closed_loop.fluid_at(
             paper_arm.hydro_points(q, sc.arm), 0.3, sc.ocean),
         "4 x np.cos on (N,)": lambda: [np.cos(q[:, 1]) for _ in range(4)],
+        "whole step, compiled (all of it)": lambda: kernel(0.3, 1e-3, True, x, a_hat,
+                                                           current[:, 0]),
     }
     total = None
     print(f"\nbreakdown of one closed-loop step, N = {n} in one call ({env_note}), "

@@ -730,8 +730,9 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
 
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel as the wrappers call them, on a
-    one-link arm; seconds taken. ``scripts/setup_venv.sh`` runs it after an install, so
-    a node's first step does not wait for the compiler."""
+    one-link arm, and paper_kernels' on one paper arm; seconds taken.
+    ``scripts/setup_venv.sh`` runs it after an install, so a node's first step (and a
+    sweep's) does not wait for the compiler."""
     import time
 
     from uw_arm_sim.model.arm import ArmDescription, Link, model_from_description
@@ -751,4 +752,7 @@ def warm_up() -> float:
             np.ones(1), np.zeros(1), np.ones((1, n_full)), np.zeros(1, dtype=np.int64),
             columns, 0, 1, n_full, pk,
             np.empty((1, 1)), np.empty((1, n_full)))
+    from uw_arm_sim.model import paper_kernels  # the paper arm's batched step (it imports jit)
+
+    paper_kernels.warm_up()
     return time.perf_counter() - start
