@@ -4,9 +4,9 @@ numba, as :mod:`uw_arm_sim.model.kernels`. The readable reference of each equati
 numpy: the plant in :mod:`uw_arm_sim.model.paper_arm` (section 4, eq. 32, 33), the waves
 in ``uw_ocean_env.ocean`` (eq. 9), the law in ``uw_arm_controller.law`` (eq. 14, 22, 23,
 28, 34); this kernel restates them on scalars, one arm at a time in one loop, in the
-reference's order of operations. Over a batch the numpy code makes ~1,000 passes over
-arrays of the batch size per step; the kernel makes one. test/test_paper_kernels.py
-holds the two equal (1e-12).
+reference's order of operations. Over a batch the numpy code makes hundreds of passes over
+arrays of the batch size per step, each with its temporaries; the kernel makes one.
+test/test_paper_kernels.py holds the two equal (1e-12).
 
 Each arm's parameters are one row of three tables (columns below), built once per run by
 ``uw_arm_sim.experiment.closed_loop``: the arm, the controller, the sea.
