@@ -11,6 +11,11 @@ uw_arm_sim.graph.realtime (the plant alone on CPU 0 at SCHED_FIFO 80, the other
 nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the cyclic
 GC off after start-up; every thread of each process, the middleware's too).
 Target (issue 14): p99 under 1 ms, under 1 % late (aim: 0.5 ms, 0.1 %).
+
+Each run is also checked for a stable loop: the plant finished every step (exit 0),
+and from the bag, the share of steps the controller answered, the steps under the
+brake, and the largest joint tracking error |q - qd| beside that of the lockstep
+reference (experiment.closed_loop.simulate, the same steps).
 """
 from __future__ import annotations
 
@@ -24,6 +29,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
 LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms; "
@@ -36,8 +45,32 @@ RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
               "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
 
 
+def stability(bag: Path) -> tuple[float, float, float]:
+    """(answered %, braked %, max |q - qd| in rad) of a real-time run's bag."""
+    from uw_arm_sim.bag import bagio
+
+    run = bagio.bag_arrays(bag)
+    steps = len(run["t"]) - 1
+    answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
+    error = np.max(np.abs(run["q"][answered] - run["qd"]))
+    moving = np.any(run["dq"][:-1] != 0.0, axis=1)  # at rest, no torque is no brake
+    brake = moving & np.all(np.abs(run["effort"][1:] + 20.0 * run["dq"][:-1]) < 1e-12, axis=1)
+    return 100 * answered.size / (steps + 1), 100 * np.mean(brake), float(error)
+
+
+def reference_error(steps: int) -> float:
+    """max |q - qd| (rad) of the lockstep reference over the same steps."""
+    from uw_arm_sim.experiment.closed_loop import simulate
+    from uw_arm_sim.experiment.scenario import Scenario
+    from uw_arm_sim.model.config import RunParams
+
+    ref = simulate(Scenario(run=RunParams(steps=steps)))
+    return float(np.max(np.abs(ref["q"] - ref["qd"])))
+
+
 def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
-    """(p50, p99, max) lateness in ms, late steps and their share in %, of one run."""
+    """(p50, p99, max) lateness in ms, late steps and their share in %, then answered %,
+    braked % and max |q - qd| (rad), of one run."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
@@ -59,11 +92,12 @@ def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float,
             proc.send_signal(signal.SIGINT)
         for proc in procs:
             proc.wait(timeout=60)
-    found = LATENESS.search(plant.stderr)
-    if not found:
-        print(plant.stderr, file=sys.stderr)
-        raise RuntimeError("the plant printed no lateness")
-    return tuple(float(v) for v in found.groups())
+        found = LATENESS.search(plant.stderr)
+        if plant.returncode != 0 or not found:
+            print(plant.stderr, file=sys.stderr)
+            raise RuntimeError(f"the plant exited {plant.returncode}"
+                               + ("" if found else " and printed no lateness"))
+        return (*(float(v) for v in found.groups()), *stability(Path(tmp) / "bag"))
 
 
 def spread(runs: list[tuple[float, ...]], i: int) -> str:
@@ -90,6 +124,10 @@ def main() -> int:
         print(f"    lateness p50 {spread(runs, 0)} ms, p99 {spread(runs, 1)} ms, "
               f"max {spread(runs, 2)} ms")
         print(f"    late steps {spread(runs, 4)} %")
+        print(f"    stable: steps answered {spread(runs, 5)} %, braked {spread(runs, 6)} %, "
+              f"max |q - qd| {spread(runs, 7)} rad")
+    print(f"  lockstep reference, same steps: max |q - qd| "
+          f"{reference_error(round(args.seconds * 1000)):.3f} rad")
     print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %)")
     print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
     return 0
