@@ -70,7 +70,7 @@ def reference_error(steps: int) -> float:
 
 def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
     """(p50, p99, max) lateness in ms, late steps and their share in %, then answered %,
-    braked % and max |q - qd| (rad), of one run."""
+    braked % and max |q - qd| (rad), and the plant's exit status, of one run."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
@@ -87,17 +87,19 @@ def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float,
             [LIB / "plant", *common, "-p", "plant:timing:=realtime",
              "-p", f"plant:real_time_factor:={rate}", "-p", f"plant:steps:={steps}",
              "-p", "plant:min_subscriptions:=2", "-p", "plant:max_joint_speed:=1000.0"],
-            env=env, capture_output=True, text=True)
+            env=env, capture_output=True, text=True, timeout=3 * seconds / rate + 120)
         for proc in procs:
             proc.send_signal(signal.SIGINT)
         for proc in procs:
             proc.wait(timeout=60)
         found = LATENESS.search(plant.stderr)
-        if plant.returncode != 0 or not found:
+        if not found:
             print(plant.stderr, file=sys.stderr)
-            raise RuntimeError(f"the plant exited {plant.returncode}"
-                               + ("" if found else " and printed no lateness"))
-        return (*(float(v) for v in found.groups()), *stability(Path(tmp) / "bag"))
+            raise RuntimeError(f"the plant exited {plant.returncode} and printed no lateness")
+        if plant.returncode != 0:  # diverged (4): an unstable loop, reported as such
+            print(plant.stderr, file=sys.stderr)
+        return (*(float(v) for v in found.groups()), *stability(Path(tmp) / "bag"),
+                float(plant.returncode))
 
 
 def spread(runs: list[tuple[float, ...]], i: int) -> str:
@@ -124,7 +126,9 @@ def main() -> int:
         print(f"    lateness p50 {spread(runs, 0)} ms, p99 {spread(runs, 1)} ms, "
               f"max {spread(runs, 2)} ms")
         print(f"    late steps {spread(runs, 4)} %")
-        print(f"    stable: steps answered {spread(runs, 5)} %, braked {spread(runs, 6)} %, "
+        finished = sum(1 for r in runs if r[8] == 0)
+        print(f"    stable: {finished} of {len(runs)} runs finished every step (the others "
+              f"diverged); steps answered {spread(runs, 5)} %, braked {spread(runs, 6)} %, "
               f"max |q - qd| {spread(runs, 7)} rad")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")

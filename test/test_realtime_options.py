@@ -71,3 +71,21 @@ def test_threads_that_exist_already_get_the_options_too():
                          check=True, timeout=60)
     affinity, nice = json.loads(out.stdout)
     assert affinity == [cpu] and nice >= 3
+
+
+def test_sched_fifo_is_for_the_node_thread_alone():
+    """Another thread (the middleware's) stays SCHED_OTHER: at the node's FIFO priority on
+    its CPU, a thread that busy-waits would never let the one it waits for run."""
+    code = ("import json, os, threading; from uw_arm_sim.graph import realtime; "
+            "e = threading.Event(); t = threading.Thread(target=e.wait); t.start(); "
+            "done = realtime.apply('plant', log=lambda s: None, env={'UWARM_FIFO_PLANT': '10'}); "
+            "print(json.dumps([done['fifo'], os.sched_getscheduler(0), "
+            "os.sched_getscheduler(t.native_id)])); e.set()")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=60)
+    fifo, mine, other = json.loads(out.stdout)
+    assert other == os.SCHED_OTHER
+    if fifo == "10":
+        assert mine == os.SCHED_FIFO
+    else:  # not permitted here
+        assert fifo.startswith("refused") and mine == os.SCHED_OTHER

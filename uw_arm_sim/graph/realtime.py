@@ -6,9 +6,13 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
 
 - ``UWARM_CPUS_<NODE>``: CPUs to pin the process to, e.g. ``0`` or ``0,1``
   (``os.sched_setaffinity``). Default: any.
-- ``UWARM_FIFO_<NODE>``: a SCHED_FIFO priority 1-99 (``os.sched_setscheduler``): the
-  process runs before every normal one on its CPUs; where not permitted (no
-  CAP_SYS_NICE, a container's limits) it stays SCHED_OTHER and says so. Default: off.
+- ``UWARM_FIFO_<NODE>``: a SCHED_FIFO priority 1-99 (``os.sched_setscheduler``) for
+  the node's own thread (the one that spins it and runs its callbacks): it runs before
+  every normal thread on its CPUs. The middleware's threads stay SCHED_OTHER: at the
+  node's FIFO priority on the same CPU, a Fast DDS thread that busy-waits is never
+  preempted by the thread it waits for (seen: the real-time plant stopped mid-run, its
+  event thread at 100 % of CPU 0). Where not permitted (no CAP_SYS_NICE, a container's
+  limits) the node stays SCHED_OTHER and says so. Default: off.
 - ``UWARM_NICE_<NODE>``: a nice increment (``os.nice``), e.g. 19 for a recorder that
   should yield to the loop. Default: 0.
 - ``UWARM_GC``: ``freeze`` (default) moves what start-up made out of the collector's
@@ -16,8 +20,9 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
   ``off`` also disables the cyclic collector for the run (the hot paths make no
   cycles; reference counting still frees everything); ``on`` leaves it alone.
 
-``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER). Each
-is set on every thread of the process (the middleware's too), once the node exists.
+``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER).
+Affinity and nice are set on every thread of the process (the middleware's too), once
+the node exists; SCHED_FIFO on the calling thread alone.
 Every option degrades to a logged note, never an error: a node runs wherever it can.
 """
 from __future__ import annotations
@@ -42,8 +47,8 @@ def threads() -> list[int]:
 
 def apply(node: str, log: Callable[[str], None] = print,
           env: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Apply the options set for ``node`` to every thread of this process (call it once
-    the node exists); what was applied or refused, by option."""
+    """Apply the options set for ``node`` (call it once the node exists, from the thread
+    that will spin it); what was applied or refused, by option."""
     env = os.environ if env is None else env
     key = node.upper()
     done: dict[str, str] = {}
@@ -72,15 +77,9 @@ def apply(node: str, log: Callable[[str], None] = print,
             priority = int(fifo)
             if not 1 <= priority <= 99:
                 raise ValueError(f"priority {priority} not in 1..99")
-            for tid in tids:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             done["fifo"] = str(priority)
         except (ValueError, OSError, AttributeError) as err:
-            for tid in tids:  # all or none
-                try:
-                    os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-                except OSError:
-                    pass
             done["fifo"] = f"refused, SCHED_OTHER ({err})"
     mode = env.get("UWARM_GC", "freeze").strip() or "freeze"
     if mode in ("freeze", "off"):
