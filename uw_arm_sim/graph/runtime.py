@@ -80,7 +80,7 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
         if node is not None:
             close(node)
             node.wait_for_acks()  # type: ignore[attr-defined]
-            deadline = _exit_if_destroy_hangs(name, status)
+            deadline = teardown_deadline(name, status)
             node.destroy_node()
         rclpy.try_shutdown()
         if deadline is not None:
@@ -88,7 +88,7 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     return status
 
 
-def _exit_if_destroy_hangs(name: str, status: int) -> threading.Timer:
+def teardown_deadline(name: str, status: int) -> threading.Timer:
     """A timer that ends the process with ``status`` past DESTROY_GRACE_S, unless
     cancelled: the run is over and acknowledged, only the middleware's teardown hangs."""
     def exit_now() -> None:
