@@ -267,6 +267,7 @@ def step_parts() -> dict[str, float]:
     from uw_arm_sim.experiment.scenario import load_scenario
     from uw_arm_sim.graph import cdr, convert, topics
     from uw_arm_sim.model import paper_arm
+    from uw_arm_sim.plant.model import PaperPlant
     from uw_ocean_env import ocean
 
     sc = load_scenario(REPO / "config" / "paper_case.yaml")
@@ -274,6 +275,7 @@ def step_parts() -> dict[str, float]:
     tau, u = np.array([1.0, 2.0]), np.full((2, 3), 0.1)
     a_hat = np.asarray(sc.controller.a_hat0, dtype=float)
     pts = paper_arm.hydro_points(x[:2], sc.arm)
+    plant = PaperPlant(sc.arm)  # its step: paper_kernels.step, compiled
 
     def joint_state() -> JointState:
         js = JointState(name=list(topics.JOINT_NAMES))
@@ -286,7 +288,7 @@ def step_parts() -> dict[str, float]:
     js_bytes, fa_bytes = serialize_message(js), serialize_message(fa)
     packer, points_packer = cdr.JointStatePacker(topics.JOINT_NAMES), cdr.points_packer(2)
     return {
-        "plant: RK4 step": per_call_us(lambda: paper_arm.step(x, tau, u, 0.001, sc.arm)),
+        "plant: RK4 step": per_call_us(lambda: plant.step(x, tau, u, 0.001)),
         "plant: hydro points + actual parameters": per_call_us(
             lambda: (paper_arm.hydro_points(x[:2], sc.arm),
                      paper_arm.actual_parameters(x[:2], sc.arm))),
@@ -315,6 +317,28 @@ def step_parts() -> dict[str, float]:
     }
 
 
+def rk4_step_timings(repeats: int = 7, n: int = 2000) -> dict[str, list[float]]:
+    """us per call of the plant's RK4 step, numpy (paper_arm.step, the reference) and
+    compiled (PaperPlant.step: paper_kernels.step, the same bits), in one run:
+    ``repeats`` timeit repeats of ``n`` calls each, sorted."""
+    import timeit
+
+    import numpy as np
+
+    from uw_arm_sim.experiment.scenario import load_scenario
+    from uw_arm_sim.model import paper_arm
+    from uw_arm_sim.plant.model import PaperPlant
+
+    sc = load_scenario(REPO / "config" / "paper_case.yaml")
+    plant = PaperPlant(sc.arm)
+    x, tau, u = np.array([0.1, 0.2, 0.3, 0.4]), np.array([1.0, 2.0]), np.full((2, 3), 0.1)
+    fns = {"numpy paper_arm.step": lambda: paper_arm.step(x, tau, u, 0.001, sc.arm),
+           "compiled PaperPlant.step": lambda: plant.step(x, tau, u, 0.001)}
+    assert np.array_equal(fns["numpy paper_arm.step"](), fns["compiled PaperPlant.step"]())
+    return {name: sorted(t / n * 1e6 for t in timeit.repeat(fn, repeat=repeats, number=n))
+            for name, fn in fns.items()}
+
+
 PROFILED_PLANT = (
     "import cProfile, sys; sys.argv[0] = 'plant'; from uw_arm_sim.plant.node import main; "
     "p = cProfile.Profile(); p.enable(); rc = main(); p.disable(); "
@@ -325,7 +349,8 @@ KINDS = (  # (kind, fragments of "file:line(function)" whose own time it sums), 
     ("end-of-run wait for acks (not per step)", ("wait_for_all_acked",)),
     ("waiting in spin_once (peers' turn; take, deserialize)", ("_rclpy_pybind11.spin_once",)),
     ("publish (serialize + DDS write, C++)", ("_rclpy_pybind11.publish",)),
-    ("math (uw_arm_sim/model/paper_arm.py, numpy)", ("uw_arm_sim/model/paper_arm.py", "numpy")),
+    ("math (uw_arm_sim/model/paper_arm.py, paper_kernels.py, numpy)",
+     ("uw_arm_sim/model/paper_arm.py", "uw_arm_sim/model/paper_kernels.py", "numpy")),
     ("messages (rosidl classes, convert.py)", ("_msg/_", "/msg/_", "uw_arm_sim/graph/convert.py")),
     ("node logic (node.py, supervision, pacing)", ("uw_arm_sim/plant/node.py", "supervision.py",
                                                    "pacing.py", "runtime.py")),
@@ -435,6 +460,9 @@ def main() -> int:
         print("parts of a step, one process, us per call:")
         for name, us in step_parts().items():
             print(f"  {name:42s} {us:7.1f}")
+        print("  plant: RK4 step, min / median / max of 7 x 2000 calls, us:")
+        for name, t in rk4_step_timings().items():
+            print(f"    {name:40s} {t[0]:7.1f} {statistics.median(t):7.1f} {t[-1]:7.1f}")
         if not args.no_profile:
             total, table, top = plant_profile(tmp, args.domain, args.steps)
             print(f"cProfile of the plant process: {total:.0f} us/step of profiled wall time "

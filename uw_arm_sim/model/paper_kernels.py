@@ -6,7 +6,8 @@ in ``uw_ocean_env.ocean`` (eq. 9), the law in ``uw_arm_controller.law`` (eq. 14,
 28, 34); this kernel restates them on scalars, one arm at a time in one loop, in the
 reference's order of operations. Over a batch the numpy code makes hundreds of passes over
 arrays of the batch size per step, each with its temporaries; the kernel makes one.
-test/test_paper_kernels.py holds the two equal (1e-12).
+test/test_paper_kernels.py holds the two equal (1e-12). :func:`step` is one arm's RK4 step
+for the plant node, the same bits as paper_arm.step (test/test_paper_one_arm.py).
 
 Each arm's parameters are one row of three tables (columns below), built once per run by
 ``uw_arm_sim.experiment.closed_loop``: the arm, the controller, the sea.
@@ -14,9 +15,15 @@ Each arm's parameters are one row of three tables (columns below), built once pe
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
-from uw_arm_sim.model.kernels import jit
+import numpy as np
+from llvmlite import ir  # numba's code generator, for fma below
+from numba import types
+from numba.extending import intrinsic
+from numpy.typing import ArrayLike, NDArray
+
+from uw_arm_sim.model.kernels import arg, jit
 
 #: columns of the arm table: ArmParams' floats, then the base (bx, by, bz)
 ARM_COLUMNS = ("m1", "m2", "I1", "I2", "L1", "Lc1", "Lc2", "m_ad1", "m_ad2", "I_ad1",
@@ -36,10 +43,12 @@ ADAPTIVE_ROBUST, ADAPTIVE, BASELINE = range(3)
 
 
 @jit
-def _acceleration(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: float,
-                  tau1: float, tau2: float, ux1: float, uy1: float, ux2: float, uy2: float,
-                  arm: Any, b: int, configuration_dependent: bool) -> tuple[float, float]:
-    """ddq solving H* ddq = tau - C* dq - D (eq. 32, 33) at (cos, sin of q1, q2), dq."""
+def _forces(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: float,
+            tau1: float, tau2: float, ux1: float, uy1: float, ux2: float, uy2: float,
+            arm: Any, b: int, configuration_dependent: bool,
+            squares: tuple[float, float, float]) -> tuple[float, float, float, float, float]:
+    """(h11, h12, h22) of H* (eq. 33) and tau - C* dq - D (eq. 32) at (cos, sin of q1, q2),
+    dq; ``squares`` = (L1^2, Lc1^2, Lc2^2)."""
     # the true parameters at q (section 5) and their q2-derivatives
     if configuration_dependent:
         m2s, i2s = arm[b, M2] + arm[b, M_AD2] * c2, arm[b, I2] + arm[b, I_AD2] * c2
@@ -51,8 +60,8 @@ def _acceleration(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: f
         b2 = arm[b, B2]
     m1s, i1s = arm[b, M1] + arm[b, M_AD1], arm[b, I1] + arm[b, I_AD1]
     la, lc1, lc2 = arm[b, L1], arm[b, LC1], arm[b, LC2]
-    arm2, lc2_2, l1_lc2 = la**2 + lc2**2, lc2**2, la * lc2
-    a1 = m2s * arm2 + (m1s * lc1**2 + i1s) + i2s
+    arm2, lc2_2, l1_lc2 = squares[0] + squares[2], squares[2], la * lc2
+    a1 = m2s * arm2 + (m1s * squares[1] + i1s) + i2s
     a2 = m2s * lc2_2 + i2s
     a3 = m2s * l1_lc2
     da1, da2, da3 = dm2s * arm2 + di2s, dm2s * lc2_2 + di2s, dm2s * l1_lc2
@@ -70,13 +79,114 @@ def _acceleration(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: f
     v2 = (lever * dq1 + lc2 * dq2) - (-s12 * ux2 + c12 * uy2)
     f1, f2 = arm[b, B1] * v1 * abs(v1), b2 * v2 * abs(v2)
     d1, d2 = lc1 * f1 + lever * f2, lc2 * f2
-    r1, r2 = tau1 - c_dq1 - d1, tau2 - c_dq2 - d2
-    # H* ddq = rhs by elimination (paper_arm._solve_2x2)
     a3_c2 = a3 * c2
-    h11, h12 = a1 + 2.0 * a3_c2, a2 + a3_c2
+    return a1 + 2.0 * a3_c2, a2 + a3_c2, a2, tau1 - c_dq1 - d1, tau2 - c_dq2 - d2
+
+
+@jit
+def _acceleration(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: float,
+                  tau1: float, tau2: float, ux1: float, uy1: float, ux2: float, uy2: float,
+                  arm: Any, b: int, configuration_dependent: bool) -> tuple[float, float]:
+    """ddq solving H* ddq = tau - C* dq - D (eq. 32, 33) at (cos, sin of q1, q2), dq."""
+    h11, h12, h22, r1, r2 = _forces(c1, s1, c2, s2, dq1, dq2, tau1, tau2, ux1, uy1, ux2,
+                                    uy2, arm, b, configuration_dependent,
+                                    (arm[b, L1]**2, arm[b, LC1]**2, arm[b, LC2]**2))
+    # H* ddq = rhs by elimination (paper_arm._solve_2x2)
     l21 = h12 / h11
-    ddq2 = (r2 - l21 * r1) / (a2 - l21 * h12)
+    ddq2 = (r2 - l21 * r1) / (h22 - l21 * h12)
     return (r1 - h12 * ddq2) / h11, ddq2
+
+
+def _fma_typing(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
+    """a b + c rounded once (LLVM's fma), as OpenBLAS's kernels compute an axpy."""
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        double = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [double],
+                                              ir.FunctionType(double, [double] * 3))
+        return builder.call(fn, args)
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
+_fma: Any = intrinsic(_fma_typing)
+
+
+@jit
+def _solve_as_dgesv(h11: float, h12: float, h21: float, h22: float, r1: float,
+                    r2: float) -> tuple[float, float]:
+    """x solving H x = r as np.linalg.solve does for one 2x2 system, to the bit: OpenBLAS's
+    dgesv (dgetf2: partial pivoting, the column scaled by the pivot's reciprocal; dgetrs:
+    two trsv, their axpy fused multiply-adds, divisions by the diagonal)."""
+    if abs(h21) > abs(h11):  # idamax: the first of equal magnitudes
+        h11, h12, h21, h22, r1, r2 = h21, h22, h11, h12, r2, r1
+    l21 = h21 * (1.0 / h11)
+    x2 = _fma(-l21, r1, r2) / (h22 - l21 * h12)
+    return _fma(-x2, h12, r1) / h11, x2
+
+
+@jit
+def _derivative_one(x: Any, tau: Any, u: Any, arm: Any, squares: Any,
+                    configuration_dependent: bool, k: Any) -> None:
+    """k = dx/dt = (dq, ddq) of one arm, ddq solving H* ddq = tau - C* dq - D (eq. 32)."""
+    h11, h12, h22, r1, r2 = _forces(math.cos(x[0]), math.sin(x[0]), math.cos(x[1]),
+                                    math.sin(x[1]), x[2], x[3], tau[0], tau[1], u[0, 0],
+                                    u[0, 1], u[1, 0], u[1, 1], arm, 0,
+                                    configuration_dependent,
+                                    (squares[0], squares[1], squares[2]))
+    k[0], k[1] = x[2], x[3]
+    k[2], k[3] = _solve_as_dgesv(h11, h12, h12, h22, r1, r2)
+
+
+@jit
+def step_one(x: Any, tau: Any, u_fluid: Any, dt: float, arm: Any, squares: Any,
+             configuration_dependent: bool, out: Any) -> None:
+    """One classical RK4 step of one arm, bit for bit paper_arm.step's: x, out (4,), tau (2,),
+    u_fluid (2, 3), arm one row (1, 16) of ARM_COLUMNS, squares (L1^2, Lc1^2, Lc2^2) as
+    Python computes them (its pow is not always x * x)."""
+    k = np.empty((4, 4))
+    xs = np.empty(4)
+    for stage in range(4):
+        if stage == 0:
+            xs[:] = x
+        else:
+            h = dt if stage == 3 else 0.5 * dt
+            for i in range(4):
+                xs[i] = x[i] + h * k[stage - 1, i]
+        _derivative_one(xs, tau, u_fluid, arm, squares, configuration_dependent, k[stage])
+    sixth = dt / 6.0
+    for i in range(4):
+        out[i] = x[i] + sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+
+
+class OneArm(NamedTuple):
+    """One arm's parameters as step_one takes them (:func:`one_arm`)."""
+
+    arm: NDArray[np.float64]
+    squares: NDArray[np.float64]
+    configuration_dependent: bool
+
+
+def one_arm(arm: Any) -> OneArm | None:
+    """``arm`` (paper_arm.ArmParams) for :func:`step`; None for a batch of arms."""
+    values = [getattr(arm, name) for name in ARM_COLUMNS[:-3]]
+    base = np.asarray(arm.base, dtype=np.float64)
+    if base.shape != (3,) or any(np.ndim(v) for v in values):
+        return None
+    row = np.array([values + base.tolist()], dtype=np.float64)
+    # the same expressions as paper_arm._parameter_parts, on the same types
+    squares = np.array([arm.L1**2, arm.Lc1**2, arm.Lc2**2], dtype=np.float64)
+    return OneArm(row, squares, bool(arm.configuration_dependent))
+
+
+def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
+         one: OneArm) -> NDArray[np.float64]:
+    """paper_arm.step of one arm, compiled, the same bits: x (4,), tau (2,), u_fluid (2, 3)."""
+    xa, ta, ua = arg(x), arg(tau), arg(u_fluid)
+    if xa.shape != (4,) or ta.shape != (2,) or ua.shape != (2, 3):
+        raise ValueError(f"one arm: x (4,), tau (2,), u_fluid (2, 3), got {xa.shape}, "
+                         f"{ta.shape}, {ua.shape}")
+    out = np.empty(4)
+    step_one(xa, ta, ua, float(dt), one.arm, one.squares, one.configuration_dependent, out)
+    return out
 
 
 @jit
@@ -176,9 +286,10 @@ def closed_loop_step(t: float, dt: float, advance: bool, desired: Any, x: Any, a
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel as closed_loop calls it, on one arm."""
-    import numpy as np
-
+    """Compile (or load from numba's cache) the kernels as closed_loop and the plant call
+    them (closed_loop_step, step_one), on one arm."""
+    step_one(np.zeros(4), np.zeros(2), np.zeros((2, 3)), 1e-3, np.ones((1, len(ARM_COLUMNS))),
+             np.ones(3), True, np.empty(4))
     closed_loop_step(0.0, 1e-3, True, np.zeros(6), np.zeros((1, 4)), np.zeros((1, 5)),
                      np.zeros((1, 3)), np.ones((1, len(ARM_COLUMNS))),
                      np.ones((1, len(CONTROLLER_COLUMNS))),

@@ -4,7 +4,8 @@ ROS-free. Both offer the same few calls, so the node converts messages and calls
 one of them without knowing which arm it runs:
 
 - :class:`PaperPlant`: ``uw_arm_sim.model.paper_arm`` (MODEL.md 4), the paper case's ``ArmParams``;
-  the true parameters are (a1, a2, a3, b1, b2).
+  the true parameters are (a1, a2, a3, b1, b2). Its RK4 step is compiled
+  (``paper_kernels.step``), bit for bit ``paper_arm.step``'s.
 - :class:`DescribedPlant`: ``uw_arm_sim.model.dynamics`` for an ``ArmDescription`` (any n,
   lumped or strip hydro points); the true parameters are those the n-link law
   estimates (``uw_arm_controller.nlink.parameters``), named by its structure.
@@ -21,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uw_arm_sim.graph import topics
-from uw_arm_sim.model import dynamics, linear_params, paper_arm
+from uw_arm_sim.model import dynamics, linear_params, paper_arm, paper_kernels
 from uw_arm_sim.model.arm import (
     ArmDescription,
     ArmModel,
@@ -40,6 +41,11 @@ class PaperPlant:
     dof: int = 2
     labels: tuple[str, ...] = topics.ESTIMATE_LABELS  #: of the true parameters
     description: ArmDescription | None = None  #: none: the paper plant is not described
+    #: the arm for paper_kernels.step (paper_arm.step compiled, the same bits); None: a batch
+    one: paper_kernels.OneArm | None = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "one", paper_kernels.one_arm(self.arm))
 
     def hydro_points(self, q: Array) -> Array:
         return paper_arm.hydro_points(q, self.arm)
@@ -48,6 +54,8 @@ class PaperPlant:
         return paper_arm.actual_parameters(q, self.arm)
 
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
+        if self.one is not None and np.ndim(x) == 1:
+            return paper_kernels.step(x, tau, u_fluid, dt, self.one)
         return paper_arm.step(x, tau, u_fluid, dt, self.arm)
 
     def urdf(self) -> str:
