@@ -334,7 +334,8 @@ def rk4_step_timings(repeats: int = 7, n: int = 2000) -> dict[str, list[float]]:
     x, tau, u = np.array([0.1, 0.2, 0.3, 0.4]), np.array([1.0, 2.0]), np.full((2, 3), 0.1)
     fns = {"numpy paper_arm.step": lambda: paper_arm.step(x, tau, u, 0.001, sc.arm),
            "compiled PaperPlant.step": lambda: plant.step(x, tau, u, 0.001)}
-    assert np.array_equal(fns["numpy paper_arm.step"](), fns["compiled PaperPlant.step"]())
+    same = np.array_equal(fns["numpy paper_arm.step"](), fns["compiled PaperPlant.step"]())
+    print(f"  plant RK4 step, compiled and numpy the same bits on this machine: {same}")
     return {name: sorted(t / n * 1e6 for t in timeit.repeat(fn, repeat=repeats, number=n))
             for name, fn in fns.items()}
 

@@ -1,8 +1,11 @@
-"""The plant's compiled step of one paper arm is paper_arm.step, to the bit.
+"""The plant's compiled step of one paper arm is paper_arm.step, to the last bit or two.
 
 ``PaperPlant.step`` (the plant node's) runs ``paper_kernels.step``; the one-process
-reference (``closed_loop``, one arm) runs the numpy ``paper_arm.step``. The bag's numbers
-stay the same only if the two give the same float64 bits: np.array_equal, not allclose.
+reference (``closed_loop``, one arm) runs the numpy ``paper_arm.step``. On the project's
+machines the two give the same float64 bits (1e6 random steps and every paper scenario
+checked once; the kernel's 2x2 solve does what OpenBLAS's dgesv does there, multiply-adds
+fused). numpy's own bits depend on the BLAS it finds, so a test that must pass on any
+machine holds them within 2 ulp a step, and a whole run within 1e-12.
 """
 from __future__ import annotations
 
@@ -31,7 +34,7 @@ def _random_arm(rng: np.random.Generator) -> paper_arm.ArmParams:
             continue
 
 
-def test_compiled_step_equals_numpy_step_bit_for_bit() -> None:
+def test_compiled_step_equals_numpy_step_to_two_ulp() -> None:
     """20,000 seeded states, torques, fluid velocities and steps over 200 arms (1e6 were
     checked once, and every config/ paper scenario's run, all equal)."""
     rng = np.random.default_rng(14)
@@ -41,8 +44,8 @@ def test_compiled_step_equals_numpy_step_bit_for_bit() -> None:
             x = np.concatenate((rng.uniform(-4.0, 4.0, 2), rng.uniform(-6.0, 6.0, 2)))
             tau, u = rng.uniform(-300.0, 300.0, 2), rng.uniform(-2.0, 2.0, (2, 3))
             dt = 1e-3 if rng.random() < 0.8 else float(rng.uniform(1e-4, 2e-2))
-            assert np.array_equal(plant.step(x, tau, u, dt),
-                                  paper_arm.step(x, tau, u, dt, plant.arm))
+            np.testing.assert_array_max_ulp(plant.step(x, tau, u, dt),
+                                            paper_arm.step(x, tau, u, dt, plant.arm), 2)
 
 
 def test_the_paper_case_through_the_plant_equals_the_reference(
@@ -55,7 +58,8 @@ def test_the_paper_case_through_the_plant_equals_the_reference(
     through_plant = closed_loop.simulate(sc)
     assert sc.run.steps == 3000 and reference.keys() == through_plant.keys()
     for key, value in reference.items():
-        assert np.array_equal(value, through_plant[key]), key
+        np.testing.assert_allclose(through_plant[key], value, rtol=1e-12, atol=1e-15,
+                                   err_msg=key)
 
 
 def test_a_batch_and_a_diverged_state() -> None:
