@@ -46,6 +46,8 @@ class PaperPlant:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "one", paper_kernels.one_arm(self.arm))
+        if self.one is not None:  # load the machine code now, not in the run's first step
+            paper_kernels.step(np.zeros(4), np.zeros(2), np.zeros((2, 3)), 1e-3, self.one)
 
     def hydro_points(self, q: Array) -> Array:
         return paper_arm.hydro_points(q, self.arm)
