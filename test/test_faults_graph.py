@@ -34,7 +34,9 @@ from uw_arm_sim.graph.qos import graph_qos
 pytestmark = pytest.mark.integration
 
 BIN = Path(sys.prefix) / "bin"
-STEPS = 3000
+# Long enough that the kill lands mid-run however late the test's /clock reader is matched
+# (the graph runs 3,000 steps in about 3 s); the run is interrupted, not finished.
+STEPS = 20000
 FLUSH_PERIOD_S = 1.0  # the recorder's default
 
 

@@ -286,7 +286,9 @@ def test_process_graph_with_gauss_markov_current_equals_the_reference(tmp_path, 
     """The four executables on config/gauss_markov_current.yaml equal closed_loop to 1e-12."""
     bag = tmp_path / "gm"
     recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
-    peers = [launch("ocean", params=GM_PARAMS), launch("controller", params=GM_PARAMS)]
+    # min_subscriptions 2: the peers answer once the recorder reads their answers too.
+    peers = [launch(node, "-p", "min_subscriptions:=2", params=GM_PARAMS)
+             for node in ("ocean", "controller")]
     plant = launch("plant", "-p", f"plant:steps:={STEPS}", "-p", "plant:min_subscriptions:=2",
                    params=GM_PARAMS)
     assert plant.wait(timeout=120) == 0

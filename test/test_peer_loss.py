@@ -76,11 +76,12 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
 
 def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     bag = tmp_path / "bag"
-    # Under the brake the plant steps at a tenth of real time (10 ms a step): 6,000 steps
+    # Under the brake the plant steps at a tenth of real time (10 ms a step): 10,000 steps
     # leave the new controller at least 30 s to start however late the kill lands (a
-    # loaded machine has taken 13 s). Past the limit of 20 rad/s a fresh controller far
-    # from its trajectory could be stopped as diverging.
-    steps = 6000
+    # loaded machine has taken 13 s; lockstep runs ~1,000 steps a second before it). Past
+    # the limit of 20 rad/s a fresh controller far from its trajectory could be stopped
+    # as diverging.
+    steps = 10000
     recorder, ocean, controller, plant = start_graph(
         launch, bag, "-p", "plant:on_peer_loss:=resume", "-p", f"plant:steps:={steps}",
         "-p", "plant:real_time_factor:=0.1", "-p", "plant:max_joint_speed:=1000.0")

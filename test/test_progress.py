@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -125,33 +124,3 @@ def test_a_node_whose_shutdown_hangs_is_ended_with_its_stacks(tmp_path):
     # faulthandler's dump: the main thread where it hung (the script's line 14)
     assert "most recent call first" in err and 'File "<string>", line 14' in err, err
 
-
-HUNG_DESTROY = """
-import time
-from rclpy.node import Node
-from uw_arm_sim.graph import runtime
-runtime.DESTROY_GRACE_S = 1.0
-
-class Stuck(Node):
-    def wait_for_acks(self):
-        pass
-
-    def destroy_node(self):
-        time.sleep(600)  # the middleware's participant deletion, hung
-
-raise SystemExit(runtime.run_node("stuck", lambda: Stuck("stuck"), [],
-                                  spin=lambda node: 3))
-"""
-
-
-def test_a_node_whose_destroy_hangs_exits_with_the_runs_status(tmp_path):
-    """After the acknowledgements, a hung destroy_node costs DESTROY_GRACE_S, not the
-    run's exit status (3 here, as a plant that lost its peer)."""
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
-    started = time.monotonic()
-    proc = subprocess.run([sys.executable, "-c", HUNG_DESTROY], capture_output=True,
-                          text=True, cwd=tmp_path, env=env, timeout=60)
-    assert proc.returncode == 3, proc.stderr
-    assert "[stuck] destroying the node hung in the middleware for 1 s" in proc.stderr
-    assert "exiting with status 3" in proc.stderr
-    assert time.monotonic() - started < 30

@@ -68,7 +68,9 @@ def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, pr
     bag = tmp_path / "bag"
     recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
     ocean, controller = launch("ocean"), launch("controller")
-    plant = launch("plant", "-p", "plant:steps:=3000", "-p", "plant:min_subscriptions:=2")
+    # 20,000 steps: the graph runs ~1,000 a second, and the changes below (each a service
+    # call from the probe) must land before the end, however loaded the machine.
+    plant = launch("plant", "-p", "plant:steps:=20000", "-p", "plant:min_subscriptions:=2")
     probe.spin_until(lambda: probe.latest_ns >= 1_000_000_000)
     (refused,) = probe.set_parameters("ocean", [Parameter("wave_length", value=-1.0)])
     assert not refused.successful and "wave_length" in refused.reason

@@ -40,7 +40,7 @@ from rclpy.signals import SignalHandlerOptions
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import realtime, topics
 from uw_arm_sim.graph.qos import qos_for
-from uw_arm_sim.graph.runtime import fast_executor, teardown_deadline
+from uw_arm_sim.graph.runtime import fast_executor
 from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
@@ -330,12 +330,8 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-        deadline = None
         if node is not None:
             node.close()
-            deadline = teardown_deadline("recorder", 0)  # the bag is closed by now
             node.destroy_node()
         rclpy.try_shutdown()
-        if deadline is not None:
-            deadline.cancel()
     return 0

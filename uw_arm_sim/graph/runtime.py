@@ -26,12 +26,6 @@ from uw_arm_sim.graph.qos import matched
 #: hang in the middleware ends, and shows where it was.
 SHUTDOWN_GRACE_S = 30.0
 WATCHDOG = "shutdown-watchdog"
-#: Once its last messages are acknowledged, a node has this long to be destroyed and
-#: rclpy shut down; past it the process exits at once with the run's status and says so.
-#: Deleting the middleware's participant (rclpy's destroy_node) has hung here about once
-#: in 25 runs, always after the acknowledgements, so nothing of the run is lost (rclpy
-#: works around a hang of the kind in destroy_node; ros2/build_cop#248).
-DESTROY_GRACE_S = 10.0
 #: exit status of a node whose parameters were refused at start
 EXIT_BAD_PARAMETER = 2
 
@@ -57,51 +51,27 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     or SIGTERM end the spin between callbacks (:func:`install_stop_handlers`) and give
     ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
-    that order, whatever happened; a destroy or shutdown that hangs past DESTROY_GRACE_S
-    ends the process with the run's status.
+    that order, whatever happened.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
     node = None
-    status = 1  # an exception not caught here ends the process with 1 (and its traceback)
     try:
         node = make()
         realtime.apply(name, node.get_logger().info)
         status = spin(node)
-        if stop_requested():
-            status = interrupted(node)
+        return interrupted(node) if stop_requested() else status
     except (KeyboardInterrupt, ExternalShutdownException):
-        status = interrupted(node)
+        return interrupted(node)
     except ValueError as err:
         print(f"{refused or name}: {err}", file=sys.stderr)
-        status = EXIT_BAD_PARAMETER
+        return EXIT_BAD_PARAMETER
     finally:
-        deadline = None
         if node is not None:
             close(node)
             node.wait_for_acks()  # type: ignore[attr-defined]
-            deadline = teardown_deadline(name, status)
             node.destroy_node()
         rclpy.try_shutdown()
-        if deadline is not None:
-            deadline.cancel()
-    return status
-
-
-def teardown_deadline(name: str, status: int) -> threading.Timer:
-    """A timer that ends the process with ``status`` past DESTROY_GRACE_S, unless
-    cancelled: the run is over and acknowledged, only the middleware's teardown hangs."""
-    def exit_now() -> None:
-        sys.stderr.write(f"[{name}] destroying the node hung in the middleware for "
-                         f"{DESTROY_GRACE_S:g} s after its messages were acknowledged; "
-                         f"exiting with status {status}\n")
-        sys.stderr.flush()
-        os._exit(status)
-
-    timer = threading.Timer(DESTROY_GRACE_S, exit_now)
-    timer.daemon = True
-    timer.start()
-    return timer
 
 
 def _interrupt(signum: int, frame: object) -> None:
