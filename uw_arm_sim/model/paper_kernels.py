@@ -83,20 +83,6 @@ def _forces(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: float,
     return a1 + 2.0 * a3_c2, a2 + a3_c2, a2, tau1 - c_dq1 - d1, tau2 - c_dq2 - d2
 
 
-@jit
-def _acceleration(c1: float, s1: float, c2: float, s2: float, dq1: float, dq2: float,
-                  tau1: float, tau2: float, ux1: float, uy1: float, ux2: float, uy2: float,
-                  arm: Any, b: int, configuration_dependent: bool) -> tuple[float, float]:
-    """ddq solving H* ddq = tau - C* dq - D (eq. 32, 33) at (cos, sin of q1, q2), dq."""
-    h11, h12, h22, r1, r2 = _forces(c1, s1, c2, s2, dq1, dq2, tau1, tau2, ux1, uy1, ux2,
-                                    uy2, arm, b, configuration_dependent,
-                                    (arm[b, L1]**2, arm[b, LC1]**2, arm[b, LC2]**2))
-    # H* ddq = rhs by elimination (paper_arm._solve_2x2)
-    l21 = h12 / h11
-    ddq2 = (r2 - l21 * r1) / (h22 - l21 * h12)
-    return (r1 - h12 * ddq2) / h11, ddq2
-
-
 def _fma_typing(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
     """a b + c rounded once (LLVM's fma), as OpenBLAS's kernels compute an axpy."""
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
@@ -124,16 +110,46 @@ def _solve_as_dgesv(h11: float, h12: float, h21: float, h22: float, r1: float,
 
 
 @jit
-def _derivative_one(x: Any, tau: Any, u: Any, arm: Any, squares: Any,
-                    configuration_dependent: bool, k: Any) -> None:
-    """k = dx/dt = (dq, ddq) of one arm, ddq solving H* ddq = tau - C* dq - D (eq. 32)."""
-    h11, h12, h22, r1, r2 = _forces(math.cos(x[0]), math.sin(x[0]), math.cos(x[1]),
-                                    math.sin(x[1]), x[2], x[3], tau[0], tau[1], u[0, 0],
-                                    u[0, 1], u[1, 0], u[1, 1], arm, 0,
-                                    configuration_dependent,
-                                    (squares[0], squares[1], squares[2]))
-    k[0], k[1] = x[2], x[3]
-    k[2], k[3] = _solve_as_dgesv(h11, h12, h12, h22, r1, r2)
+def _ddq(q1: float, q2: float, dq1: float, dq2: float, tau1: float, tau2: float,
+         ux1: float, uy1: float, ux2: float, uy2: float, arm: Any, b: int,
+         configuration_dependent: bool, squares: tuple[float, float, float],
+         as_dgesv: bool) -> tuple[float, float]:
+    """ddq solving H* ddq = tau - C* dq - D (eq. 32, 33): as np.linalg.solve does for one
+    arm (``as_dgesv``), else by elimination as paper_arm._solve_2x2 does for a batch."""
+    h11, h12, h22, r1, r2 = _forces(math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2),
+                                    dq1, dq2, tau1, tau2, ux1, uy1, ux2, uy2, arm, b,
+                                    configuration_dependent, squares)
+    if as_dgesv:
+        return _solve_as_dgesv(h11, h12, h12, h22, r1, r2)
+    l21 = h12 / h11
+    ddq2 = (r2 - l21 * r1) / (h22 - l21 * h12)
+    return (r1 - h12 * ddq2) / h11, ddq2
+
+
+@jit
+def _rk4(q1: float, q2: float, dq1: float, dq2: float, tau1: float, tau2: float,
+         ux: tuple[float, float], uy: tuple[float, float], dt: float, arm: Any, b: int,
+         configuration_dependent: bool, squares: tuple[float, float, float],
+         as_dgesv: bool) -> tuple[float, float, float, float]:
+    """x_{k+1} of arm b by one classical RK4 step, tau and the water held (paper_arm.step,
+    in its order of operations)."""
+    args = (arm, b, configuration_dependent, squares, as_dgesv)
+    k1d1, k1d2 = _ddq(q1, q2, dq1, dq2, tau1, tau2, ux[0], uy[0], ux[1], uy[1], *args)
+    h = 0.5 * dt
+    y1, y2, y3, y4 = q1 + h * dq1, q2 + h * dq2, dq1 + h * k1d1, dq2 + h * k1d2
+    k2q1, k2q2 = y3, y4
+    k2d1, k2d2 = _ddq(y1, y2, y3, y4, tau1, tau2, ux[0], uy[0], ux[1], uy[1], *args)
+    y1, y2, y3, y4 = q1 + h * k2q1, q2 + h * k2q2, dq1 + h * k2d1, dq2 + h * k2d2
+    k3q1, k3q2 = y3, y4
+    k3d1, k3d2 = _ddq(y1, y2, y3, y4, tau1, tau2, ux[0], uy[0], ux[1], uy[1], *args)
+    y1, y2, y3, y4 = q1 + dt * k3q1, q2 + dt * k3q2, dq1 + dt * k3d1, dq2 + dt * k3d2
+    k4q1, k4q2 = y3, y4
+    k4d1, k4d2 = _ddq(y1, y2, y3, y4, tau1, tau2, ux[0], uy[0], ux[1], uy[1], *args)
+    sixth = dt / 6.0
+    return (q1 + sixth * (dq1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1),
+            q2 + sixth * (dq2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2),
+            dq1 + sixth * (k1d1 + 2.0 * k2d1 + 2.0 * k3d1 + k4d1),
+            dq2 + sixth * (k1d2 + 2.0 * k2d2 + 2.0 * k3d2 + k4d2))
 
 
 @jit
@@ -142,19 +158,10 @@ def step_one(x: Any, tau: Any, u_fluid: Any, dt: float, arm: Any, squares: Any,
     """One classical RK4 step of one arm, bit for bit paper_arm.step's: x, out (4,), tau (2,),
     u_fluid (2, 3), arm one row (1, 16) of ARM_COLUMNS, squares (L1^2, Lc1^2, Lc2^2) as
     Python computes them (its pow is not always x * x)."""
-    k = np.empty((4, 4))
-    xs = np.empty(4)
-    for stage in range(4):
-        if stage == 0:
-            xs[:] = x
-        else:
-            h = dt if stage == 3 else 0.5 * dt
-            for i in range(4):
-                xs[i] = x[i] + h * k[stage - 1, i]
-        _derivative_one(xs, tau, u_fluid, arm, squares, configuration_dependent, k[stage])
-    sixth = dt / 6.0
-    for i in range(4):
-        out[i] = x[i] + sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    out[0], out[1], out[2], out[3] = _rk4(
+        x[0], x[1], x[2], x[3], tau[0], tau[1], (u_fluid[0, 0], u_fluid[1, 0]),
+        (u_fluid[0, 1], u_fluid[1, 1]), dt, arm, 0, configuration_dependent,
+        (squares[0], squares[1], squares[2]), True)
 
 
 class OneArm(NamedTuple):
@@ -258,31 +265,9 @@ def closed_loop_step(t: float, dt: float, advance: bool, desired: Any, x: Any, a
             out_a_hat[b, 4] = a[4] + dt * (-ctrl[b, G5] * (w15 * s_1 + w25 * s_2))
         if not advance:
             continue
-        # x_{k+1}: one classical RK4 step, tau and the water held (paper_arm.step)
-        k1q1, k1q2 = dq1, dq2
-        k1d1, k1d2 = _acceleration(c1, s1, c2, s2, dq1, dq2, tau1, tau2, ux[0], uy[0],
-                                   ux[1], uy[1], arm, b, configuration_dependent)
-        h = 0.5 * dt
-        y1, y2, y3, y4 = q1 + h * k1q1, q2 + h * k1q2, dq1 + h * k1d1, dq2 + h * k1d2
-        k2q1, k2q2 = y3, y4
-        k2d1, k2d2 = _acceleration(math.cos(y1), math.sin(y1), math.cos(y2), math.sin(y2),
-                                   y3, y4, tau1, tau2, ux[0], uy[0], ux[1], uy[1], arm, b,
-                                   configuration_dependent)
-        y1, y2, y3, y4 = q1 + h * k2q1, q2 + h * k2q2, dq1 + h * k2d1, dq2 + h * k2d2
-        k3q1, k3q2 = y3, y4
-        k3d1, k3d2 = _acceleration(math.cos(y1), math.sin(y1), math.cos(y2), math.sin(y2),
-                                   y3, y4, tau1, tau2, ux[0], uy[0], ux[1], uy[1], arm, b,
-                                   configuration_dependent)
-        y1, y2, y3, y4 = q1 + dt * k3q1, q2 + dt * k3q2, dq1 + dt * k3d1, dq2 + dt * k3d2
-        k4q1, k4q2 = y3, y4
-        k4d1, k4d2 = _acceleration(math.cos(y1), math.sin(y1), math.cos(y2), math.sin(y2),
-                                   y3, y4, tau1, tau2, ux[0], uy[0], ux[1], uy[1], arm, b,
-                                   configuration_dependent)
-        sixth = dt / 6.0
-        out_x[b, 0] = q1 + sixth * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1)
-        out_x[b, 1] = q2 + sixth * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
-        out_x[b, 2] = dq1 + sixth * (k1d1 + 2.0 * k2d1 + 2.0 * k3d1 + k4d1)
-        out_x[b, 3] = dq2 + sixth * (k1d2 + 2.0 * k2d2 + 2.0 * k3d2 + k4d2)
+        out_x[b, 0], out_x[b, 1], out_x[b, 2], out_x[b, 3] = _rk4(
+            q1, q2, dq1, dq2, tau1, tau2, ux, uy, dt, arm, b, configuration_dependent,
+            (la**2, lc1**2, lc2**2), False)
 
 
 def warm_up() -> None:
