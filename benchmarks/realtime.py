@@ -48,13 +48,15 @@ RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
 def stability(bag: Path) -> tuple[float, float, float]:
     """(answered %, braked %, max |q - qd| in rad) of a real-time run's bag."""
     from uw_arm_sim.bag import bagio
+    from uw_arm_sim.plant.supervision import SupervisionParams, safe_torque
 
     run = bagio.bag_arrays(bag)
     steps = len(run["t"]) - 1
     answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
     error = np.max(np.abs(run["q"][answered] - run["qd"]))
     moving = np.any(run["dq"][:-1] != 0.0, axis=1)  # at rest, no torque is no brake
-    brake = moving & np.all(np.abs(run["effort"][1:] + 20.0 * run["dq"][:-1]) < 1e-12, axis=1)
+    braking = safe_torque(run["dq"][:-1], SupervisionParams())  # the plant's default brake
+    brake = moving & np.all(np.abs(run["effort"][1:] - braking) < 1e-12, axis=1)
     return 100 * answered.size / (steps + 1), 100 * np.mean(brake), float(error)
 
 

@@ -230,14 +230,20 @@ def _short(steps: int, extra: str = "") -> str:
                         f"plant:\n  ros__parameters:\n{extra}", 1)
 
 
+def start_scenario(out: Outputs, ros_env: dict[str, str], tmp_path: Path
+                   ) -> tuple[subprocess.Popen, str, Path]:
+    """run.sh on ``out``'s scenario, its processes marked by a token; (run, token, log)."""
+    token = uuid.uuid4().hex
+    log = tmp_path / "run.log"
+    return start_run_sh([str(out.scenario)], {**ros_env, TOKEN_VAR: token}, log), token, log
+
+
 def test_a_completed_rerun_replaces_the_bags_and_figures_and_keeps_the_old(tmp_path, ros_env):
     out = Outputs(tmp_path, _short(200))
     previous = old_bag(out.bag(""))
     out.figures().mkdir(parents=True)
     (out.figures() / "old.png").write_bytes(b"old")
-    token = uuid.uuid4().hex
-    log = tmp_path / "run.log"
-    run = start_run_sh([str(out.scenario)], {**ros_env, TOKEN_VAR: token}, log)
+    run, token, log = start_scenario(out, ros_env, tmp_path)
     try:
         rc = run.wait(timeout=400)
         text = log.read_text()
@@ -261,9 +267,7 @@ def test_a_run_made_to_diverge_is_a_failure_with_its_step_and_reason(tmp_path, r
     # passed within the first steps of the paper case.
     out = Outputs(tmp_path, _short(3000, "    max_joint_speed: 0.05\n"))
     previous = old_bag(out.bag(""))
-    token = uuid.uuid4().hex
-    log = tmp_path / "run.log"
-    run = start_run_sh([str(out.scenario)], {**ros_env, TOKEN_VAR: token}, log)
+    run, token, log = start_scenario(out, ros_env, tmp_path)
     try:
         rc = run.wait(timeout=400)
         text = log.read_text()

@@ -169,6 +169,19 @@ def _channel(body: bytes | memoryview) -> Channel:
     return Channel(cid, topic, encoding, sid, meta)
 
 
+def _definition(out: Scan, op: int, body: bytes | memoryview) -> bool:
+    """Keep a Schema or Channel record (the first of an id wins); False for other ops."""
+    if op == OP_SCHEMA:
+        schema = _schema(body)
+        out.schemas.setdefault(schema.id, schema)
+    elif op == OP_CHANNEL:
+        channel = _channel(body)
+        out.channels.setdefault(channel.id, channel)
+    else:
+        return False
+    return True
+
+
 def _decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
     if compression == "":
         return bytes(data)
@@ -323,13 +336,9 @@ def scan(path: str | Path) -> Scan:
                 found: list[tuple[int, int, int, int, int]] = []
                 try:
                     for sub_op, sub, at in _chunk_records(chunk):
-                        if sub_op == OP_SCHEMA:
-                            s = _schema(sub)
-                            out.schemas.setdefault(s.id, s)
-                        elif sub_op == OP_CHANNEL:
-                            c = _channel(sub)
-                            out.channels.setdefault(c.id, c)
-                        elif sub_op == OP_MESSAGE:
+                        if _definition(out, sub_op, sub):
+                            continue
+                        if sub_op == OP_MESSAGE:
                             cid, _, log_ns, _ = _MESSAGE_HEAD.unpack_from(sub, 0)
                             found.append((pos, cid, log_ns, chunk.records_offset + at
                                           + _MESSAGE_HEAD.size if chunk.records_offset >= 0
@@ -344,12 +353,8 @@ def scan(path: str | Path) -> Scan:
                     found = [(o, c, t, -1, 0) for o, c, t, _, _ in found]
                     out.compressed[pos] = chunk.records
                 out.messages.extend(found)
-            elif op == OP_SCHEMA:
-                s = _schema(body)
-                out.schemas.setdefault(s.id, s)
-            elif op == OP_CHANNEL:
-                c = _channel(body)
-                out.channels.setdefault(c.id, c)
+            elif _definition(out, op, body):
+                pass
             elif op == OP_MESSAGE:
                 cid, _, log_ns, _ = _MESSAGE_HEAD.unpack_from(body, 0)
                 out.messages.append((pos, cid, log_ns, body_at + _MESSAGE_HEAD.size,
