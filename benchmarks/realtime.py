@@ -5,7 +5,8 @@
 Starts recorder, ocean, controller and plant (timing:=realtime) as processes on
 a private ROS domain, runs --seconds of sim time, and prints the plant's lateness
 percentiles and its share of late steps (a step is late when it began after the
-next step's deadline), min/median/max over --runs runs of each configuration, in
+next step's deadline; after an overrun the plant skips the slots it missed, which are
+counted too), min/median/max over --runs runs of each configuration, in
 alternation: the defaults (the baseline) and the real-time options of
 uw_arm_sim.graph.realtime (the plant alone on CPU 0 at SCHED_FIFO 80, the other
 nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the cyclic
@@ -36,7 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 LIB = Path(sys.prefix) / "lib" / "uw_arm"
 PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.yaml"
 LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms; "
-                      r"(\d+) late steps \(([\d.]+) %\)")
+                      r"(\d+) late steps \(([\d.]+) %\); (\d+) slots missed after overruns "
+                      r"and skipped \(the schedule slipped \d+ ms\), ([\d.]+) % of slots late "
+                      r"or missed")
 
 
 RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
@@ -71,8 +74,9 @@ def reference_error(steps: int) -> float:
 
 
 def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
-    """(p50, p99, max) lateness in ms, late steps and their share in %, then answered %,
-    braked % and max |q - qd| (rad), and the plant's exit status, of one run."""
+    """(p50, p99, max) lateness in ms, late steps and their share in %, missed slots and
+    the share of slots late or missed in %, then answered %, braked % and max |q - qd|
+    (rad), and the plant's exit status, of one run."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
@@ -127,14 +131,16 @@ def main() -> int:
         print(f"  {name} (min / median / max):")
         print(f"    lateness p50 {spread(runs, 0)} ms, p99 {spread(runs, 1)} ms, "
               f"max {spread(runs, 2)} ms")
-        print(f"    late steps {spread(runs, 4)} %")
-        finished = sum(1 for r in runs if r[8] == 0)
+        print(f"    late steps {spread(runs, 4)} %; slots missed and skipped {spread(runs, 5)}"
+              f", late or missed {spread(runs, 6)} % of slots")
+        finished = sum(1 for r in runs if r[10] == 0)
         print(f"    stable: {finished} of {len(runs)} runs finished every step (the others "
-              f"diverged); steps answered {spread(runs, 5)} %, braked {spread(runs, 6)} %, "
-              f"max |q - qd| {spread(runs, 7)} rad")
+              f"diverged); steps answered {spread(runs, 7)} %, braked {spread(runs, 8)} %, "
+              f"max |q - qd| {spread(runs, 9)} rad")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")
-    print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %)")
+    print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %); judged here on the "
+          "slots late or missed")
     print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
     return 0
 

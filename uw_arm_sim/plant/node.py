@@ -149,7 +149,7 @@ class PlantNode(Node):
         self.held = {topics.EFFORT_COMMANDS: np.zeros(n),
                      topics.OCEAN_CURRENT: np.zeros(self.points.shape),
                      topics.OCEAN_WAVE_VELOCITY: np.zeros(self.points.shape)}
-        self.last_command_at = -np.inf  # monotonic s
+        self.command_at_k = -np.inf  # the step the plant was at when the last command came
         self.started = False
         self.waiting_since = 0.0  # monotonic s, when step k was published
         #: the inputs missing when a peer was lost (empty: none lost)
@@ -158,6 +158,7 @@ class PlantNode(Node):
         self.resumable = False
         self.commands_since_loss = 0
         self.pacer: Pacer | None = None
+        self.overrun_said_at = -np.inf  # monotonic s
         self.done = False
         self.exit_status = EXIT_DONE
         self.progress = Progress(self.get_logger(), self.run.steps, self.run.dt_ns / 1e9)
@@ -179,12 +180,25 @@ class PlantNode(Node):
         now = time.monotonic()
         if self.pacer is not None:  # real time, or a lockstep run under its safe action
             if now >= self.pacer.deadline(self.k + 1):
-                self.pacer.record(self.k + 1, now)
+                missed = self.pacer.missed
+                late = self.pacer.record(self.k + 1, now)
+                if self.pacer.missed > missed:
+                    self.log_overrun(late, self.pacer.missed - missed)
                 self.step_paced()
             return 0.0 if self.pacer is None else max(0.0, self.pacer.deadline(self.k + 1) - now)
         if now - self.waiting_since > self.sup.peer_timeout:
             self.on_peer_timeout()
         return 0.05
+
+    def log_overrun(self, late: float, missed: int) -> None:
+        """Say (once a second at most) that step k + 1 began late and slots were skipped."""
+        now = time.monotonic()
+        if now - self.overrun_said_at < 1.0:
+            return
+        self.overrun_said_at = now
+        self.get_logger().warning(
+            f"overrun: step {self.k + 1} began {late * 1e3:.1f} ms late; {missed} missed "
+            f"slots skipped, not caught up ({self.pacer.missed} so far)")
 
     def try_start(self) -> None:
         """Publish step 0 once the peers (and a recorder, if asked for) have matched."""
@@ -242,7 +256,7 @@ class PlantNode(Node):
         if self.pacer is not None or self.lost:
             self.held[topic] = value
             if topic == topics.EFFORT_COMMANDS:
-                self.last_command_at = time.monotonic()
+                self.command_at_k = self.k
                 self.commands_since_loss += 1
             return
         if step is not None and step != self.k:
@@ -294,7 +308,10 @@ class PlantNode(Node):
             # Answers still in flight from before are let through for a few steps.
             self.lockstep_from = self.k + RESUME_SETTLE_STEPS
         u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
-        stale = time.monotonic() - self.last_command_at > self.sup.command_timeout
+        # Aged by the schedule's slots taken, not by the wall clock: after a stall of the
+        # plant itself, the last command still answers the last published state.
+        period = self.run.dt / self.sup.real_time_factor
+        stale = (self.k - self.command_at_k) * period > self.sup.command_timeout
         if self.lost or stale:
             tau = safe_torque(self.x[self.n:], self.sup)
         else:
@@ -388,7 +405,10 @@ class PlantNode(Node):
             s = self.pacer.summary()
             self.get_logger().info(
                 f"lateness p50 {s['p50_ms']:.3f} ms, p99 {s['p99_ms']:.3f} ms, "
-                f"max {s['max_ms']:.3f} ms; {s['late']} late steps ({s['late_pct']:.3f} %)")
+                f"max {s['max_ms']:.3f} ms; {s['late']} late steps ({s['late_pct']:.3f} %); "
+                f"{s['missed']} slots missed after overruns and skipped (the schedule "
+                f"slipped {s['missed'] * self.pacer.period * 1e3:.0f} ms), "
+                f"{s['late_or_missed_pct']:.3f} % of slots late or missed")
 
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""

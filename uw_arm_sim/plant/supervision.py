@@ -20,7 +20,9 @@ class SupervisionParams:
     #: sim s per wall s, in realtime timing and under a lockstep run's safe action
     real_time_factor: float = 1.0
     peer_timeout: float = 2.0  #: s of wall time to wait for a step's answers (lockstep)
-    command_timeout: float = 0.05  #: s; an older command gets the safe action (realtime)
+    #: s of the schedule (steps taken x their period) with no new command, after which
+    #: the safe action applies (realtime)
+    command_timeout: float = 0.05
     safe_action: str = "brake"  #: "zero_torque" or "brake" (tau = -brake_gain dq)
     brake_gain: float = 20.0  #: N m s/rad
     #: "stop" after safe_duration, or "resume" when a lost controller returns
