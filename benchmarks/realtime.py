@@ -8,9 +8,12 @@ percentiles and its share of late steps (a step is late when it began after the
 next step's deadline; after an overrun the plant skips the slots it missed, which are
 counted too), min/median/max over --runs runs of each configuration, in
 alternation: the defaults (the baseline) and the real-time options of
-uw_arm_sim.graph.realtime (the plant alone on CPU 0 at SCHED_FIFO 80, the other
-nodes on CPU 1, the controller at SCHED_FIFO 70, the recorder at nice 19; the cyclic
-GC off after start-up; every thread of each process, the middleware's too).
+uw_arm_sim.graph.realtime (the plant and the ocean on CPU 0, the plant's node thread
+at SCHED_FIFO 80; the controller and the recorder on CPU 1, the controller's node
+thread at SCHED_FIFO 70, the recorder at nice 19; the cyclic GC off after start-up).
+The split balances the CPU each needs a step (benchmarks/lockstep.py: plant ~0.52 ms,
+ocean, controller and recorder ~0.36-0.38 ms each): three on one CPU would need more
+than its 1 ms a step.
 Target (issue 14): p99 under 1 ms, under 1 % late (aim: 0.5 ms, 0.1 %).
 
 Each run is also checked for a stable loop: the plant finished every step (exit 0),
@@ -43,7 +46,7 @@ LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) 
 
 
 RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
-              "UWARM_CPUS_OCEAN": "1", "UWARM_CPUS_CONTROLLER": "1",
+              "UWARM_CPUS_OCEAN": "0", "UWARM_CPUS_CONTROLLER": "1",
               "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
               "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
 

@@ -76,8 +76,9 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
         executor.add_node(node)
 
     def answered(k: int) -> bool:
-        """The controller and both ocean topics have answered step k."""
-        return plant.commands_since_loss == k + 1 and all(
+        """The controller and both ocean topics have answered step k (step 0's answers
+        are taken in lockstep, before the schedule starts)."""
+        return plant.commands_since_loss == k and all(
             n == k + 1 for n in plant.ocean_answers.values())
 
     def spin_until(condition, deadline_s: float = 20.0) -> None:
@@ -87,9 +88,11 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
             executor.spin_once(timeout_sec=0.01)
 
     try:
+        # The schedule starts once step 0 is answered: step 1 is taken then.
         spin_until(lambda: (plant.tick(), plant.pacer is not None)[1])
+        assert plant.k == 1
         taken = []
-        for k in range(steps):
+        for k in range(1, steps):
             spin_until(lambda: answered(k))
             # Just past step k + 1's deadline; 50.3 periods past it at the stall.
             wall.now = plant.pacer.deadline(plant.k + 1) + (
@@ -106,7 +109,7 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
         for node in (plant, *peers):
             node.destroy_node()
 
-    assert taken == [1] * steps
+    assert taken == [1] * (steps - 1)
     assert plant.pacer.missed == 50
     assert plant.pacer.summary()["late"] == 1
     ref = simulate(Scenario(run=RunParams(steps=steps), controller=controller.params))

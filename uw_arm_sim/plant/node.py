@@ -11,8 +11,8 @@ offers it.
 Per step k it publishes /clock, /joint_states, /plant/hydro_points and
 /plant/actual_parameters. In ``lockstep`` timing it then waits for
 /arm/effort_commands and both ocean topics of step k before it steps; in
-``realtime`` timing it steps on a wall-clock schedule, holding the last command
-as ros2_control does. A peer that stops answering, a stale command, and a
+``realtime`` timing, once step 0 is answered, it steps on a wall-clock schedule,
+holding the last command as ros2_control does (an overrun skips the slots missed). A peer that stops answering, a stale command, and a
 diverging state each end in the configured safe action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
@@ -217,8 +217,6 @@ class PlantNode(Node):
             f"({self.sup.timing}) of {arm}")
         self.publish_step()
         self.step_queued()
-        if self.sup.timing == "realtime":
-            self.pacer = Pacer(self.run.dt / self.sup.real_time_factor, time.monotonic())
 
     def answerers_listen(self) -> bool:
         """Every node that publishes an input reads what it answers (the topics are
@@ -300,7 +298,13 @@ class PlantNode(Node):
         u_fluid = self.inputs[topics.OCEAN_CURRENT] + self.inputs[topics.OCEAN_WAVE_VELOCITY]
         self.held.update(self.inputs)
         self.inputs.clear()
+        self.command_at_k = self.k
         self.integrate(tau, u_fluid)
+        if self.sup.timing == "realtime" and self.input_mode == "answer" and not self.done:
+            # The wall-clock schedule starts once step 0 is answered (a peer's start-up
+            # is no part of it): step k, just published, is on time, k + 1 due a period on.
+            period = self.run.dt / self.sup.real_time_factor
+            self.pacer = Pacer(period, time.monotonic() - self.k * period)
 
     def step_paced(self) -> None:
         """A wall-clock step: the last command (or the safe action), the last fluid."""
