@@ -45,6 +45,17 @@ def threads() -> list[int]:
         return [0]
 
 
+def _is_receiver(tid: int) -> bool:
+    """Fast DDS's receive threads (dds.shm.<port>, dds.udp.<port>): they block until a
+    message comes, then hand it to the node; its watchdog and event threads are not."""
+    try:
+        with open(f"/proc/self/task/{tid}/comm") as f:
+            name = f.read().strip()
+    except OSError:
+        return False
+    return name.startswith(("dds.shm.", "dds.udp.")) and name != "dds.shm.wdog"
+
+
 def apply(node: str, log: Callable[[str], None] = print,
           env: Mapping[str, str] | None = None) -> dict[str, str]:
     """Apply the options set for ``node`` (call it once the node exists, from the thread
@@ -81,6 +92,18 @@ def apply(node: str, log: Callable[[str], None] = print,
             done["fifo"] = str(priority)
         except (ValueError, OSError, AttributeError) as err:
             done["fifo"] = f"refused, SCHED_OTHER ({err})"
+    rx = env.get(f"UWARM_FIFO_RX_{key}", "").strip()
+    if rx:
+        try:
+            priority = int(rx)
+            if not 1 <= priority <= 99:
+                raise ValueError(f"priority {priority} not in 1..99")
+            receivers = [tid for tid in tids if _is_receiver(tid)]
+            for tid in receivers:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            done["fifo_rx"] = f"{priority} on {len(receivers)} receive threads"
+        except (ValueError, OSError, AttributeError) as err:
+            done["fifo_rx"] = f"refused, SCHED_OTHER ({err})"
     mode = env.get("UWARM_GC", "freeze").strip() or "freeze"
     if mode in ("freeze", "off"):
         gc.collect()
