@@ -49,21 +49,34 @@ RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
               "UWARM_CPUS_OCEAN": "0", "UWARM_CPUS_CONTROLLER": "1",
               "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
               "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
+RX = {"UWARM_FIFO_RX_PLANT": "79", "UWARM_FIFO_RX_CONTROLLER": "69"}
 
 
-def stability(bag: Path) -> tuple[float, float, float]:
-    """(answered %, braked %, max |q - qd| in rad) of a real-time run's bag."""
+def stability(bag: Path) -> tuple[float, ...]:
+    """(answered %, braked %, max |q - qd| in rad, fresh %, lost) of a real-time run's bag.
+
+    fresh: the steps whose applied torque is the command that answered the state the
+    step started from (the rest applied an older one, held). lost: the plant's states
+    the bag lacks (a recorder that fell a writer's history behind).
+    """
     from uw_arm_sim.bag import bagio
     from uw_arm_sim.plant.supervision import SupervisionParams, safe_torque
 
     run = bagio.bag_arrays(bag)
-    steps = len(run["t"]) - 1
+    k = np.rint(run["t"] / 1e-3).astype(np.int64)
+    lost = int(k[-1]) + 1 - k.size if k.size else 0
+    if lost:  # the states must be every step's to be compared
+        return float("nan"), float("nan"), float("nan"), float("nan"), float(lost)
     answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
     error = np.max(np.abs(run["q"][answered] - run["qd"]))
     moving = np.any(run["dq"][:-1] != 0.0, axis=1)  # at rest, no torque is no brake
     braking = safe_torque(run["dq"][:-1], SupervisionParams())  # the plant's default brake
     brake = moving & np.all(np.abs(run["effort"][1:] - braking) < 1e-12, axis=1)
-    return 100 * answered.size / (steps + 1), 100 * np.mean(brake), float(error)
+    command = np.full((k.size, run["commands"].shape[1]), np.nan)
+    command[answered] = run["commands"]
+    fresh = np.all(run["effort"][1:] == command[:-1], axis=1)
+    return (100 * answered.size / (steps + 1), 100 * np.mean(brake), float(error),
+            100 * np.mean(fresh), 0.0)
 
 
 def reference_error(steps: int) -> float:
@@ -78,8 +91,8 @@ def reference_error(steps: int) -> float:
 
 def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
     """(p50, p99, max) lateness in ms, late steps and their share in %, missed slots and
-    the share of slots late or missed in %, then answered %, braked % and max |q - qd|
-    (rad), and the plant's exit status, of one run."""
+    the share of slots late or missed in %, then :func:`stability`'s five, and the
+    plant's exit status, of one run."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
@@ -122,7 +135,8 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=1.0, help="real-time factor")
     parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args()
-    configs = {"defaults (baseline)": {}, "real-time options": RT_OPTIONS}
+    configs = {"defaults (baseline)": {}, "real-time options": RT_OPTIONS,
+               "real-time options, receive threads SCHED_FIFO too": {**RT_OPTIONS, **RX}}
     results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
     for _ in range(args.runs):
         for name, extra in configs.items():
@@ -136,15 +150,19 @@ def main() -> int:
               f"max {spread(runs, 2)} ms")
         print(f"    late steps {spread(runs, 4)} %; slots missed and skipped {spread(runs, 5)}"
               f", late or missed {spread(runs, 6)} % of slots")
-        finished = sum(1 for r in runs if r[10] == 0)
+        finished = sum(1 for r in runs if r[12] == 0)
         print(f"    stable: {finished} of {len(runs)} runs finished every step (the others "
               f"diverged); steps answered {spread(runs, 7)} %, braked {spread(runs, 8)} %, "
               f"max |q - qd| {spread(runs, 9)} rad")
+        print(f"    steps that applied the command answering their own state (not an older "
+              f"one, held) {spread(runs, 10)} %; states missing from the bag "
+              f"{spread(runs, 11)}")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")
     print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %); judged here on the "
           "slots late or missed")
     print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
+    print("  receive threads: " + ", ".join(f"{k}={v}" for k, v in RX.items()))
     return 0
 
 

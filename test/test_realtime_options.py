@@ -89,3 +89,41 @@ def test_sched_fifo_is_for_the_node_thread_alone():
         assert mine == os.SCHED_FIFO
     else:  # not permitted here
         assert fifo.startswith("refused") and mine == os.SCHED_OTHER
+
+
+RX_CHILD = """
+import json, os, rclpy
+from std_msgs.msg import Float64MultiArray
+from uw_arm_sim.graph import realtime
+rclpy.init()
+node = rclpy.create_node("plant")
+node.create_subscription(Float64MultiArray, "/rx_test", lambda m: None, 10)
+done = realtime.apply("plant", log=lambda s: None, env={"UWARM_FIFO_RX_PLANT": "7"})
+policies = {}
+for tid in os.listdir("/proc/self/task"):
+    with open(f"/proc/self/task/{tid}/comm") as f:
+        policies.setdefault(f.read().strip(), set()).add(os.sched_getscheduler(int(tid)))
+print(json.dumps([done["fifo_rx"], {k: sorted(v) for k, v in policies.items()}]))
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_sched_fifo_for_the_middlewares_receive_threads_alone(ros_env):
+    """UWARM_FIFO_RX_<NODE>: Fast DDS's receive threads (dds.shm.<port>, dds.udp.<port>)
+    take SCHED_FIFO, so a message is handed on before the normal threads of the CPU run;
+    its event, async-writer and watchdog threads and the node's stay SCHED_OTHER."""
+    out = subprocess.run([sys.executable, "-c", RX_CHILD], capture_output=True, text=True,
+                         check=True, timeout=60, env=ros_env)
+    fifo_rx, policies = json.loads(out.stdout)
+    receivers = {name for name in policies
+                 if name.startswith(("dds.shm.", "dds.udp.")) and name != "dds.shm.wdog"}
+    assert receivers, policies  # Fast DDS names its threads so (rmw_fastrtps_cpp)
+    others = set(policies) - receivers
+    assert all(policies[name] == [os.SCHED_OTHER] for name in others), policies
+    if fifo_rx.startswith("7 on "):
+        assert int(fifo_rx.split()[2]) >= len(receivers)
+        assert all(policies[name] == [os.SCHED_FIFO] for name in receivers), policies
+    else:  # not permitted here: every thread goes on under SCHED_OTHER
+        assert fifo_rx.startswith("refused"), fifo_rx
+        assert all(policies[name] == [os.SCHED_OTHER] for name in receivers), policies

@@ -13,6 +13,11 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
   preempted by the thread it waits for (seen: the real-time plant stopped mid-run, its
   event thread at 100 % of CPU 0). Where not permitted (no CAP_SYS_NICE, a container's
   limits) the node stays SCHED_OTHER and says so. Default: off.
+- ``UWARM_FIFO_RX_<NODE>``: a SCHED_FIFO priority for Fast DDS's receive threads
+  (``dds.shm.<port>``, ``dds.udp.<port>``), best just below the node's: they block until
+  a message comes, then hand it on at once instead of after the CPU's normal threads
+  (``benchmarks/realtime.py`` measures what it does). The event, async-writer and
+  watchdog threads stay SCHED_OTHER. Default: off.
 - ``UWARM_NICE_<NODE>``: a nice increment (``os.nice``), e.g. 19 for a recorder that
   should yield to the loop. Default: 0.
 - ``UWARM_GC``: ``freeze`` (default) moves what start-up made out of the collector's
@@ -22,7 +27,8 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
 
 ``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER).
 Affinity and nice are set on every thread of the process (the middleware's too), once
-the node exists; SCHED_FIFO on the calling thread alone.
+the node exists; SCHED_FIFO on the calling thread alone, and with ``UWARM_FIFO_RX_``
+on the receive threads.
 Every option degrades to a logged note, never an error: a node runs wherever it can.
 """
 from __future__ import annotations
