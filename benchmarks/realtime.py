@@ -75,7 +75,7 @@ def stability(bag: Path) -> tuple[float, ...]:
     command = np.full((k.size, run["commands"].shape[1]), np.nan)
     command[answered] = run["commands"]
     fresh = np.all(run["effort"][1:] == command[:-1], axis=1)
-    return (100 * answered.size / (steps + 1), 100 * np.mean(brake), float(error),
+    return (100 * answered.size / k.size, 100 * np.mean(brake), float(error),
             100 * np.mean(fresh), 0.0)
 
 

@@ -93,7 +93,7 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
         assert plant.k == 1
         taken = []
         for k in range(1, steps):
-            spin_until(lambda: answered(k))
+            spin_until(lambda k=k: answered(k))
             # Just past step k + 1's deadline; 50.3 periods past it at the stall.
             wall.now = plant.pacer.deadline(plant.k + 1) + (
                 50.3 * PERIOD if k == stall_at else 1e-6)

@@ -12,8 +12,9 @@ Per step k it publishes /clock, /joint_states, /plant/hydro_points and
 /plant/actual_parameters. In ``lockstep`` timing it then waits for
 /arm/effort_commands and both ocean topics of step k before it steps; in
 ``realtime`` timing, once step 0 is answered, it steps on a wall-clock schedule,
-holding the last command as ros2_control does (an overrun skips the slots missed). A peer that stops answering, a stale command, and a
-diverging state each end in the configured safe action (msg_defs/CONTRACT.md).
+holding the last command as ros2_control does (an overrun skips the slots missed).
+A peer that stops answering, a stale command, and a diverging state each end in the
+configured safe action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
 
