@@ -96,10 +96,13 @@ def plant_window(graph: Graph) -> tuple[float, float]:
 
 def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
                  executables: dict | None = None, env: dict | None = None,
-                 prefix=lambda node: ()) -> dict:
-    """One run: steps/s and CPU us/step of each node over the plant's window."""
+                 prefix=lambda node: (), params: Path | None = None) -> dict:
+    """One run: steps/s and CPU us/step of each node over the plant's window.
+
+    ``params``: the nodes' parameter file (default: the paper case's)."""
+    more = {} if params is None else {"params": params}
     graph = Graph(tmp / f"run{domain}", "adaptive_robust", env or bench_env(domain), steps,
-                  recorder=recorder, executables=executables, prefix=prefix)
+                  recorder=recorder, executables=executables, prefix=prefix, **more)
     sampler = CpuSampler(graph)
     with graph:
         sampler.start()
@@ -397,6 +400,9 @@ def main() -> int:
     parser.add_argument("--pattern", choices=sorted(PATTERNS), help=argparse.SUPPRESS)
     parser.add_argument("--qos", default="graph", help=argparse.SUPPRESS)
     parser.add_argument("--no-profile", action="store_true", help="skip the cProfile run")
+    parser.add_argument("--arm-params", type=Path, action="append", default=[],
+                        help="also run the graph on this parameter file (a described arm, "
+                        "e.g. config/three_link.yaml), with recorder, unpinned and pinned")
     args = parser.parse_args()
     if args.role:
         return rounds_main(args.pattern, args.role, args.qos, args.round_trips)
@@ -409,12 +415,15 @@ def main() -> int:
         pinned = {"UWARM_CPUS_PLANT": "0", "UWARM_CPUS_OCEAN": "0",
                   "UWARM_CPUS_CONTROLLER": "1", "UWARM_CPUS_RECORDER": "1",
                   "UWARM_NICE_RECORDER": "19"}
-        configs = (("with recorder", True, {}), ("without recorder", False, {}),
-                   ("with recorder, pinned", True, pinned))
+        configs = [("with recorder", True, {}, None), ("without recorder", False, {}, None),
+                   ("with recorder, pinned", True, pinned, None)]
+        for path in args.arm_params:
+            configs += [(f"{path.stem}, with recorder", True, {}, path.resolve()),
+                        (f"{path.stem}, with recorder, pinned", True, pinned, path.resolve())]
         math_us = math_per_step()
-        for label, recorder, extra in configs:
+        for label, recorder, extra, params in configs:
             runs = [lockstep_run(tmp, args.domain, args.steps, recorder=recorder,
-                                 env=bench_env(args.domain, **extra))
+                                 env=bench_env(args.domain, **extra), params=params)
                     for _ in range(args.runs)]
             rates = sorted(r["steps_per_s"] for r in runs)
             rate = statistics.median(rates)
@@ -426,7 +435,7 @@ def main() -> int:
             print(f"    {'CPU per step':>26s} {'math':>6s} {'messages':>8s} {'per message':>11s}")
             for node, used in cpu.items():
                 count = MESSAGES[node]
-                mine = math_us.get(node, 0.0)
+                mine = math_us.get(node, 0.0) if params is None else 0.0  # the paper case's
                 print(f"    {node:12s} {used:8.0f} us {mine:6.0f} {count:8d} "
                       f"{(used - mine) / count:8.0f} us")
             print(f"    sum {busy:.0f} us = {busy * rate / 1e6:.2f} cores busy; CPU bound: "

@@ -49,7 +49,6 @@ RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
               "UWARM_CPUS_OCEAN": "0", "UWARM_CPUS_CONTROLLER": "1",
               "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
               "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
-RX = {"UWARM_FIFO_RX_PLANT": "79", "UWARM_FIFO_RX_CONTROLLER": "69"}
 
 
 def stability(bag: Path) -> tuple[float, ...]:
@@ -87,6 +86,41 @@ def reference_error(steps: int) -> float:
 
     ref = simulate(Scenario(run=RunParams(steps=steps)))
     return float(np.max(np.abs(ref["q"] - ref["qd"])))
+
+
+def delayed_loop(delay: int, steps: int) -> str:
+    """The reference loop with every command applied ``delay`` steps late (what a
+    real-time plant does while its commands come late): max |q - qd|, or where it
+    diverged."""
+    from collections import deque
+
+    from uw_arm_controller import law
+    from uw_arm_sim.experiment.closed_loop import fluid_at, initial_state
+    from uw_arm_sim.experiment.scenario import Scenario
+    from uw_arm_sim.model import paper_arm
+    from uw_arm_sim.model.config import RunParams
+    from uw_ocean_env import ocean
+
+    sc = Scenario(run=RunParams(steps=steps))
+    dt = sc.run.dt_ns / 1e9
+    x, a_hat = initial_state(sc), np.asarray(sc.controller.a_hat0, dtype=np.float64)
+    water = ocean.CurrentProcess(sc.ocean, ())
+    sent = deque([np.zeros(2)] * delay, maxlen=delay + 1)
+    error = 0.0
+    for k in range(steps + 1):
+        t = k * dt
+        if k > 0:
+            water.advance(dt)
+        q, dq = x[:2], x[2:]
+        if np.max(np.abs(dq)) > 20.0:  # the plant's max_joint_speed
+            return f"diverged at {t:.3f} s"
+        current, wave = fluid_at(paper_arm.hydro_points(q, sc.arm), t, sc.ocean,
+                                 water.value())
+        tau, a_hat_next = law.step(a_hat, t, q, dq, dt, sc.controller)
+        error = max(error, float(np.max(np.abs(q - law.desired_trajectory(t)[0]))))
+        sent.append(tau)
+        x, a_hat = paper_arm.step(x, sent[0], current + wave, dt, sc.arm), a_hat_next
+    return f"max |q - qd| {error:.4f} rad"
 
 
 def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
@@ -135,8 +169,7 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=1.0, help="real-time factor")
     parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args()
-    configs = {"defaults (baseline)": {}, "real-time options": RT_OPTIONS,
-               "real-time options, receive threads SCHED_FIFO too": {**RT_OPTIONS, **RX}}
+    configs = {"defaults (baseline)": {}, "real-time options": RT_OPTIONS}
     results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
     for _ in range(args.runs):
         for name, extra in configs.items():
@@ -159,10 +192,12 @@ def main() -> int:
               f"{spread(runs, 11)}")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")
+    for delay in range(6):
+        print(f"  the reference loop, every command {delay} steps late, 3,000 steps: "
+              f"{delayed_loop(delay, 3000)}")
     print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %); judged here on the "
           "slots late or missed")
     print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
-    print("  receive threads: " + ", ".join(f"{k}={v}" for k, v in RX.items()))
     return 0
 
 

@@ -13,11 +13,6 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
   preempted by the thread it waits for (seen: the real-time plant stopped mid-run, its
   event thread at 100 % of CPU 0). Where not permitted (no CAP_SYS_NICE, a container's
   limits) the node stays SCHED_OTHER and says so. Default: off.
-- ``UWARM_FIFO_RX_<NODE>``: a SCHED_FIFO priority for Fast DDS's receive threads
-  (``dds.shm.<port>``, ``dds.udp.<port>``), best just below the node's: they block until
-  a message comes, then hand it on at once instead of after the CPU's normal threads
-  (``benchmarks/realtime.py`` measures what it does). The event, async-writer and
-  watchdog threads stay SCHED_OTHER. Default: off.
 - ``UWARM_NICE_<NODE>``: a nice increment (``os.nice``), e.g. 19 for a recorder that
   should yield to the loop. Default: 0.
 - ``UWARM_GC``: ``freeze`` (default) moves what start-up made out of the collector's
@@ -27,8 +22,7 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
 
 ``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER).
 Affinity and nice are set on every thread of the process (the middleware's too), once
-the node exists; SCHED_FIFO on the calling thread alone, and with ``UWARM_FIFO_RX_``
-on the receive threads.
+the node exists; SCHED_FIFO on the calling thread alone.
 Every option degrades to a logged note, never an error: a node runs wherever it can.
 """
 from __future__ import annotations
@@ -49,17 +43,6 @@ def threads() -> list[int]:
         return sorted(int(t) for t in os.listdir("/proc/self/task"))
     except OSError:
         return [0]
-
-
-def _is_receiver(tid: int) -> bool:
-    """Fast DDS's receive threads (dds.shm.<port>, dds.udp.<port>): they block until a
-    message comes, then hand it to the node; its watchdog and event threads are not."""
-    try:
-        with open(f"/proc/self/task/{tid}/comm") as f:
-            name = f.read().strip()
-    except OSError:
-        return False
-    return name.startswith(("dds.shm.", "dds.udp.")) and name != "dds.shm.wdog"
 
 
 def apply(node: str, log: Callable[[str], None] = print,
@@ -98,18 +81,6 @@ def apply(node: str, log: Callable[[str], None] = print,
             done["fifo"] = str(priority)
         except (ValueError, OSError, AttributeError) as err:
             done["fifo"] = f"refused, SCHED_OTHER ({err})"
-    rx = env.get(f"UWARM_FIFO_RX_{key}", "").strip()
-    if rx:
-        try:
-            priority = int(rx)
-            if not 1 <= priority <= 99:
-                raise ValueError(f"priority {priority} not in 1..99")
-            receivers = [tid for tid in tids if _is_receiver(tid)]
-            for tid in receivers:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-            done["fifo_rx"] = f"{priority} on {len(receivers)} receive threads"
-        except (ValueError, OSError, AttributeError) as err:
-            done["fifo_rx"] = f"refused, SCHED_OTHER ({err})"
     mode = env.get("UWARM_GC", "freeze").strip() or "freeze"
     if mode in ("freeze", "off"):
         gc.collect()
