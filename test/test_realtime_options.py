@@ -89,4 +89,3 @@ def test_sched_fifo_is_for_the_node_thread_alone():
         assert mine == os.SCHED_FIFO
     else:  # not permitted here
         assert fifo.startswith("refused") and mine == os.SCHED_OTHER
-
