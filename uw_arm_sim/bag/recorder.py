@@ -38,7 +38,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
-from uw_arm_sim.graph import realtime, topics
+from uw_arm_sim.graph import realtime, teardown, topics
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import fast_executor
 from uw_arm_sim.graph.sim_clock import StepClock
@@ -310,12 +310,14 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     for signum in (signal.SIGINT, signal.SIGTERM):
         previous[signum] = signal.signal(
             signum, lambda *_: node.request_stop() if node else early_stop.append(True))
+    status = 0
     try:
         try:
             node = Recorder(parameter_overrides=parameter_overrides or [])
         except (ValueError, FileExistsError) as err:
             rclpy.logging.get_logger("recorder").error(str(err))
-            return 1
+            status = 1
+            return status
         if early_stop:
             node.request_stop()
         realtime.apply("recorder", node.get_logger().info)
@@ -332,6 +334,8 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
             signal.signal(signum, handler)
         if node is not None:
             node.close()
+        teardown.exit_after(teardown.TEARDOWN_S, status)  # the bag is closed: see run_node
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -18,7 +18,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from uw_arm_sim.graph import realtime
+from uw_arm_sim.graph import realtime, teardown
 from uw_arm_sim.graph.qos import matched
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
@@ -51,27 +51,34 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     or SIGTERM end the spin between callbacks (:func:`install_stop_handlers`) and give
     ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
-    that order, whatever happened.
+    that order, whatever happened; destroy and shutdown within teardown.TEARDOWN_S.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
     node = None
+    status = 1  # an exception that escapes
     try:
         node = make()
         realtime.apply(name, node.get_logger().info)
         status = spin(node)
-        return interrupted(node) if stop_requested() else status
+        if stop_requested():
+            status = interrupted(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        return interrupted(node)
+        status = interrupted(node)
     except ValueError as err:
         print(f"{refused or name}: {err}", file=sys.stderr)
-        return EXIT_BAD_PARAMETER
+        status = EXIT_BAD_PARAMETER
     finally:
         if node is not None:
             close(node)
             node.wait_for_acks()  # type: ignore[attr-defined]
+        # Everything is acknowledged: a teardown that hangs (seen in destroy_node) ends
+        # with the run's status after teardown.TEARDOWN_S, its stacks printed.
+        teardown.exit_after(teardown.TEARDOWN_S, status)
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 def _interrupt(signum: int, frame: object) -> None:
