@@ -99,9 +99,11 @@ def delayed_loop(delay: int, steps: int) -> str:
     from uw_arm_sim.experiment.scenario import Scenario
     from uw_arm_sim.model import paper_arm
     from uw_arm_sim.model.config import RunParams
+    from uw_arm_sim.plant.supervision import SupervisionParams
     from uw_ocean_env import ocean
 
     sc = Scenario(run=RunParams(steps=steps))
+    max_speed = SupervisionParams().max_joint_speed  # where the plant calls it diverged
     dt = sc.run.dt_ns / 1e9
     x, a_hat = initial_state(sc), np.asarray(sc.controller.a_hat0, dtype=np.float64)
     water = ocean.CurrentProcess(sc.ocean, ())
@@ -112,7 +114,7 @@ def delayed_loop(delay: int, steps: int) -> str:
         if k > 0:
             water.advance(dt)
         q, dq = x[:2], x[2:]
-        if np.max(np.abs(dq)) > 20.0:  # the plant's max_joint_speed
+        if np.max(np.abs(dq)) > max_speed:
             return f"diverged at {t:.3f} s"
         current, wave = fluid_at(paper_arm.hydro_points(q, sc.arm), t, sc.ocean,
                                  water.value())

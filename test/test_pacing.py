@@ -31,21 +31,23 @@ def test_on_time_steps_are_not_late_and_skip_nothing():
     assert s["p99_ms"] == pytest.approx(0.2, abs=1e-9)
 
 
-@pytest.mark.parametrize("stall", [1.0, 2.5, 50.3])
-def test_an_overrun_skips_the_missed_slots_and_the_next_step_is_due_within_a_period(stall):
-    """A step that begins ``stall`` periods late is one late step; the whole slots it
-    missed are skipped, so the next deadline is after now and at most a period away."""
+@pytest.mark.parametrize(("stall", "missed", "late", "late_or_missed_pct"), [
+    (1.0, 1, 0, 100 / 3), (2.5, 2, 1, 75.0), (50.3, 50, 1, 100 * 51 / 52)])
+def test_an_overrun_skips_the_missed_slots_and_the_next_step_is_due_within_a_period(
+        stall, missed, late, late_or_missed_pct):
+    """A step that begins ``stall`` periods late is late (beyond one period); the whole
+    slots it missed are skipped, so the next deadline is after now and at most a period
+    away. Two steps taken and the slots skipped: the shares are of those slots."""
     pacer = Pacer(PERIOD, start=0.0)
     now = 5 * PERIOD + stall * PERIOD
     assert pacer.record(5, now) == pytest.approx(stall * PERIOD)
-    assert pacer.missed == int(stall + 1e-9)
+    assert pacer.missed == missed
     assert now < pacer.deadline(6) <= now + PERIOD + 1e-12
     # The next step on time against the new schedule is not late.
     assert pacer.record(6, pacer.deadline(6)) == 0.0
     s = pacer.summary()
-    assert s["late"] == (1 if stall > 1.0 else 0)
-    slots = 2 + pacer.missed
-    assert s["late_or_missed_pct"] == pytest.approx(100.0 * (s["late"] + pacer.missed) / slots)
+    assert (s["steps"], s["late"], s["missed"]) == (2, late, missed)
+    assert s["late_or_missed_pct"] == pytest.approx(late_or_missed_pct)
 
 
 class FakeWall:

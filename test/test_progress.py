@@ -123,4 +123,3 @@ def test_a_node_whose_shutdown_hangs_is_ended_with_its_stacks(tmp_path):
     assert out == "interrupted\n" and proc.returncode == 1
     # faulthandler's dump: the main thread where it hung (the script's line 14)
     assert "most recent call first" in err and 'File "<string>", line 14' in err, err
-

@@ -338,4 +338,4 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return status

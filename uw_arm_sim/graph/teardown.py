@@ -8,8 +8,8 @@ before, so the process ends with the status it was ending with, and says where i
 Everything the node sent was acknowledged before the teardown (wait_for_acks), so
 nothing is lost; only its endpoints linger in the graph until their lease runs out.
 
-Linux with glibc (timer_create with SIGEV_THREAD); elsewhere :func:`exit_after` does
-nothing and says so.
+Linux with glibc (timer_create with SIGEV_THREAD); elsewhere :func:`exit_after` sets
+nothing and returns False.
 """
 from __future__ import annotations
 

@@ -77,6 +77,8 @@ class PlantNode(Node):
         # The arm, the run and its supervision are fixed at start (read-only).
         self.run = declare_run(self, n)
         self.sup = declare_dataclass(self, SupervisionParams, read_only=True)
+        #: s of wall time a step takes when paced (real time, or under the safe action)
+        self.period = self.run.dt / self.sup.real_time_factor
         # Readers each of /joint_states and /plant/hydro_points must have before
         # step 0: 1 for the peers alone, 2 with a recorder.
         self.min_subscriptions = self.declare_parameter(
@@ -304,8 +306,7 @@ class PlantNode(Node):
         if self.sup.timing == "realtime" and self.input_mode == "answer" and not self.done:
             # The wall-clock schedule starts once step 0 is answered (a peer's start-up
             # is no part of it): step k, just published, is on time, k + 1 due a period on.
-            period = self.run.dt / self.sup.real_time_factor
-            self.pacer = Pacer(period, time.monotonic() - self.k * period)
+            self.pacer = Pacer(self.period, time.monotonic() - self.k * self.period)
 
     def step_paced(self) -> None:
         """A wall-clock step: the last command (or the safe action), the last fluid."""
@@ -315,8 +316,7 @@ class PlantNode(Node):
         u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
         # Aged by the schedule's slots taken, not by the wall clock: after a stall of the
         # plant itself, the last command still answers the last published state.
-        period = self.run.dt / self.sup.real_time_factor
-        stale = (self.k - self.command_at_k) * period > self.sup.command_timeout
+        stale = (self.k - self.command_at_k) * self.period > self.sup.command_timeout
         if self.lost or stale:
             tau = safe_torque(self.x[self.n:], self.sup)
         else:
@@ -390,8 +390,7 @@ class PlantNode(Node):
         self.held.update(self.inputs)
         self.inputs.clear()
         # Paced from now on, at real_time_factor: step k + 1 is due one period from now.
-        period = self.run.dt / self.sup.real_time_factor
-        self.pacer = Pacer(period, time.monotonic() - self.k * period)
+        self.pacer = Pacer(self.period, time.monotonic() - self.k * self.period)
 
     def peers_back(self) -> bool:
         """A lost controller is back: it has answered RESUME_SETTLE_STEPS paced steps.
@@ -412,7 +411,7 @@ class PlantNode(Node):
                 f"lateness p50 {s['p50_ms']:.3f} ms, p99 {s['p99_ms']:.3f} ms, "
                 f"max {s['max_ms']:.3f} ms; {s['late']} late steps ({s['late_pct']:.3f} %); "
                 f"{s['missed']} slots missed after overruns and skipped (the schedule "
-                f"slipped {s['missed'] * self.pacer.period * 1e3:.0f} ms), "
+                f"slipped {s['missed'] * self.period * 1e3:.0f} ms), "
                 f"{s['late_or_missed_pct']:.3f} % of slots late or missed")
 
     def wait_for_acks(self) -> None:
