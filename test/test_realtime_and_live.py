@@ -24,8 +24,11 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     # The baseline law: what is tested is the plant's hold and brake, and a lagging
     # controller (a loaded machine) delays the robust term's high gain rho / eps into
     # chatter that can pass max_joint_speed before the kill.
-    ocean = launch("ocean")
-    controller = launch("controller", "-p", "controller:mode:=baseline")
+    # min_subscriptions 2: the peers answer once the recorder reads their answers too (a
+    # reader matched after the first command would miss it: the topics are volatile).
+    ocean = launch("ocean", "-p", "ocean:min_subscriptions:=2")
+    controller = launch("controller", "-p", "controller:mode:=baseline",
+                        "-p", "controller:min_subscriptions:=2")
     # A tenth of real time, 10 ms of wall time a step: what four Python processes on two
     # cores keep up with even when loaded (benchmarks/realtime.py measures 1 kHz).
     plant = launch("plant", "-p", "plant:timing:=realtime", "-p", "plant:steps:=600",
@@ -67,7 +70,8 @@ def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, pr
                                                                       tmp_path):
     bag = tmp_path / "bag"
     recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
-    ocean, controller = launch("ocean"), launch("controller")
+    ocean = launch("ocean", "-p", "ocean:min_subscriptions:=2")
+    controller = launch("controller", "-p", "controller:min_subscriptions:=2")
     # 20,000 steps: the graph runs ~1,000 a second, and the changes below (each a service
     # call from the probe) must land before the end, however loaded the machine.
     plant = launch("plant", "-p", "plant:steps:=20000", "-p", "plant:min_subscriptions:=2")
