@@ -32,8 +32,9 @@ def doctor_ok(bag: Path) -> bool:
 
 def start_graph(launch, bag: Path, *plant_args: str):
     recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
-    ocean = launch("ocean")
-    controller = launch("controller")
+    # min_subscriptions 2: each answers once the recorder reads all its answers too.
+    ocean = launch("ocean", "-p", "ocean:min_subscriptions:=2")
+    controller = launch("controller", "-p", "controller:min_subscriptions:=2")
     plant = launch("plant", "-p", "plant:min_subscriptions:=2", "-p", "plant:steps:=20000",
                    "-p", "plant:peer_timeout:=2.0", *plant_args,
                    stderr=subprocess.PIPE, text=True)
@@ -91,7 +92,11 @@ def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     probe.spin_until(lambda: probe.latest_ns >= killed_at + 100_000_000)
     # The baseline law: an adaptive one would integrate the large s of the braked arm
     # into estimates whose torques pass the plant's limit, and the run would keep braking.
-    replacement = launch("controller", "-p", "controller:mode:=baseline")
+    # With min_subscriptions 2 its first answer reaches the recorder on all three topics
+    # (else the bag could miss a command but not its desired state, and pair the rest
+    # one answer off).
+    replacement = launch("controller", "-p", "controller:mode:=baseline",
+                         "-p", "controller:min_subscriptions:=2")
     _, log = plant.communicate(timeout=180)
     assert plant.returncode == EXIT_DONE, log
     assert "peers back" in log, log
@@ -117,6 +122,16 @@ def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
     commanded = run["effort"][after]
     assert not np.allclose(commanded, -BRAKE_GAIN * run["dq"][after - 1], atol=1e-9)
     assert np.all(np.isfinite(run["q"])) and np.all(np.isfinite(run["dq"]))
+    # Both controllers' commands are logged at states they answered (their desired
+    # states' stamps), not at the count of commands so far, which the new controller's
+    # late start would put thousands of steps early. (A kill between a command and its
+    # desired state leaves one command more, and pairs the rest one answer early.)
+    recorded = bagio.read_bag(bag)
+    answered_ns = {t for t, _ in recorded[topics.DESIRED_JOINT_STATES]}
+    for topic in (topics.EFFORT_COMMANDS, topics.ESTIMATES):
+        logged = [t for t, _ in recorded[topic]]
+        assert len(logged) - len(answered_ns) in (0, 1), topic
+        assert set(logged) <= answered_ns, topic
 
 
 def test_divergence_stops_the_run_with_the_step_and_a_closed_bag(launch, tmp_path):

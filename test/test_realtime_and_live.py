@@ -64,6 +64,14 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     # Before it, the last command was held (command_timeout is ten steps of wall time).
     held = applied[last_run[0] - 2:last_run[0]]
     assert tuple(held[-1]) in sent and np.array_equal(held[0], held[-1])
+    # The controller's stampless topics are logged at the state each message answered
+    # (the stamp of the desired state sent with it), answered or skipped states alike;
+    # one more command than desired states is one the kill cut off from its desired.
+    recorded = bagio.read_bag(bag)
+    answered = [t for t, _ in recorded[topics.DESIRED_JOINT_STATES]]
+    for topic in (topics.EFFORT_COMMANDS, topics.ESTIMATES):
+        logged = [t for t, _ in recorded[topic]]
+        assert len(logged) - len(answered) in (0, 1) and logged[:len(answered)] == answered
 
 
 def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, probe,

@@ -196,6 +196,69 @@ def test_stampless_messages_take_the_time_of_their_step_not_the_latest_clock(con
     assert estimates == [(t_ns(0), 0.0), (t_ns(1), 1.0), (t_ns(2), 2.0), (t_ns(2), 3.0)]
 
 
+def test_controller_topics_take_the_stamp_of_the_state_they_answer(context, tmp_path):
+    """A controller that answers the newest state (real-time timing) skips states: its
+    n-th command answers the state its n-th desired state is stamped with, not step n."""
+    from rclpy.serialization import serialize_message
+
+    controller = Node("controller", context=context)
+    controller.create_publisher(JointState, topics.DESIRED_JOINT_STATES, graph_qos())
+    recorder = Recorder(
+        context=context,
+        parameter_overrides=[
+            Parameter("bag_path", value=str(tmp_path / "bag")),
+            # The desired states are not recorded, but still time the answers.
+            Parameter("topics", value=[topics.CLOCK, topics.EFFORT_COMMANDS,
+                                       topics.ESTIMATES]),
+        ],
+    )
+    answered = [0, 1, 3, 4, 7]  # states 2, 5 and 6 were not answered
+
+    def clock(k: int) -> bytes:
+        return serialize_message(Clock(clock=convert.stamp_from_ns(t_ns(k), Time)))
+
+    def desired(k: int) -> bytes:
+        msg = JointState(name=list(topics.JOINT_NAMES), position=[0.0, 0.0])
+        msg.header.stamp = convert.stamp_from_ns(t_ns(k), Time)
+        return serialize_message(msg)
+
+    def command(k: int) -> bytes:
+        return serialize_message(convert.multiarray_from_vector(
+            np.full(2, float(k)), convert.effort_label(2), Float64MultiArray))
+
+    def estimate(k: int) -> bytes:
+        return serialize_message(convert.multiarray_from_vector(
+            np.full(5, float(k)), convert.ESTIMATES_LABEL, Float64MultiArray))
+
+    try:
+        assert topics.DESIRED_JOINT_STATES in [sub.topic_name for sub in recorder.subs]
+        # Arrival order: the first command before any desired state or /clock; the
+        # desired states of 3 and 4 before their commands, that of 7 after its command.
+        recorder.on_step_message(topics.EFFORT_COMMANDS, command(0))
+        for k in range(8):
+            recorder.on_clock(clock(k))
+        recorder.on_desired(desired(0))
+        recorder.on_step_message(topics.ESTIMATES, estimate(0))
+        recorder.on_step_message(topics.EFFORT_COMMANDS, command(1))
+        for k in (1, 3, 4):
+            recorder.on_desired(desired(k))
+        for k in (1, 3, 4, 7):
+            recorder.on_step_message(topics.ESTIMATES, estimate(k))
+        for k in (3, 4, 7):
+            recorder.on_step_message(topics.EFFORT_COMMANDS, command(k))
+        recorder.on_desired(desired(7))
+        recorder.close()
+    finally:
+        recorder.destroy_node()
+        controller.destroy_node()
+    messages = bagio.read_bag(tmp_path / "bag")
+    assert topics.DESIRED_JOINT_STATES not in messages
+    assert len(messages[topics.CLOCK]) == 8
+    for topic in (topics.EFFORT_COMMANDS, topics.ESTIMATES):
+        got = [(t, m.data[0]) for t, m in messages[topic]]
+        assert got == [(t_ns(k), float(k)) for k in answered], topic
+
+
 def test_parameter_events_take_the_latest_sim_time_whatever_their_stamp(context, tmp_path):
     """A node not on sim time stamps its parameter events in wall time: the bag's log time
     stays sim time (the latest /clock), so the run's time axis is not torn apart."""

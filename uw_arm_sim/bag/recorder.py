@@ -5,9 +5,12 @@ appends each message to a rosbag2/MCAP bag as it arrives. Log times are sim
 time: a JointState's header stamp, /clock's value, for /parameter_events the
 latest /clock received (their stamps are in their senders' clocks), and for the stampless
 Float64MultiArray topics the time of their step: the n-th message of such a
-topic belongs to step n (CONTRACT.md), so it gets the n-th /clock value.
-Pairing by index rather than taking the latest /clock seen keeps the time
-right even when DDS delivers a step's messages out of order across topics.
+topic belongs to step n (CONTRACT.md), so it gets the n-th /clock value. The
+controller's (/arm/effort_commands, /controller/estimates) get the stamp of the
+n-th /controller/desired_joint_states instead, the state they answer: a controller
+that answers the newest state (real-time timing, a replacement controller) answers
+not every step. Pairing by index rather than taking the latest time seen keeps the
+time right even when DDS delivers a step's messages out of order across topics.
 The latched /plant/arm_description (one message per run, published before step 0;
 transient local, so the recorder gets it however late it matches) is timed the
 same way: it is the first message of its topic, so it gets t_0.
@@ -53,6 +56,10 @@ ANSWER_TOPICS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE
 
 #: Topics whose CDR starts with a builtin_interfaces/Time (a Header or Clock) in sim time.
 STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
+
+#: The controller's stampless topics: the n-th message answers the state that the n-th
+#: /controller/desired_joint_states is stamped with (CONTRACT.md, Recordings).
+ANSWERED_WITH_DESIRED = (topics.EFFORT_COMMANDS, topics.ESTIMATES)
 
 
 def message_class(msgtype: str) -> type:
@@ -131,16 +138,24 @@ class Recorder(Node):
 
         self.record_clock = topics.CLOCK in self.topics
         self.clock_ns: list[int] = []  # the n-th /clock value = t of step n
+        self.desired_ns: list[int] = []  # the n-th desired stamp = t of the n-th answer
         stepped = [t for t in self.topics if t not in STAMPED_TOPICS]
         self.step_counts: dict[str, int] = {t: 0 for t in stepped}
         self.pending: dict[str, deque[bytes]] = {t: deque() for t in stepped}
+        #: the times each stepped topic's n-th message takes the n-th of; the controller's
+        #: are chosen at their first message (time_base)
+        self.base: dict[str, list[int]] = {t: self.clock_ns for t in stepped}
+        self.controller_base: list[int] | None = None
         self.last_rx = time.monotonic()
         self.stop_requested = False
         self.stop_requested_at = 0.0  # monotonic s of the first request_stop
         self.abort_drain = False
 
-        # /clock is always taken (it times the other topics), written if asked for.
-        wanted = list(dict.fromkeys([topics.CLOCK, *self.topics]))
+        # /clock is always taken (it times the other topics), written if asked for; so are
+        # the desired states when a controller topic is recorded.
+        timing = [topics.DESIRED_JOINT_STATES] if set(ANSWERED_WITH_DESIRED) & set(stepped) \
+            else []
+        wanted = list(dict.fromkeys([topics.CLOCK, *timing, *self.topics]))
         self.subs = [self._subscribe(t) for t in wanted if t not in PLANT_TOPICS]
         # The topics are volatile: what a peer publishes before this recorder has matched
         # it is lost to the bag. The plant's topics are subscribed to only once every
@@ -173,6 +188,8 @@ class Recorder(Node):
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         if topic == topics.CLOCK:
             return self.on_clock
+        if topic == topics.DESIRED_JOINT_STATES:
+            return self.on_desired
         if topic in STAMPED_TOPICS:
             return lambda data: self.on_stamped(topic, data)
         if topic == topics.PARAMETER_EVENTS:
@@ -185,8 +202,19 @@ class Recorder(Node):
         self.step_clock.set(self.clock_ns[-1])
         if self.record_clock:
             self.bag.write(topics.CLOCK, self.clock_ns[-1], data)
+        self._write_pending(self.clock_ns)
+
+    def on_desired(self, data: bytes) -> None:
+        self.last_rx = time.monotonic()
+        self.desired_ns.append(cdr_stamp_ns(data))
+        if topics.DESIRED_JOINT_STATES in self.topics:
+            self.bag.write(topics.DESIRED_JOINT_STATES, self.desired_ns[-1], data)
+        self._write_pending(self.desired_ns)
+
+    def _write_pending(self, base: list[int]) -> None:
+        """Write what waited for the times of ``base`` that have now come."""
         for topic, queue in self.pending.items():
-            while queue and self.step_counts[topic] < len(self.clock_ns):
+            while queue and self.base[topic] is base and self.step_counts[topic] < len(base):
                 self._write_step(topic, queue.popleft())
 
     def on_stamped(self, topic: str, data: bytes) -> None:
@@ -202,13 +230,26 @@ class Recorder(Node):
 
     def on_step_message(self, topic: str, data: bytes) -> None:
         self.last_rx = time.monotonic()
-        if self.step_counts[topic] < len(self.clock_ns) and not self.pending[topic]:
+        base = self.time_base(topic)
+        if self.step_counts[topic] < len(base) and not self.pending[topic]:
             self._write_step(topic, data)
-        else:  # its step's /clock has not arrived yet
+        else:  # its step's time has not arrived yet
             self.pending[topic].append(data)
 
+    def time_base(self, topic: str) -> list[int]:
+        """The times the n-th message of ``topic`` takes the n-th of. The controller's
+        topics: its desired states' stamps if a controller publishes them (decided at
+        the first message, for both), else /clock's values (one answer per step)."""
+        if topic in ANSWERED_WITH_DESIRED and self.controller_base is None:
+            with_desired = self.desired_ns or self.count_publishers(topics.DESIRED_JOINT_STATES)
+            self.controller_base = self.desired_ns if with_desired else self.clock_ns
+            for answer in ANSWERED_WITH_DESIRED:
+                if answer in self.base:
+                    self.base[answer] = self.controller_base
+        return self.base[topic]
+
     def _write_step(self, topic: str, data: bytes) -> None:
-        self.bag.write(topic, self.clock_ns[self.step_counts[topic]], data)
+        self.bag.write(topic, self.base[topic][self.step_counts[topic]], data)
         self.step_counts[topic] += 1
 
     def request_stop(self) -> None:
@@ -276,18 +317,20 @@ class Recorder(Node):
         """Close the bag (idempotent) and log what it holds."""
         if not self.bag.is_open:
             return
-        # Messages whose /clock never came (the run was cut): latest time known.
+        # Messages whose time never came (the run was cut): the latest time known.
         orphans = 0
         for topic, queue in self.pending.items():
+            base = self.base[topic] or self.clock_ns
             while queue:
-                self.bag.write(topic, self.clock_ns[-1] if self.clock_ns else 0, queue.popleft())
+                self.bag.write(topic, base[-1] if base else 0, queue.popleft())
                 orphans += 1
         self.bag.close()
         counts = ", ".join(f"{t} {n}" for t, n in self.bag.counts.items())
         total = sum(self.bag.counts.values())
         self.get_logger().info(f"closed {self.bag.path}: {total} messages ({counts})")
         if orphans:
-            self.get_logger().warning(f"{orphans} messages had no /clock of their step")
+            self.get_logger().warning(f"{orphans} messages had no time of their step (no "
+                                      "/clock, or no desired state for a controller's)")
 
     def drain_and_close(self, executor: Executor | None = None) -> None:
         """Take what is still in flight, then close the bag."""
