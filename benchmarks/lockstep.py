@@ -16,8 +16,11 @@ Prints:
    (uw_arm_sim.graph.qos.graph_qos) and with rclpy's default QoS; rounds per second
    of the graph's message pattern with no work (three processes: the "hub"
    sends 4 messages, one peer answers 2 once it has 2, the other 3 once it has
-   1); and the ratio of lockstep steps/s to ping-pong round trips/s (issue 14's
-   target: >= 1000 steps/s with the recorder, aiming for 1500);
+   1), and the same with a fourth process that takes all nine topics as the recorder
+   does (raw) and answers nothing: the middleware's bound for the graph with a
+   recorder on this machine now; and the ratio of lockstep steps/s to ping-pong round
+   trips/s and to that bound (issue 14's target: >= 1000 steps/s with the recorder,
+   aiming for 1500);
 3. the parts of one step timed in one process (the math, building messages,
    serialization) and a cProfile of the plant process during a run, summed by
    kind (math / messages / publish / executor).
@@ -137,6 +140,9 @@ PATTERNS = {
               "controller": (("/bench/joints",),
                              ("/bench/effort", "/bench/estimates", "/bench/desired"))},
 }
+# the same with a recorder's part: it takes every topic (raw) and answers none
+PATTERNS["recorded"] = {**PATTERNS["shape"], "sink": (
+    tuple(t for _, answers in PATTERNS["shape"].values() for t in answers), ())}
 ROLES = sorted({role for pattern in PATTERNS.values() for role in pattern})
 
 
@@ -185,7 +191,7 @@ def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
 
     for t in takes:
         node.create_subscription(types.get(t, Float64MultiArray), t,
-                                 lambda _m, t=t: on_message(t), qos)
+                                 lambda _m, t=t: on_message(t), qos, raw=role == "sink")
     executor = fast_executor()
     executor.add_node(node)
     try:
@@ -457,15 +463,20 @@ def main() -> int:
                                    for _ in range(args.runs))
         print(f"  the graph's pattern (3 processes: 4 messages out, 2 + 3 back a round, "
               f"graph QoS, no math) {shaped:7.0f} rounds/s")
+        recorded = statistics.median(rounds("recorded", args.domain, args.round_trips)[0]
+                                     for _ in range(args.runs))
+        print(f"  the same with a recorder's part (a 4th process takes all 9 topics raw) "
+              f"{recorded:7.0f} rounds/s")
         lock = results["with recorder"]
         print(f"ratio lockstep without recorder / the graph's pattern: "
               f"{results['without recorder'] / shaped:.2f}")
-        best = max(results.values())
+        print(f"ratio lockstep with recorder / the pattern with a recorder's part: "
+              f"{lock / recorded:.2f} (pinned: "
+              f"{results['with recorder, pinned'] / recorded:.2f})")
         print(f"ratio lockstep (with recorder) / ping-pong (graph QoS): {lock / pp['graph']:.2f}"
               f" (pinned: {results['with recorder, pinned'] / pp['graph']:.2f}); "
               f"steps/s target >= 1000 (issue 14): "
               f"{'met' if max(lock, results['with recorder, pinned']) >= 1000 else 'NOT met'}")
-        del best
 
         print("parts of a step, one process, us per call:")
         for name, us in step_parts().items():
