@@ -5,7 +5,8 @@
 each group as a terminal's Ctrl-C does, so a ``ros2 run`` wrapper and its node both get
 the signal. :class:`Graph` is one lockstep run (recorder, ocean, controller, plant, as
 run.sh starts them) built on it; :func:`run_graph` runs one to the end. Also here: the
-one-process :func:`reference` and :func:`assert_bag_is_reference`.
+one-process :func:`reference` and :func:`assert_bag_is_reference`, and
+:func:`spin_until` for nodes spun in the test's own process.
 """
 from __future__ import annotations
 
@@ -33,6 +34,14 @@ REPO = Path(__file__).resolve().parent.parent
 PARAMS = REPO / "config" / "paper_case.yaml"
 STEPS = 300
 NODES = ("recorder", "ocean", "controller", "plant")
+
+def spin_until(executor: Any, condition: Callable[[], bool], deadline_s: float = 20.0) -> None:
+    """Spin ``executor`` until ``condition()`` holds; fail at the deadline (s)."""
+    deadline = time.monotonic() + deadline_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met before the deadline"
+        executor.spin_once(timeout_sec=0.01)
+
 
 #: bag_arrays key -> simulate key
 REFERENCE_KEYS = {"q": "q", "dq": "dq", "effort": "effort", "commands": "tau",

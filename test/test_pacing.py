@@ -2,11 +2,11 @@
 an overrun skips the slots it missed instead of bursting through them."""
 from __future__ import annotations
 
-import time
 import types
 
 import numpy as np
 import pytest
+from graph_harness import spin_until
 from numpy.testing import assert_array_equal
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -83,19 +83,13 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
         return plant.commands_since_loss == k and all(
             n == k + 1 for n in plant.ocean_answers.values())
 
-    def spin_until(condition, deadline_s: float = 20.0) -> None:
-        deadline = time.monotonic() + deadline_s
-        while not condition():
-            assert time.monotonic() < deadline, "condition not met before the deadline"
-            executor.spin_once(timeout_sec=0.01)
-
     try:
         # The schedule starts once step 0 is answered: step 1 is taken then.
-        spin_until(lambda: (plant.tick(), plant.pacer is not None)[1])
+        spin_until(executor, lambda: (plant.tick(), plant.pacer is not None)[1])
         assert plant.k == 1
         taken = []
         for k in range(1, steps):
-            spin_until(lambda k=k: answered(k))
+            spin_until(executor, lambda k=k: answered(k))
             # Just past step k + 1's deadline; 50.3 periods past it at the stall.
             wall.now = plant.pacer.deadline(plant.k + 1) + (
                 50.3 * PERIOD if k == stall_at else 1e-6)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from graph_harness import spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -33,13 +34,6 @@ RECORDED = [
     topics.ESTIMATES,
 ]
 STEPS = 40  # 5 topics x 40 steps = 200 messages
-
-
-def spin_until(executor, condition, deadline_s: float = 20.0) -> None:
-    deadline = time.monotonic() + deadline_s
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met before the deadline"
-        executor.spin_once(timeout_sec=0.05)
 
 
 def t_ns(k: int) -> int:

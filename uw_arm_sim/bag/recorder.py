@@ -145,7 +145,7 @@ class Recorder(Node):
         #: the times each stepped topic's n-th message takes the n-th of; the controller's
         #: are chosen at their first message (time_base)
         self.base: dict[str, list[int]] = {t: self.clock_ns for t in stepped}
-        self.controller_base: list[int] | None = None
+        self.controller_timed = False
         self.last_rx = time.monotonic()
         self.stop_requested = False
         self.stop_requested_at = 0.0  # monotonic s of the first request_stop
@@ -240,12 +240,11 @@ class Recorder(Node):
         """The times the n-th message of ``topic`` takes the n-th of. The controller's
         topics: its desired states' stamps if a controller publishes them (decided at
         the first message, for both), else /clock's values (one answer per step)."""
-        if topic in ANSWERED_WITH_DESIRED and self.controller_base is None:
-            with_desired = self.desired_ns or self.count_publishers(topics.DESIRED_JOINT_STATES)
-            self.controller_base = self.desired_ns if with_desired else self.clock_ns
-            for answer in ANSWERED_WITH_DESIRED:
-                if answer in self.base:
-                    self.base[answer] = self.controller_base
+        if topic in ANSWERED_WITH_DESIRED and not self.controller_timed:
+            self.controller_timed = True
+            if self.desired_ns or self.count_publishers(topics.DESIRED_JOINT_STATES):
+                for answer in set(ANSWERED_WITH_DESIRED) & set(self.base):
+                    self.base[answer] = self.desired_ns
         return self.base[topic]
 
     def _write_step(self, topic: str, data: bytes) -> None:

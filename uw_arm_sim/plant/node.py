@@ -161,7 +161,6 @@ class PlantNode(Node):
         self.resumable = False
         self.commands_since_loss = 0
         self.pacer: Pacer | None = None
-        self.overrun_said_at = -np.inf  # monotonic s
         self.done = False
         self.exit_status = EXIT_DONE
         self.progress = Progress(self.get_logger(), self.run.steps, self.run.dt_ns / 1e9)
@@ -195,13 +194,10 @@ class PlantNode(Node):
 
     def log_overrun(self, late: float, missed: int) -> None:
         """Say (once a second at most) that step k + 1 began late and slots were skipped."""
-        now = time.monotonic()
-        if now - self.overrun_said_at < 1.0:
-            return
-        self.overrun_said_at = now
         self.get_logger().warning(
             f"overrun: step {self.k + 1} began {late * 1e3:.1f} ms late; {missed} missed "
-            f"slots skipped, not caught up ({self.pacer.missed} so far)")
+            f"slots skipped, not caught up ({self.pacer.missed} so far)",
+            throttle_duration_sec=1.0)
 
     def try_start(self) -> None:
         """Publish step 0 once the peers (and a recorder, if asked for) have matched."""
