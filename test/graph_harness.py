@@ -5,8 +5,9 @@
 each group as a terminal's Ctrl-C does, so a ``ros2 run`` wrapper and its node both get
 the signal. :class:`Graph` is one lockstep run (recorder, ocean, controller, plant, as
 run.sh starts them) built on it; :func:`run_graph` runs one to the end. Also here: the
-one-process :func:`reference` and :func:`assert_bag_is_reference`, and
-:func:`spin_until` for nodes spun in the test's own process.
+one-process :func:`reference` and :func:`assert_bag_is_reference`,
+:func:`spin_until` for nodes spun in the test's own process, and :func:`patient` for
+run.sh's scenario files. A Graph's plant waits PEER_TIMEOUT_S for its peers.
 """
 from __future__ import annotations
 
@@ -34,6 +35,10 @@ REPO = Path(__file__).resolve().parent.parent
 PARAMS = REPO / "config" / "paper_case.yaml"
 STEPS = 300
 NODES = ("recorder", "ocean", "controller", "plant")
+#: The plant's peer_timeout in a Graph, s: a run that must equal the reference should
+#: not turn into a fault run because the shared test machine held a peer for 2 s (the
+#: default). Fault tests set their own.
+PEER_TIMEOUT_S = 30.0
 
 def spin_until(executor: Any, condition: Callable[[], bool], deadline_s: float = 20.0) -> None:
     """Spin ``executor`` until ``condition()`` holds; fail at the deadline (s)."""
@@ -47,6 +52,14 @@ def spin_until(executor: Any, condition: Callable[[], bool], deadline_s: float =
 REFERENCE_KEYS = {"q": "q", "dq": "dq", "effort": "effort", "commands": "tau",
                   "estimates": "a_hat", "actual": "actual", "qd": "qd", "dqd": "dqd",
                   "hydro_points": "points", "current": "current", "wave": "wave"}
+
+
+def patient(scenario_text: str) -> str:
+    """A parameter file's text with the plant's peer_timeout at PEER_TIMEOUT_S, for a
+    run.sh test: a peer the shared test machine holds for 2 s must not end the run."""
+    head = "plant:\n  ros__parameters:\n"
+    assert head in scenario_text and "peer_timeout" not in scenario_text
+    return scenario_text.replace(head, f"{head}    peer_timeout: {PEER_TIMEOUT_S}\n", 1)
 
 
 def ros2() -> str | None:
@@ -147,9 +160,10 @@ class Graph:
                  recorder_params: Sequence[str] = (), plant_params: Sequence[str] = (),
                  logs: Path | None = None, recorder: bool = True,
                  executables: dict[str, Sequence[str]] | None = None,
-                 ros2_run: bool = False) -> None:
+                 ros2_run: bool = False, peer_timeout: float = PEER_TIMEOUT_S) -> None:
         """``recorder=False``: the three nodes alone; ``executables``: node -> the
-        command to start instead of lib/uw_arm/<node> (its ROS arguments follow)."""
+        command to start instead of lib/uw_arm/<node> (its ROS arguments follow);
+        ``peer_timeout``: the plant's (``plant_params`` may set it again)."""
         self.bag, self.mode, self.env, self.steps = Path(bag), mode, env, steps
         self.prefix = prefix
         self.logs = Path(logs) if logs is not None else self.bag.parent / f"{self.bag.name}.logs"
@@ -163,6 +177,7 @@ class Graph:
             "ocean": [*exe["ocean"], *common],
             "controller": [*exe["controller"], *common, "-p", f"controller:mode:={mode}"],
             "plant": [*exe["plant"], *common, "-p", f"plant:steps:={steps}",
+                      "-p", f"plant:peer_timeout:={peer_timeout}",
                       *(a for p in plant_params for a in ("-p", f"plant:{p}"))],
         }
         if not recorder:

@@ -37,7 +37,8 @@ def test_two_graphs_on_two_domains_side_by_side_do_not_cross(
         assert status[mode] == dict.fromkeys(status[mode], 0), f"{mode}\n{graph.logs_tail()}"
         # A crossed graph would double the plant's inputs and the recorder's messages.
         assert "second message" not in graph.log("plant"), graph.logs_tail()
-        assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1)
+        assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1), \
+            graph.logs_tail()
         assert_bag_is_reference(graph.bag, reference(mode, STEPS))
     # The two runs differ: each followed its own controller.
     a, b = (bagio.bag_arrays(g.bag)["commands"] for g in graphs.values())

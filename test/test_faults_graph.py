@@ -38,6 +38,8 @@ BIN = Path(sys.prefix) / "bin"
 # (the graph runs 3,000 steps in about 3 s); the run is interrupted, not finished.
 STEPS = 20000
 FLUSH_PERIOD_S = 1.0  # the recorder's default
+#: s a process is held (SIGSTOP) mid-run: past the plant's default peer_timeout (2 s)
+HOLD_S = 3.0
 
 
 class ClockWatch:
@@ -156,6 +158,36 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
                                        topics.OCEAN_WAVE_VELOCITY))
     assert answered >= commands - 1, counts
     assert_bag_is_reference(bag, reference("adaptive_robust", STEPS), steps=answered - 1)
+
+
+def test_a_peer_held_for_seconds_costs_time_not_the_result(tmp_path, ros_env, context):
+    """The controller held (SIGSTOP) for HOLD_S mid-run, past the plant's default
+    peer_timeout (2 s): lockstep waits (a Graph's plant waits 30 s), and the bag is still
+    the reference's. With the default the run turns into a fault run (the safe action),
+    which is why every Graph takes the longer timeout."""
+    held = "controller"
+    steps = 3000
+    watch = ClockWatch(context)
+    graph = Graph(tmp_path / "run", "adaptive_robust", ros_env, steps)
+    try:
+        graph.start()
+        watch.wait_for(int(0.3e9), graph)
+        graph.signal(held, signal.SIGSTOP)
+        held_at = time.monotonic()
+        time.sleep(HOLD_S)  # the fault itself: the process is held this long
+        graph.signal(held, signal.SIGCONT)
+        status = graph.finish()
+        took = time.monotonic() - held_at
+    finally:
+        graph.signal(held, signal.SIGCONT)
+        watch.close()
+        graph.stop()
+    assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail()
+    assert "applying" not in graph.log("plant"), graph.logs_tail()  # no safe action
+    assert took >= HOLD_S
+    assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, steps + 1), \
+        graph.logs_tail()
+    assert_bag_is_reference(graph.bag, reference("adaptive_robust", steps))
 
 
 def test_recorder_waits_for_repairs_while_publishers_remain(tmp_path, context):

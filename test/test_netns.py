@@ -156,7 +156,8 @@ def test_graph_across_three_namespaces_equals_the_reference(tmp_path, ros_env, n
     with graph:
         status = graph.finish()
     assert status == dict.fromkeys(status, 0), graph.logs_tail()
-    assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1)
+    assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1), \
+        graph.logs_tail()
     assert_bag_is_reference(graph.bag, reference("adaptive_robust", STEPS))
     # The messages went over the links: each host took in at least its topics'
     # CDR payloads (> 60 bytes a message) every step.

@@ -86,13 +86,32 @@ def test_shutdown_waits_for_acks_once_for_all_publishers(monkeypatch):
     given = []
 
     class Publisher:
+        def __init__(self, topic_name: str) -> None:
+            self.topic_name = topic_name
+
         def wait_for_all_acked(self, timeout) -> bool:
             given.append(timeout.nanoseconds / 1e9)
             now[0] += given[-1]  # waits it all out
             return False
 
-    runtime.wait_for_acks([Publisher(), None, Publisher(), Publisher()], timeout_s=5.0)
+    warnings = []
+    logger = type("Logger", (), {"warning": lambda self, text: warnings.append(text)})()
+    late = runtime.wait_for_acks([Publisher("/a"), None, Publisher("/b"), Publisher("/c")],
+                                 timeout_s=5.0, logger=logger)
     assert given == [5.0, 0.0, 0.0] and now[0] == 5.0
+    assert late == ["/a", "/b", "/c"]
+    assert len(warnings) == 1 and "/a, /b, /c within 5 s" in warnings[0]
+
+
+def test_shutdown_says_nothing_when_every_reader_acknowledged():
+    class Publisher:
+        topic_name = "/a"
+
+        def wait_for_all_acked(self, timeout) -> bool:
+            return True
+
+    logger = type("Logger", (), {"warning": lambda self, text: pytest.fail(text)})()
+    assert runtime.wait_for_acks([Publisher(), Publisher()], logger=logger) == []
 
 
 HUNG_SHUTDOWN = """

@@ -28,6 +28,7 @@ from graph_harness import (
     PARAMS,
     Processes,
     assert_bag_is_reference,
+    patient,
     reference,
     ros2,
     signal_group,
@@ -101,7 +102,7 @@ class Outputs:
     def __init__(self, tmp_path: Path, text: str | None = None) -> None:
         self.name = f"test_run_sh_{uuid.uuid4().hex[:8]}"
         self.scenario = tmp_path / f"{self.name}.yaml"
-        self.scenario.write_text(PARAMS.read_text() if text is None else text)
+        self.scenario.write_text(patient(PARAMS.read_text() if text is None else text))
         self.bags = REPO / "bags" / self.name
 
     def bag(self, kind: str, mode: str = "adaptive_robust") -> Path:

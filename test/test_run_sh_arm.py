@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_harness import patient
 from numpy.testing import assert_allclose
 
 from uw_arm_sim.bag import bagio
@@ -31,7 +32,7 @@ def test_run_sh_runs_an_arm_scenario_records_plots_and_tabulates(tmp_path, ros_e
     scenario = tmp_path / f"{name}.yaml"
     text = (REPO / "config" / f"{shipped}.yaml").read_text()
     assert "    steps: 3000\n" in text
-    scenario.write_text(text.replace("    steps: 3000\n", f"    steps: {STEPS}\n"))
+    scenario.write_text(patient(text.replace("    steps: 3000\n", f"    steps: {STEPS}\n")))
     bags, figures = REPO / "bags" / name, REPO / "figures" / name
     try:
         run = subprocess.run(["bash", str(REPO / "run.sh"), str(scenario)], env=ros_env,

@@ -152,7 +152,8 @@ class ControllerNode(Node):
         self.get_logger().info(f"controller parameters now {params}")
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
-        wait_for_acks((self.pub_effort, self.pub_estimates, self.pub_desired), timeout)
+        wait_for_acks((self.pub_effort, self.pub_estimates, self.pub_desired), timeout,
+                      self.get_logger())
 
 
 _NO_EFFORT = np.zeros(0)

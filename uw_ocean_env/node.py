@@ -118,7 +118,7 @@ class OceanNode(Node):
             self.pub_wave.publish(pack.pack(ocean.wave_velocity(points, t, self.params)))
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
-        wait_for_acks((self.pub_current, self.pub_wave), timeout)
+        wait_for_acks((self.pub_current, self.pub_wave), timeout, self.get_logger())
 
 
 def main(args=None) -> int:

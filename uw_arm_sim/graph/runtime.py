@@ -234,12 +234,21 @@ class TopicErrors:
             self.logger.error(f"{topic}: {text}")
 
 
-def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 5.0) -> None:
+def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 5.0,
+                  logger: Any = None) -> list[str]:
     """Hold each publisher's last messages until every reader has them (reliable QoS),
     ``timeout_s`` for all of them together: a reader that died never acknowledges, and
-    a wait per publisher would add up at shutdown."""
+    a wait per publisher would add up at shutdown. The topics not acknowledged in time,
+    each named in a warning on ``logger``: a reader there may miss their last messages."""
     deadline = time.monotonic() + timeout_s
+    late = []
     for pub in publishers:
         if pub is not None:
             left = max(0.0, deadline - time.monotonic())
-            pub.wait_for_all_acked(Duration(seconds=left))
+            if not pub.wait_for_all_acked(Duration(seconds=left)):
+                late.append(pub.topic_name)
+    if late and logger is not None:
+        logger.warning(f"not every reader acknowledged {', '.join(late)} within {timeout_s:g} s "
+                       "(a reader that died, or one far behind): its copy may lack the last "
+                       "messages")
+    return late

@@ -413,7 +413,8 @@ class PlantNode(Node):
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""
         wait_for_acks((self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
-                       self.pub_description, self.pub_robot_description), self.ack_timeout)
+                       self.pub_description, self.pub_robot_description), self.ack_timeout,
+                      self.get_logger())
 
 
 #: How often a plant waiting to start says what for, s.
