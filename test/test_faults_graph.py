@@ -153,8 +153,10 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
     commands = counts[topics.EFFORT_COMMANDS]
     assert commands >= 300, counts
     # Up to the last step with every answer recorded (the ocean is stopped at the
-    # same moment, so it may have answered one step fewer) the run is the reference's.
-    answered = min(counts[t] for t in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT,
+    # same moment, so it may have answered one step fewer; the kill may fall between
+    # the controller's command and its estimates) the run is the reference's.
+    answered = min(counts[t] for t in (topics.EFFORT_COMMANDS, topics.ESTIMATES,
+                                       topics.DESIRED_JOINT_STATES, topics.OCEAN_CURRENT,
                                        topics.OCEAN_WAVE_VELOCITY))
     assert answered >= commands - 1, counts
     assert_bag_is_reference(bag, reference("adaptive_robust", STEPS), steps=answered - 1)

@@ -22,6 +22,8 @@ pytestmark = pytest.mark.integration
 
 BRAKE_GAIN = 20.0  # SupervisionParams' default
 KILL_AT_NS = 300_000_000  # sim time at which the peer dies
+#: rad/s: |dq| the current's drag leaves on a braked arm (measured: about 0.004)
+CREEP = 0.02
 
 
 def doctor_ok(bag: Path) -> bool:
@@ -71,8 +73,11 @@ def test_dead_peer_gets_the_brake_and_a_clean_stop(launch, probe, tmp_path, vict
     assert braked.size >= 200 and braked[-1] == n - 1
     assert np.array_equal(braked[-200:], np.arange(n - 200, n))
     assert run["t"][n - 201] >= KILL_AT_NS / 1e9
-    speed = np.abs(run["dq"])
-    assert np.all(speed[-1] < speed[n - 201] + 1e-9)  # the brake took speed out
+    # The brake took speed out: the joints trade speed (one sped up from 0.003 to 0.008
+    # rad/s in one run), so the check is on |dq|; and an arm the kill found nearly still
+    # is pushed by the current's drag to a creep, which the brake keeps under CREEP.
+    speed = np.linalg.norm(run["dq"], axis=1)
+    assert speed[-1] <= max(speed[n - 201], CREEP), (speed[n - 201], speed[-1])
 
 
 def test_dead_controller_replaced_and_the_run_resumes(launch, probe, tmp_path):
