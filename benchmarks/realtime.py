@@ -52,11 +52,14 @@ RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
 
 
 def stability(bag: Path) -> tuple[float, ...]:
-    """(answered %, braked %, max |q - qd| in rad, fresh %, lost) of a real-time run's bag.
+    """(answered %, braked %, max |q - qd| in rad, fresh %, lost, ocean %) of a real-time
+    run's bag.
 
     fresh: the steps whose applied torque is the command that answered the state the
     step started from (the rest applied an older one, held). lost: the plant's states
-    the bag lacks (a recorder that fell a writer's history behind).
+    the bag lacks (a recorder that fell a writer's history behind). ocean: the ocean's
+    answers in the bag per state (short of 100: an ocean that fell behind, and steps
+    that took the last water velocity it sent).
     """
     from uw_arm_sim.bag import bagio
     from uw_arm_sim.plant.supervision import SupervisionParams, safe_torque
@@ -65,7 +68,7 @@ def stability(bag: Path) -> tuple[float, ...]:
     k = np.rint(run["t"] / 1e-3).astype(np.int64)
     lost = int(k[-1]) + 1 - k.size if k.size else 0
     if lost:  # the states must be every step's to be compared
-        return float("nan"), float("nan"), float("nan"), float("nan"), float(lost)
+        return (*[float("nan")] * 4, float(lost), float("nan"))
     answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
     error = np.max(np.abs(run["q"][answered] - run["qd"]))
     moving = np.any(run["dq"][:-1] != 0.0, axis=1)  # at rest, no torque is no brake
@@ -75,7 +78,7 @@ def stability(bag: Path) -> tuple[float, ...]:
     command[answered] = run["commands"]
     fresh = np.all(run["effort"][1:] == command[:-1], axis=1)
     return (100 * answered.size / k.size, 100 * np.mean(brake), float(error),
-            100 * np.mean(fresh), 0.0)
+            100 * np.mean(fresh), 0.0, 100 * len(run["current"]) / k.size)
 
 
 def reference_error(steps: int) -> float:
@@ -185,13 +188,13 @@ def main() -> int:
               f"max {spread(runs, 2)} ms")
         print(f"    late steps {spread(runs, 4)} %; slots missed and skipped {spread(runs, 5)}"
               f", late or missed {spread(runs, 6)} % of slots")
-        finished = sum(1 for r in runs if r[12] == 0)
+        finished = sum(1 for r in runs if r[13] == 0)
         print(f"    stable: {finished} of {len(runs)} runs finished every step (the others "
               f"diverged); steps answered {spread(runs, 7)} %, braked {spread(runs, 8)} %, "
               f"max |q - qd| {spread(runs, 9)} rad")
         print(f"    steps that applied the command answering their own state (not an older "
               f"one, held) {spread(runs, 10)} %; states missing from the bag "
-              f"{spread(runs, 11)}")
+              f"{spread(runs, 11)}; ocean answers in the bag {spread(runs, 12)} % of states")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")
     for delay in range(6):
