@@ -64,6 +64,12 @@ class ClockWatch:
                 assert proc.poll() is None, f"{node} exited\n{graph.logs_tail()}"
             self.executor.spin_once(timeout_sec=0.01)
 
+    def spin_for(self, seconds: float) -> None:
+        """Take /clock for ``seconds`` of wall time (a fault's length, not a wait)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
@@ -167,26 +173,26 @@ def test_a_peer_held_for_seconds_costs_time_not_the_result(tmp_path, ros_env, co
     peer_timeout (2 s): lockstep waits (a Graph's plant waits 30 s), and the bag is still
     the reference's. With the default the run turns into a fault run (the safe action),
     which is why every Graph takes the longer timeout."""
-    held = "controller"
     steps = 3000
     watch = ClockWatch(context)
     graph = Graph(tmp_path / "run", "adaptive_robust", ros_env, steps)
     try:
         graph.start()
         watch.wait_for(int(0.3e9), graph)
-        graph.signal(held, signal.SIGSTOP)
-        held_at = time.monotonic()
-        time.sleep(HOLD_S)  # the fault itself: the process is held this long
-        graph.signal(held, signal.SIGCONT)
+        graph.signal("controller", signal.SIGSTOP)
+        watch.spin_for(0.5)  # what was in flight when the controller stopped
+        held_ns = watch.latest_ns
+        watch.spin_for(HOLD_S - 0.5)
+        advanced_ns = watch.latest_ns - held_ns
+        graph.signal("controller", signal.SIGCONT)
         status = graph.finish()
-        took = time.monotonic() - held_at
     finally:
-        graph.signal(held, signal.SIGCONT)
+        graph.signal("controller", signal.SIGCONT)
         watch.close()
         graph.stop()
     assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail()
     assert "applying" not in graph.log("plant"), graph.logs_tail()  # no safe action
-    assert took >= HOLD_S
+    assert advanced_ns == 0, advanced_ns  # the plant waited: sim time stood still
     assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, steps + 1), \
         graph.logs_tail()
     assert_bag_is_reference(graph.bag, reference("adaptive_robust", steps))
