@@ -8,8 +8,9 @@ Prints:
    case), timed in the plant from "peers matched" to "finished" (its log
    stamps), min / median / max of --runs runs, and the CPU each process used per
    step over that window (/proc/<pid>/stat) beside its math (timed in one process)
-   and per message it sends or takes; also without the recorder, and with the
-   processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1,
+   and per message it sends or takes; also with the recorder woken for every message
+   (take_period_s 0, as before it took in turns: the baseline), without the recorder,
+   and with the processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1,
    the recorder at nice 19: uw_arm_sim.graph.realtime's options);
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
@@ -25,7 +26,8 @@ Prints:
    serialization) and a cProfile of the plant process during a run, summed by
    kind (math / messages / publish / executor).
 
-Run it on an otherwise idle machine; figures vary by a few percent run to run.
+The configurations run in alternation. Run it on an otherwise idle machine; figures vary
+by a few percent run to run.
 """
 from __future__ import annotations
 
@@ -99,13 +101,16 @@ def plant_window(graph: Graph) -> tuple[float, float]:
 
 def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
                  executables: dict | None = None, env: dict | None = None,
-                 prefix=lambda node: (), params: Path | None = None) -> dict:
+                 prefix=lambda node: (), params: Path | None = None,
+                 recorder_params: tuple[str, ...] = ()) -> dict:
     """One run: steps/s and CPU us/step of each node over the plant's window.
 
-    ``params``: the nodes' parameter file (default: the paper case's)."""
+    ``params``: the nodes' parameter file (default: the paper case's);
+    ``recorder_params``: the recorder's ("name:=value")."""
     more = {} if params is None else {"params": params}
     graph = Graph(tmp / f"run{domain}", "adaptive_robust", env or bench_env(domain), steps,
-                  recorder=recorder, executables=executables, prefix=prefix, **more)
+                  recorder=recorder, executables=executables, prefix=prefix,
+                  recorder_params=recorder_params, **more)
     sampler = CpuSampler(graph)
     with graph:
         sampler.start()
@@ -189,17 +194,29 @@ def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
                 return
         answer()
 
-    for t in takes:
-        node.create_subscription(types.get(t, Float64MultiArray), t,
-                                 lambda _m, t=t: on_message(t), qos, raw=role == "sink")
+    def readers(topic: str) -> int:
+        return sum(1 for peer_takes, _ in PATTERNS[pattern].values() if topic in peer_takes)
+
+    def matched() -> bool:  # every reader of this role's answers has matched its writer
+        return all(pub.get_subscription_count() >= readers(pub.topic_name) for pub in pubs)
+
+    def subscribe() -> list:
+        return [node.create_subscription(types.get(t, Float64MultiArray), t,
+                                         lambda _m, t=t: on_message(t), qos,
+                                         raw=role == "sink") for t in takes]
+
     executor = fast_executor()
     executor.add_node(node)
     try:
+        # Volatile topics: a peer listens only once its answers reach their readers, and
+        # the hub starts once every writer of the round has matched (else the first
+        # round can be lost and the hub waits forever).
+        subs = subscribe() if role == "hub" else []
+        while not matched():
+            executor.spin_once(timeout_sec=0.01)
+        subs = subs or subscribe()
         if role == "hub":
-            taken = {t for r, (peer_takes, _) in PATTERNS[pattern].items() if r != "hub"
-                     for t in peer_takes}
-            while (min(node.count_subscribers(t) for t in answers if t in taken) < 1
-                   or min(node.count_publishers(t) for t in takes) < 1):
+            while min(sub.get_publisher_count() for sub in subs) < 1:
                 executor.spin_once(timeout_sec=0.01)
             state["t0"] = time.perf_counter()
             answer()
@@ -421,22 +438,33 @@ def main() -> int:
         pinned = {"UWARM_CPUS_PLANT": "0", "UWARM_CPUS_OCEAN": "0",
                   "UWARM_CPUS_CONTROLLER": "1", "UWARM_CPUS_RECORDER": "1",
                   "UWARM_NICE_RECORDER": "19"}
-        configs = [("with recorder", True, {}, None), ("without recorder", False, {}, None),
-                   ("with recorder, pinned", True, pinned, None)]
+        # The recorder as it was before it took in turns: woken for every message.
+        each = ("take_period_s:=0.0",)
+        configs = [("with recorder", True, {}, None, ()),
+                   ("recorder woken per message", True, {}, None, each),
+                   ("without recorder", False, {}, None, ()),
+                   ("with recorder, pinned", True, pinned, None, ())]
         for path in args.arm_params:
-            configs += [(f"{path.stem}, with recorder", True, {}, path.resolve()),
-                        (f"{path.stem}, with recorder, pinned", True, pinned, path.resolve())]
+            configs += [(f"{path.stem}, with recorder", True, {}, path.resolve(), ()),
+                        (f"{path.stem}, with recorder, pinned", True, pinned, path.resolve(),
+                         ())]
         math_us = math_per_step()
-        for label, recorder, extra, params in configs:
-            runs = [lockstep_run(tmp, args.domain, args.steps, recorder=recorder,
-                                 env=bench_env(args.domain, **extra), params=params)
-                    for _ in range(args.runs)]
+        # In alternation, so that the machine's drift falls on every configuration alike.
+        all_runs: dict[str, list[dict]] = {label: [] for label, *_ in configs}
+        for _ in range(args.runs):
+            for label, recorder, extra, params, rec_params in configs:
+                all_runs[label].append(lockstep_run(
+                    tmp, args.domain, args.steps, recorder=recorder,
+                    env=bench_env(args.domain, **extra), params=params,
+                    recorder_params=rec_params))
+        for label, _, extra, params, rec_params in configs:
+            runs = all_runs[label]
             rates = sorted(r["steps_per_s"] for r in runs)
             rate = statistics.median(rates)
             results[label] = rate
             cpu = {n: statistics.median(r["cpu_us"][n] for r in runs) for n in runs[0]["cpu_us"]}
             busy = sum(cpu.values())
-            print(f"  {label:22s} {rate:7.0f} steps/s median ({1e6 / rate:5.0f} us/step); "
+            print(f"  {label:26s} {rate:7.0f} steps/s median ({1e6 / rate:5.0f} us/step); "
                   f"min {rates[0]:.0f}, max {rates[-1]:.0f}")
             print(f"    {'CPU per step':>26s} {'math':>6s} {'messages':>8s} {'per message':>11s}")
             for node, used in cpu.items():
@@ -447,8 +475,9 @@ def main() -> int:
             print(f"    sum {busy:.0f} us = {busy * rate / 1e6:.2f} cores busy; CPU bound: "
                   f"{os.cpu_count()} cores / {busy:.0f} us = at most "
                   f"{(os.cpu_count() or 1) * 1e6 / busy:.0f} steps/s")
-            if extra:
-                print("    (" + ", ".join(f"{k}={v}" for k, v in extra.items()) + ")")
+            if extra or rec_params:
+                print("    (" + ", ".join([*(f"{k}={v}" for k, v in extra.items()),
+                                          *(f"recorder {p}" for p in rec_params)]) + ")")
 
         print(f"ping-pong, {args.round_trips} round trips, 2 processes")
         pp = {}

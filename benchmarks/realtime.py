@@ -128,10 +128,11 @@ def delayed_loop(delay: int, steps: int) -> str:
     return f"max |q - qd| {error:.4f} rad"
 
 
-def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float, ...]:
+def run_once(seconds: float, rate: float, extra: dict[str, str],
+             recorder_params: tuple[str, ...] = ()) -> tuple[float, ...]:
     """(p50, p99, max) lateness in ms, late steps and their share in %, missed slots and
-    the share of slots late or missed in %, then :func:`stability`'s five, and the
-    plant's exit status, of one run."""
+    the share of slots late or missed in %, then :func:`stability`'s six, and the
+    plant's exit status, of one run. ``recorder_params``: the recorder's ("name:=value")."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
@@ -139,7 +140,9 @@ def run_once(seconds: float, rate: float, extra: dict[str, str]) -> tuple[float,
     with tempfile.TemporaryDirectory() as tmp:
         procs = [
             subprocess.Popen([LIB / "recorder", "--ros-args", "-p",
-                              f"recorder:bag_path:={Path(tmp) / 'bag'}"], env=env),
+                              f"recorder:bag_path:={Path(tmp) / 'bag'}",
+                              *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
+                             env=env),
             subprocess.Popen([LIB / "ocean", *common], env=env),
             subprocess.Popen([LIB / "controller", *common], env=env),
         ]
@@ -173,12 +176,18 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="sim time to run")
     parser.add_argument("--rate", type=float, default=1.0, help="real-time factor")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--recorder-per-message", action="store_true",
+                        help="also run the real-time options with the recorder taking each "
+                        "message as it comes (take_period_s 0, as before it took in turns)")
     args = parser.parse_args()
-    configs = {"defaults (baseline)": {}, "real-time options": RT_OPTIONS}
+    configs = {"defaults (baseline)": ({}, ()), "real-time options": (RT_OPTIONS, ())}
+    if args.recorder_per_message:
+        configs["real-time options, recorder woken per message"] = (
+            RT_OPTIONS, ("take_period_s:=0.0",))
     results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
     for _ in range(args.runs):
-        for name, extra in configs.items():
-            results[name].append(run_once(args.seconds, args.rate, extra))
+        for name, (extra, recorder_params) in configs.items():
+            results[name].append(run_once(args.seconds, args.rate, extra, recorder_params))
     print(f"real-time plant at {args.rate:g}x, {round(args.seconds * 1000)} steps of 1 ms, "
           f"recorder on, {args.runs} runs each; load average after: "
           + ", ".join(f"{v:.1f}" for v in os.getloadavg()))

@@ -1,7 +1,8 @@
 """Faults in the process graph: no recording is lost beyond what the recorder can promise.
 
 A recorder killed with SIGKILL mid-run leaves a bag readable up to its last
-flushed chunk, short of the run by at most flush_period_s (1 s) of sim time, and
+flushed chunk, short of the run by at most flush_period_s (1 s) of sim time and what
+came since its last take (take_period_s, 0.05 s), and
 ``uwarm repair`` makes the directory whole again; a controller killed mid-run
 still leaves a bag that closes properly when the rest is stopped.
 """
@@ -38,6 +39,7 @@ BIN = Path(sys.prefix) / "bin"
 # (the graph runs 3,000 steps in about 3 s); the run is interrupted, not finished.
 STEPS = 20000
 FLUSH_PERIOD_S = 1.0  # the recorder's default
+TAKE_PERIOD_S = 0.05  # the recorder's default: what came since its last take is lost too
 #: s a process is held (SIGSTOP) mid-run: past the plant's default peer_timeout (2 s)
 HOLD_S = 3.0
 
@@ -113,7 +115,9 @@ def test_sigkilled_recorder_loses_at_most_a_second_and_repair_makes_the_bag_whol
     assert stream_times, "no chunk reached the file"
     last_ns = max(max(t) for t in stream_times.values())
     lost_s = (killed_at_ns - last_ns) / 1e9
-    assert lost_s <= FLUSH_PERIOD_S, f"lost {lost_s:.3f} s of sim time"
+    # The chunk not yet flushed (under flush_period_s of sim time) and what came since the
+    # last take (take_period_s of wall time; the graph runs at most 2x real time here).
+    assert lost_s <= FLUSH_PERIOD_S + 2 * TAKE_PERIOD_S, f"lost {lost_s:.3f} s of sim time"
 
     repaired = subprocess.run([BIN / "uwarm", "repair", str(bag)], capture_output=True,
                               text=True, timeout=300)

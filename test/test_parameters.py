@@ -129,7 +129,7 @@ def test_every_parameter_is_live_or_read_only(context, tmp_path, case):
             assert same(effect(node, name), good), name
         expected_live = {
             "plant": {"ack_timeout"}, "plant-arm": {"ack_timeout"},
-            "recorder": {"drain_quiet_s", "drain_linger_s", "drain_timeout_s"},
+            "recorder": {"drain_quiet_s", "drain_linger_s", "drain_timeout_s", "take_period_s"},
         }.get(case)
         if expected_live is not None:
             assert set(live) == expected_live | {"use_sim_time"}

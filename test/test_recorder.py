@@ -24,6 +24,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.bag.recorder import Recorder, message_class
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.graph.runtime import fast_executor
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDED = [
@@ -131,6 +132,54 @@ def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
     assert recorder.bag.counts == {topic: STEPS for topic in RECORDED}
     assert_bag_holds_steps(bag_path, STEPS)
     assert bagio.bag_info(bag_path)["message_count"] == 5 * STEPS
+
+
+def test_recorder_takes_in_turns_what_came_while_it_slept(context, tmp_path):
+    """take_period_s: a turn sleeps, then takes everything that came meanwhile; the bag
+    is the same as when each message is taken as it comes."""
+    period = 0.4  # s
+    source = Node("step_source", context=context)
+    publisher = StepPublisher(source)
+    bag_path = tmp_path / "bag"
+    recorder = Recorder(
+        context=context,
+        parameter_overrides=[
+            Parameter("bag_path", value=str(bag_path)),
+            Parameter("topics", value=RECORDED),
+            Parameter("take_period_s", value=period),
+            Parameter("drain_linger_s", value=0.3),
+        ],
+    )
+    taken_at: list[float] = []  # monotonic s of each message written
+    write = recorder.bag.write
+    recorder.bag.write = lambda *args: (taken_at.append(time.monotonic()), write(*args))[1]
+    executor = fast_executor(context)  # as main() spins it
+    executor.add_node(source)
+    executor.add_node(recorder)
+    published_at = []
+    try:
+        spin_until(executor, publisher.matched)
+        deadline = time.monotonic() + 30.0
+        for steps in (range(STEPS // 2), range(STEPS // 2, STEPS)):
+            published_at.append(time.monotonic())
+            for k in steps:
+                publisher.publish(k)
+            while sum(recorder.bag.counts.values()) < 5 * steps.stop:
+                assert time.monotonic() < deadline, recorder.bag.counts
+                recorder.take_turn(executor)
+        recorder.drain_and_close(executor)
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        source.destroy_node()
+
+    assert_bag_holds_steps(bag_path, STEPS)
+    assert len(taken_at) == 5 * STEPS
+    # Each half was published at once and taken only after a turn's sleep, not as it came.
+    first_of_second = taken_at[5 * (STEPS // 2)]
+    assert taken_at[0] - published_at[0] >= period
+    assert first_of_second - published_at[1] >= period
+    assert first_of_second - taken_at[5 * (STEPS // 2) - 1] >= period
 
 
 def test_drain_and_close_work_without_an_executor_and_twice(context, tmp_path):
@@ -308,16 +357,19 @@ _RECORDER_MAIN = ("import sys; from uw_arm_sim.bag.recorder import main; "
 
 
 def recorder_command(how: str, bag_path: Path) -> list[str]:
-    if how == "node":  # what `ros2 run uw_arm recorder --ros-args ...` runs
+    if how.startswith("node"):  # what `ros2 run uw_arm recorder --ros-args ...` runs
         args = ["--ros-args", "-p", f"bag_path:={bag_path}", "-p", f"topics:={RECORDED}"]
+        if how == "node-long-turns":  # the stop comes while the recorder sleeps
+            args += ["-p", "take_period_s:=1.0"]
         return [sys.executable, "-c", _RECORDER_MAIN, *args]
     return [sys.executable, "-m", "uw_arm_sim.cli", "record", "--output", str(bag_path), *RECORDED]
 
 
 @pytest.mark.parametrize(
     ("how", "signum"),
-    [("node", signal.SIGINT), ("node", signal.SIGTERM), ("uwarm", signal.SIGINT)],
-    ids=["node-SIGINT", "node-SIGTERM", "uwarm-record-SIGINT"],
+    [("node", signal.SIGINT), ("node", signal.SIGTERM), ("uwarm", signal.SIGINT),
+     ("node-long-turns", signal.SIGINT)],
+    ids=["node-SIGINT", "node-SIGTERM", "uwarm-record-SIGINT", "node-SIGINT-long-turns"],
 )
 def test_recorder_main_drains_and_closes_on_signal(context, ros_env, tmp_path, how, signum):
     bag_path = tmp_path / "bag"

@@ -21,6 +21,12 @@ publisher left, or for ``drain_linger_s`` while some are still there (a sample
 lost on the way comes again only at the writer's next heartbeat, up to 3 s
 later with Fast DDS's defaults), then closes the bag, so every message the
 publishers sent is in it.
+
+While recording it takes messages in turns ``take_period_s`` apart: it sleeps, then
+takes everything that came meanwhile. Fast DDS goes on delivering into the readers'
+histories in between (their depth holds seconds of steps), so nothing is lost, and the
+recorder's thread is not woken for each of a step's nine messages, which costs the
+whole graph CPU (benchmarks/lockstep.py). 0 takes each message as it comes.
 """
 
 from __future__ import annotations
@@ -79,7 +85,7 @@ def _seconds(description: str, low: float, high: float,
 
 #: The recorder's parameters that apply live (validated by their ranges); the others are
 #: read-only.
-LIVE_PARAMETERS = ("drain_quiet_s", "drain_linger_s", "drain_timeout_s")
+LIVE_PARAMETERS = ("drain_quiet_s", "drain_linger_s", "drain_timeout_s", "take_period_s")
 
 
 class Recorder(Node):
@@ -119,6 +125,11 @@ class Recorder(Node):
         self.drain_timeout_s = self.declare_parameter(
             "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
         ).value
+        self.take_period_s = self.declare_parameter(
+            "take_period_s", 0.05, _seconds(
+                "time between takes while recording: each takes what came meanwhile "
+                "(0: each message as it comes)", 0.0, 1.0)
+        ).value
 
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
@@ -147,6 +158,7 @@ class Recorder(Node):
         self.base: dict[str, list[int]] = {t: self.clock_ns for t in stepped}
         self.controller_timed = False
         self.last_rx = time.monotonic()
+        self.taken = 0  # messages taken, all topics
         self.stop_requested = False
         self.stop_requested_at = 0.0  # monotonic s of the first request_stop
         self.abort_drain = False
@@ -196,8 +208,12 @@ class Recorder(Node):
             return self.on_event
         return lambda data: self.on_step_message(topic, data)
 
-    def on_clock(self, data: bytes) -> None:
+    def took(self) -> None:
         self.last_rx = time.monotonic()
+        self.taken += 1
+
+    def on_clock(self, data: bytes) -> None:
+        self.took()
         self.clock_ns.append(cdr_stamp_ns(data))
         self.step_clock.set(self.clock_ns[-1])
         if self.record_clock:
@@ -205,7 +221,7 @@ class Recorder(Node):
         self._write_pending(self.clock_ns)
 
     def on_desired(self, data: bytes) -> None:
-        self.last_rx = time.monotonic()
+        self.took()
         self.desired_ns.append(cdr_stamp_ns(data))
         if topics.DESIRED_JOINT_STATES in self.topics:
             self.bag.write(topics.DESIRED_JOINT_STATES, self.desired_ns[-1], data)
@@ -218,18 +234,18 @@ class Recorder(Node):
                 self._write_step(topic, queue.popleft())
 
     def on_stamped(self, topic: str, data: bytes) -> None:
-        self.last_rx = time.monotonic()
+        self.took()
         self.bag.write(topic, cdr_stamp_ns(data), data)
 
     def on_event(self, data: bytes) -> None:
         """A parameter event at the latest sim time received, as ``ros2 bag record
         --use-sim-time`` logs it: its own stamp is in the clock of whichever node sent it,
         and a node not on sim time (a tool, a probe) stamps wall time."""
-        self.last_rx = time.monotonic()
+        self.took()
         self.bag.write(topics.PARAMETER_EVENTS, self.clock_ns[-1] if self.clock_ns else 0, data)
 
     def on_step_message(self, topic: str, data: bytes) -> None:
-        self.last_rx = time.monotonic()
+        self.took()
         base = self.time_base(topic)
         if self.step_counts[topic] < len(base) and not self.pending[topic]:
             self._write_step(topic, data)
@@ -264,6 +280,21 @@ class Recorder(Node):
             self.stop_requested_at = now
         elif now - self.stop_requested_at >= SAME_STOP_S:
             self.abort_drain = True
+
+    def take_turn(self, executor: Executor) -> None:
+        """One turn of main()'s loop: sleep take_period_s, then take every message that
+        came meanwhile; with 0, wait for the next message (0.1 s at most)."""
+        if self.take_period_s <= 0.0:
+            executor.spin_once(timeout_sec=0.1)
+            return
+        time.sleep(self.take_period_s)
+        # A turn ends once the executor has nothing more: two calls in a row that took no
+        # message (the first may have run a timer or a service).
+        idle = 0
+        while idle < 2 and not self.stop_requested:
+            before = self.taken
+            executor.spin_once(timeout_sec=0.0)
+            idle = 0 if self.taken != before else idle + 1
 
     def quiet_needed(self) -> float:
         """How long a quiet spell ends the drain: short once the publishers are gone.
@@ -367,7 +398,7 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
         executor.add_node(node)
         ok = node.context.ok  # not rclpy.ok(): its default-context lookup, once a message
         while ok() and not node.stop_requested:
-            executor.spin_once(timeout_sec=0.1)
+            node.take_turn(executor)
         node.drain_and_close(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
