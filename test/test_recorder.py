@@ -97,17 +97,18 @@ def assert_bag_holds_steps(path: Path, steps: int) -> None:
     np.testing.assert_array_equal(arrays["estimates"][:, 0], k)
 
 
+def recorder_of_steps(context, bag_path: Path, **params: float) -> Recorder:
+    """A recorder of the RECORDED topics to ``bag_path``, with these other parameters."""
+    return Recorder(context=context, parameter_overrides=[
+        Parameter("bag_path", value=str(bag_path)), Parameter("topics", value=RECORDED),
+        *(Parameter(name, value=value) for name, value in params.items())])
+
+
 def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
     source = Node("step_source", context=context)
     publisher = StepPublisher(source)
     bag_path = tmp_path / "bag"
-    recorder = Recorder(
-        context=context,
-        parameter_overrides=[
-            Parameter("bag_path", value=str(bag_path)),
-            Parameter("topics", value=RECORDED),
-        ],
-    )
+    recorder = recorder_of_steps(context, bag_path)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(source)
     executor.add_node(recorder)
@@ -141,15 +142,7 @@ def test_recorder_takes_in_turns_what_came_while_it_slept(context, tmp_path):
     source = Node("step_source", context=context)
     publisher = StepPublisher(source)
     bag_path = tmp_path / "bag"
-    recorder = Recorder(
-        context=context,
-        parameter_overrides=[
-            Parameter("bag_path", value=str(bag_path)),
-            Parameter("topics", value=RECORDED),
-            Parameter("take_period_s", value=period),
-            Parameter("drain_linger_s", value=0.3),
-        ],
-    )
+    recorder = recorder_of_steps(context, bag_path, take_period_s=period, drain_linger_s=0.3)
     taken_at: list[float] = []  # monotonic s of each message written
     write = recorder.bag.write
     recorder.bag.write = lambda *args: (taken_at.append(time.monotonic()), write(*args))[1]
