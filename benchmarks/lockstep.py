@@ -26,8 +26,8 @@ Prints:
    serialization) and a cProfile of the plant process during a run, summed by
    kind (math / messages / publish / executor).
 
-The configurations run in alternation. Run it on an otherwise idle machine; figures vary
-by a few percent run to run.
+The configurations run in alternation. Run it on an otherwise idle machine: on a shared
+one, figures vary run to run by up to a factor of two (the README's table).
 """
 from __future__ import annotations
 
