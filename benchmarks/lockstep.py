@@ -211,11 +211,15 @@ def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
         # Volatile topics: a peer listens only once its answers reach their readers, and
         # the hub starts once every writer of the round has matched (else the first
         # round can be lost and the hub waits forever).
-        subs = subscribe() if role == "hub" else []
+        if role == "hub":
+            subs = subscribe()
         while not matched():
             executor.spin_once(timeout_sec=0.01)
-        subs = subs or subscribe()
-        if role == "hub":
+        if role != "hub":
+            subscribe()
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        else:
             while min(sub.get_publisher_count() for sub in subs) < 1:
                 executor.spin_once(timeout_sec=0.01)
             state["t0"] = time.perf_counter()
@@ -226,9 +230,6 @@ def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
             per_publish = state["in_publish"] / max(1, (n - 1) * len(pubs)) * 1e6
             print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} "
                   f"publish_us {per_publish:.1f}", flush=True)
-        else:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
     except KeyboardInterrupt:
         pass
     finally:

@@ -66,6 +66,20 @@ class ClockWatch:
                 assert proc.poll() is None, f"{node} exited\n{graph.logs_tail()}"
             self.executor.spin_once(timeout_sec=0.01)
 
+    def wait_until_still(self, still_s: float, timeout: float) -> float:
+        """Take /clock until it has not moved for ``still_s`` (what was in flight has
+        come); the wall time that took, s. Fails if it is still moving at ``timeout``."""
+        start = since = time.monotonic()
+        seen = self.latest_ns
+        while True:
+            now = time.monotonic()
+            if self.latest_ns != seen:
+                seen, since = self.latest_ns, now
+            elif now - since >= still_s:
+                return now - start
+            assert now - start < timeout, f"sim time still moving at {self.latest_ns} ns"
+            self.executor.spin_once(timeout_sec=0.01)
+
     def spin_for(self, seconds: float) -> None:
         """Take /clock for ``seconds`` of wall time (a fault's length, not a wait)."""
         end = time.monotonic() + seconds
@@ -184,9 +198,9 @@ def test_a_peer_held_for_seconds_costs_time_not_the_result(tmp_path, ros_env, co
         graph.start()
         watch.wait_for(int(0.3e9), graph)
         graph.signal("controller", signal.SIGSTOP)
-        watch.spin_for(0.5)  # what was in flight when the controller stopped
+        settled_s = watch.wait_until_still(0.3, timeout=HOLD_S - 1.0)
         held_ns = watch.latest_ns
-        watch.spin_for(HOLD_S - 0.5)
+        watch.spin_for(HOLD_S - settled_s)
         advanced_ns = watch.latest_ns - held_ns
         graph.signal("controller", signal.SIGCONT)
         status = graph.finish()

@@ -145,7 +145,12 @@ def test_recorder_takes_in_turns_what_came_while_it_slept(context, tmp_path):
     recorder = recorder_of_steps(context, bag_path, take_period_s=period, drain_linger_s=0.3)
     taken_at: list[float] = []  # monotonic s of each message written
     write = recorder.bag.write
-    recorder.bag.write = lambda *args: (taken_at.append(time.monotonic()), write(*args))[1]
+
+    def timed_write(*args):
+        taken_at.append(time.monotonic())
+        return write(*args)
+
+    recorder.bag.write = timed_write
     executor = fast_executor(context)  # as main() spins it
     executor.add_node(source)
     executor.add_node(recorder)
