@@ -8,10 +8,14 @@ Prints:
    case), timed in the plant from "peers matched" to "finished" (its log
    stamps), min / median / max of --runs runs, and the CPU each process used per
    step over that window (/proc/<pid>/stat) beside its math (timed in one process)
-   and per message it sends or takes; also with the recorder woken for every message
-   (take_period_s 0, as before it took in turns: the baseline), without the recorder,
-   and with the processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1,
-   the recorder at nice 19: uw_arm_sim.graph.realtime's options);
+   and per message it sends or takes, and each kind of thread's CPU and wake-ups a step
+   (voluntary + involuntary context switches: python, the node's own; dds.shm, Fast
+   DDS's shared-memory receiver; dds.ev, its event thread); also on Fast DDS's defaults
+   (UWARM_FASTDDS_PROFILE=off, without the nodes' profile: the baseline of
+   uw_arm_sim/graph/fastdds_profile.xml), with the recorder woken for every message
+   (take_period_s 0, as before it took in turns), without the recorder, and with the
+   processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1, the
+   recorder at nice 19: uw_arm_sim.graph.realtime's options);
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
    (uw_arm_sim.graph.qos.graph_qos) and with rclpy's default QoS; rounds per second
@@ -21,7 +25,7 @@ Prints:
    does (raw) and answers nothing: the middleware's bound for the graph with a
    recorder on this machine now; and the ratio of lockstep steps/s to ping-pong round
    trips/s and to that bound (issue 14's target: >= 1000 steps/s with the recorder,
-   aiming for 1500);
+   aiming for 1500). The pattern's processes load the nodes' Fast DDS profile too;
 3. the parts of one step timed in one process (the math, building messages,
    serialization) and a cProfile of the plant process during a run, summed by
    kind (math / messages / publish / executor).
@@ -48,6 +52,8 @@ sys.path.insert(0, str(REPO / "test"))
 
 from graph_harness import Graph  # noqa: E402  (the tests' process-graph harness)
 
+from uw_arm_sim.graph import middleware  # noqa: E402
+
 PLANT_STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant\]: (peers matched|finished)")
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
@@ -67,13 +73,38 @@ def cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
 
 
-class CpuSampler(threading.Thread):
-    """(wall time, {node: CPU s}) every ``period`` s while the graph runs."""
+def thread_stats(pid: int) -> dict[str, tuple[float, int, int]]:
+    """Thread kind ("python", "dds.shm", "dds.ev", ...: the name without its numbers) ->
+    (CPU s, voluntary, involuntary context switches), summed over the process's threads."""
+    out: dict[str, tuple[float, int, int]] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        task = Path(f"/proc/{pid}/task/{tid}")
+        try:
+            kind = re.sub(r"[.\d]+$", "", (task / "comm").read_text().strip())
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            status = (task / "status").read_text()
+        except OSError:  # the thread or the process ended
+            continue
+        cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK
+        vol, invol = (int(v) for v in re.findall(r"voluntary_ctxt_switches:\s+(\d+)", status))
+        was = out.get(kind, (0.0, 0, 0))
+        out[kind] = (was[0] + cpu, was[1] + vol, was[2] + invol)
+    return out
 
-    def __init__(self, graph: Graph, period: float = 0.02) -> None:
+
+class CpuSampler(threading.Thread):
+    """(wall time, {node: CPU s}) every ``period`` s while the graph runs, and each
+    process's threads (thread_stats) every ``threads_every`` samples."""
+
+    def __init__(self, graph: Graph, period: float = 0.02, threads_every: int = 10) -> None:
         super().__init__(daemon=True)
-        self.graph, self.period = graph, period
+        self.graph, self.period, self.threads_every = graph, period, threads_every
         self.samples: list[tuple[float, dict[str, float]]] = []
+        self.thread_samples: list[tuple[float, dict[str, dict]]] = []
         self.stop = threading.Event()
 
     def run(self) -> None:
@@ -82,6 +113,9 @@ class CpuSampler(threading.Thread):
             cpu = {n: c for n, p in self.graph.procs.items()
                    if (c := cpu_seconds(p.pid)) is not None}
             self.samples.append((now, cpu))
+            if len(self.samples) % self.threads_every == 1:
+                self.thread_samples.append(
+                    (now, {n: thread_stats(p.pid) for n, p in self.graph.procs.items()}))
             self.stop.wait(self.period)
 
     def at(self, t: float, node: str) -> float:
@@ -91,6 +125,24 @@ class CpuSampler(threading.Thread):
 
     def last(self, node: str) -> float:
         return max((cpu.get(node, 0.0) for _, cpu in self.samples), default=0.0)
+
+    def threads_per_step(self, start: float, end: float, steps_per_s: float
+                         ) -> dict[str, dict[str, tuple[float, float, float]]]:
+        """node -> thread kind -> (CPU us, voluntary, involuntary switches) per step,
+        between the first and the last thread sample inside the window (start, end)."""
+        inside = [(t, s) for t, s in self.thread_samples if start < t < end]
+        if len(inside) < 2:
+            return {}
+        (t0, first), (t1, last) = inside[0], inside[-1]
+        steps = (t1 - t0) * steps_per_s
+        out: dict[str, dict[str, tuple[float, float, float]]] = {}
+        for node, kinds in last.items():
+            out[node] = {}
+            for kind, (cpu, vol, invol) in kinds.items():
+                c0, v0, i0 = first.get(node, {}).get(kind, (0.0, 0, 0))
+                out[node][kind] = ((cpu - c0) / steps * 1e6, (vol - v0) / steps,
+                                   (invol - i0) / steps)
+        return out
 
 
 def plant_window(graph: Graph) -> tuple[float, float]:
@@ -126,8 +178,9 @@ def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
         used = (sampler.last(node) if node == "plant" else sampler.at(end, node)) \
             - sampler.at(start, node)
         cpu[node] = used / steps * 1e6
-    return {"steps_per_s": steps / (end - start), "wall_s": end - start, "cpu_us": cpu,
-            "graph": graph}
+    rate = steps / (end - start)
+    return {"steps_per_s": rate, "wall_s": end - start, "cpu_us": cpu,
+            "threads": sampler.threads_per_step(start, end, rate), "graph": graph}
 
 
 # --- rounds of messages between processes: a bare ping-pong, and the graph's pattern ----
@@ -163,6 +216,7 @@ def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
     from uw_arm_sim.graph.qos import graph_qos
     from uw_arm_sim.graph.runtime import fast_executor
 
+    middleware.choose_profile()  # the nodes' middleware, as run_node chooses it
     rclpy.init()
     node = Node(f"bench_{pattern}_{role}")
     qos = graph_qos() if qos_name == "graph" else QoSProfile(depth=10)
@@ -314,6 +368,9 @@ def step_parts() -> dict[str, float]:
     fa = convert.multiarray_from_points(pts, Float64MultiArray)
     js_bytes, fa_bytes = serialize_message(js), serialize_message(fa)
     packer, points_packer = cdr.JointStatePacker(topics.JOINT_NAMES), cdr.points_packer(2)
+    js_reader, points_reader = (cdr.JointStateReader(topics.JOINT_NAMES),
+                                cdr.MultiArrayReader(points_packer, 6))
+    js_packed, pts_packed = packer.pack(0, 5_000_000, x[:2], x[2:], tau), points_packer.pack(pts)
     return {
         "plant: RK4 step": per_call_us(lambda: plant.step(x, tau, u, 0.001)),
         "plant: hydro points + actual parameters": per_call_us(
@@ -341,6 +398,9 @@ def step_parts() -> dict[str, float]:
         "cdr: parse JointState": per_call_us(lambda: cdr.parse_joint_state(js_bytes)),
         "cdr: parse points + checks": per_call_us(
             lambda: convert.points_from_multiarray(cdr.parse_multiarray(fa_bytes))),
+        # what the nodes do with their peers' bytes: the layout compared, the data read
+        "cdr: read JointState in its layout": per_call_us(lambda: js_reader.read(js_packed)),
+        "cdr: read points in their layout": per_call_us(lambda: points_reader.data(pts_packed)),
     }
 
 
@@ -414,6 +474,21 @@ def plant_profile(tmp: Path, domain: int, steps: int) -> tuple[float, list[tuple
     return total / steps * 1e6, table, top + [f"(profiled run: {run['steps_per_s']:.0f} steps/s)"]
 
 
+def print_threads(runs: list[dict]) -> None:
+    """Each process's threads a step (medians over the runs): CPU and wake-ups."""
+    nodes = [n for n in runs[0]["threads"] if all(n in r["threads"] for r in runs)]
+    for node in nodes:
+        kinds = [k for k in runs[0]["threads"][node]
+                 if all(k in r["threads"][node] for r in runs)]
+        parts = []
+        for kind in kinds:
+            cpu, vol, invol = (statistics.median(r["threads"][node][kind][i] for r in runs)
+                               for i in range(3))
+            if cpu >= 5.0 or vol >= 0.1:
+                parts.append(f"{kind} {cpu:.0f} us {vol:.1f}+{invol:.1f}")
+        print(f"      {node:10s} threads: " + ", ".join(parts))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000)
@@ -441,7 +516,10 @@ def main() -> int:
                   "UWARM_NICE_RECORDER": "19"}
         # The recorder as it was before it took in turns: woken for every message.
         each = ("take_period_s:=0.0",)
+        # Fast DDS's defaults instead of the nodes' profile (uw_arm_sim.graph.middleware).
+        defaults = {middleware.SWITCH: "off"}
         configs = [("with recorder", True, {}, None, ()),
+                   ("on Fast DDS's defaults", True, defaults, None, ()),
                    ("recorder woken per message", True, {}, None, each),
                    ("without recorder", False, {}, None, ()),
                    ("with recorder, pinned", True, pinned, None, ())]
@@ -473,6 +551,7 @@ def main() -> int:
                 mine = math_us.get(node, 0.0) if params is None else 0.0  # the paper case's
                 print(f"    {node:12s} {used:8.0f} us {mine:6.0f} {count:8d} "
                       f"{(used - mine) / count:8.0f} us")
+            print_threads(runs)
             print(f"    sum {busy:.0f} us = {busy * rate / 1e6:.2f} cores busy; CPU bound: "
                   f"{os.cpu_count()} cores / {busy:.0f} us = at most "
                   f"{(os.cpu_count() or 1) * 1e6 / busy:.0f} steps/s")

@@ -150,6 +150,67 @@ def test_malformed_bytes_raise_value_error(parse):
             parse(data)
 
 
+def variants(good: bytes, rng: np.random.Generator) -> list[bytes]:
+    """``good`` with each byte changed in turn, cut short, lengthened, and 50 random
+    byte strings of its length: the layouts a reader must not take for its own."""
+    out = [good[:i] + bytes([good[i] ^ 0x5A]) + good[i + 1:] for i in range(len(good))]
+    out += [good[:-1], good[:-8], good + b"\x00", good + bytes(8), bytearray(good)]
+    out += [rng.integers(0, 256, len(good), dtype=np.uint8).tobytes() for _ in range(50)]
+    return out
+
+
+@pytest.mark.parametrize("dims, count", [
+    ([(convert.POINT_LABEL, 3, 9), (convert.AXIS_LABEL, 3, 3)], 9),
+    ([(convert.effort_label(2), 2, 2)], 2),
+    ([(convert.effort_label(3), 3, 3)], 3),  # its prefix is 4-byte, not 8-byte, aligned
+    ([("empty", 0, 0)], 0),
+])
+def test_a_multiarray_reader_reads_its_layout_alone_and_as_the_parser_does(dims, count):
+    """Whatever bytes it takes, the reader gives the full parse's data, and only for
+    bytes whose full parse is its layout; anything else is left to the parser."""
+    rng = np.random.default_rng(14)
+    packer = cdr.MultiArrayPacker(dims)
+    reader = cdr.MultiArrayReader(packer, count)
+    good = packer.pack(rng.normal(size=count))
+    assert_array_equal(reader.data(good), cdr.parse_multiarray(good).data)
+    taken = 0
+    for raw in variants(good, rng):
+        data = reader.data(raw)
+        if data is None:
+            continue
+        taken += 1
+        msg = cdr.parse_multiarray(raw)  # the same bytes in full: its layout, its data
+        assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == dims
+        assert msg.layout.data_offset == 0
+        assert_array_equal(data, msg.data)
+        assert data.dtype == np.float64 and data.flags.writeable
+    # only the data bytes may change (a byte changed within a double, the bytearray)
+    assert taken == 8 * count + 1
+
+
+@pytest.mark.parametrize("names", [["joint1", "joint2"], ["joint1", "joint2", "joint3"],
+                                   ["j"]])
+def test_a_joint_state_reader_reads_its_layout_alone_and_as_the_parser_does(names):
+    rng = np.random.default_rng(14)
+    n = len(names)
+    reader = cdr.JointStateReader(names)
+    good = cdr.JointStatePacker(names).pack(12, 345, *rng.normal(size=(3, n)))
+    taken = 0
+    for raw in [good, *variants(good, rng)]:
+        read = reader.read(raw)
+        if read is None:
+            continue
+        taken += 1
+        msg = cdr.parse_joint_state(raw)
+        assert msg.name == names and msg.header.frame_id == "" and msg.effort.size == n
+        stamp, position, velocity = read
+        assert stamp == msg.header.stamp
+        assert_array_equal(position, msg.position)
+        assert_array_equal(velocity, msg.velocity)
+    # the good bytes, the stamp's 8 and the data's 3 n x 8 bytes changed, the bytearray
+    assert taken == 1 + 8 + 24 * n + 1
+
+
 def test_the_bytes_are_what_a_publisher_of_messages_sends(context):
     """Over DDS (a raw subscription of the node's own publishers): exactly, padding
     and length too, so a recorder stores the bytes it stored before."""

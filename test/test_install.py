@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import sys
+import sysconfig
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -78,3 +79,12 @@ def test_console_script_installed(name: str) -> None:
     path = PREFIX / "bin" / name
     assert path.is_file(), path
     assert os.access(path, os.X_OK), f"{path} is not executable"
+
+
+def test_fastdds_profile_installed_beside_its_module() -> None:
+    """The nodes of an install load the profile next to the installed middleware module."""
+    purelib = Path(sysconfig.get_paths()["purelib"])
+    installed = purelib / "uw_arm_sim" / "graph" / "fastdds_profile.xml"
+    tree = Path(__file__).resolve().parents[1] / "uw_arm_sim" / "graph" / "fastdds_profile.xml"
+    assert installed.is_file(), installed
+    assert installed.read_bytes() == tree.read_bytes()

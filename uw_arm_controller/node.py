@@ -89,6 +89,7 @@ class ControllerNode(Node):
         self.pack_effort = cdr.vector_packer(self.effort_label)
         self.pack_estimates = cdr.vector_packer(self.estimates_label)
         self.pack_desired = cdr.JointStatePacker(self.joint_names)
+        self.joint_layout = cdr.JointStateReader(self.joint_names)
         self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
                                  latched_qos())
         self.a_hat = a_hat0
@@ -125,12 +126,10 @@ class ControllerNode(Node):
             self.input_error(topics.JOINT_STATES, f"not answered: {self.mismatch}")
             return
         try:
-            msg = cdr.parse_joint_state(data)
-            q, dq = joint_arrays(msg, self.joint_names)
+            stamp, q, dq = self.joint_state_of(data)
         except ValueError as err:
             self.input_error(topics.JOINT_STATES, f"dropped message: {err}")
             return
-        stamp = msg.header.stamp
         t_ns = convert.ns_from_stamp(stamp)
         self.step_clock.set(t_ns)
         t = t_ns / 1e9
@@ -141,6 +140,17 @@ class ControllerNode(Node):
         self.pub_desired.publish(self.pack_desired.pack(stamp.sec, stamp.nanosec, qd, dqd,
                                                         _NO_EFFORT))
         self.a_hat = a_next
+
+    def joint_state_of(self, data: bytes) -> tuple[cdr.Time, np.ndarray, np.ndarray]:
+        """(stamp, q, dq) of a /joint_states message; ValueError naming what is wrong."""
+        read = self.joint_layout.read(data)  # None: not laid out as the plant does
+        if read is not None:
+            _, q, dq = read
+            if np.isfinite(q).all() and np.isfinite(dq).all() \
+                    and (np.abs(q) <= MAX_ANGLE).all() and (np.abs(dq) <= MAX_SPEED).all():
+                return read
+        msg = cdr.parse_joint_state(data)  # the full checks say what is wrong
+        return (msg.header.stamp, *joint_arrays(msg, self.joint_names))
 
     @property
     def params(self) -> Any:

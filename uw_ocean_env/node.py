@@ -56,6 +56,7 @@ class OceanNode(Node):
         self.pub_wave = self.create_publisher(
             Float64MultiArray, topics.OCEAN_WAVE_VELOCITY, qos)
         self.packers: dict[int, cdr.MultiArrayPacker] = {}  #: points layouts, by P
+        self.points_layout: cdr.MultiArrayReader | None = None
         self.times: deque[int] = deque()  #: ns
         self.points: deque[np.ndarray] = deque()
         # The plant's steps are taken once the answers reach the plant (and a recorder).
@@ -82,8 +83,15 @@ class OceanNode(Node):
         self.answer()
 
     def on_points(self, data: bytes) -> None:
+        # The layout of the last points taken, read at once; None: parsed in full.
+        flat = self.points_layout.data(data) if self.points_layout is not None else None
         try:
-            points = convert.points_from_multiarray(cdr.parse_multiarray(data))
+            if flat is not None:
+                points = flat.reshape(-1, 3)
+            else:
+                points = convert.points_from_multiarray(cdr.parse_multiarray(data))
+                self.points_layout = cdr.MultiArrayReader(cdr.points_packer(len(points)),
+                                                          points.size)
             if not np.all(np.isfinite(points)):
                 raise ValueError("non-finite point")
             if np.max(np.abs(points), initial=0.0) > MAX_DISTANCE:

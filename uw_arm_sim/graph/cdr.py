@@ -155,6 +155,45 @@ class JointStatePacker:
         return w.finish()
 
 
+class JointStateReader:
+    """The stamp, positions and velocities of JointStates in one layout, read without
+    parsing it: ``read(raw)`` is (stamp, position, velocity) of bytes laid out as
+    ``JointStatePacker(names)`` writes them with len(names) positions, velocities and
+    efforts (any stamp, any values), and None for any other bytes: the caller then
+    parses them in full (:func:`parse_joint_state`), which gives the same or names what
+    is wrong."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        n = self.n = len(names)
+        w = _Writer()
+        w.buf = bytearray(JointStatePacker(names).prefix)
+        self.offsets = []
+        for _ in range(3):  # position, velocity, effort, as _Writer.doubles lays them out
+            w.u32(n)
+            if n:
+                w.align(8)
+            self.offsets.append(len(w.buf))
+            w.buf += bytes(8 * n)
+        self.size = len(w.buf)
+        #: doubles from the first position to the last velocity (count and padding between)
+        self.span = (self.offsets[1] - self.offsets[0]) // 8 + n
+        #: (start, the bytes there) of what every such message holds: all but stamp and data
+        starts = [12, self.offsets[0] + 8 * n, self.offsets[1] + 8 * n]
+        self.fixed = [(a, bytes(w.buf[a:b])) for a, b in zip(starts, self.offsets, strict=True)]
+
+    def read(self, raw: bytes) -> tuple[Time, Array, Array] | None:
+        if not isinstance(raw, (bytes, bytearray)) or len(raw) != self.size \
+                or not raw.startswith(HEADER):
+            return None
+        for start, fixed in self.fixed:
+            if not raw.startswith(fixed, start):
+                return None
+        sec, nanosec = _TIME.unpack_from(raw, 4)
+        # both at once: the velocities follow the positions after their count (and padding)
+        both = np.frombuffer(raw, dtype="<f8", count=self.span, offset=self.offsets[0])
+        return Time(sec, nanosec), both[:self.n].copy(), both[self.span - self.n:].copy()
+
+
 class MultiArrayPacker:
     """Float64MultiArrays of one layout (dims of (label, size, stride), data_offset 0):
     the layout's bytes made once, then only the data per message."""
@@ -176,6 +215,29 @@ class MultiArrayPacker:
         if not flat.size:
             return self.prefix + _U32.pack(0)
         return self.prefix + _U32.pack(flat.size) + self.pad + flat.tobytes()
+
+
+class MultiArrayReader:
+    """The data of Float64MultiArrays in one layout, read without parsing the layout.
+
+    ``data(raw)`` is the float64 data of bytes that are exactly what ``packer`` writes
+    for ``count`` values (the layout's bytes compared, then the data taken at its
+    offset), and None for any other bytes, well-formed or not: the caller then parses
+    them in full (:func:`parse_multiarray`), which gives the same data or names what is
+    wrong. A node's hot path reads its peers' messages, all in the layout it expects.
+    """
+
+    def __init__(self, packer: MultiArrayPacker, count: int) -> None:
+        self.head = packer.prefix + _U32.pack(count) + (packer.pad if count else b"")
+        self.count = count
+        self.size = len(self.head) + 8 * count
+
+    def data(self, raw: bytes) -> Array | None:
+        if not isinstance(raw, (bytes, bytearray)) or len(raw) != self.size \
+                or not raw.startswith(self.head):
+            return None
+        return np.frombuffer(raw, dtype="<f8", count=self.count,
+                             offset=len(self.head)).astype(np.float64)
 
 
 def points_packer(n_points: int) -> MultiArrayPacker:

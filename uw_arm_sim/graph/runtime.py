@@ -18,7 +18,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from uw_arm_sim.graph import realtime, teardown
+from uw_arm_sim.graph import middleware, realtime, teardown
 from uw_arm_sim.graph.qos import matched
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
@@ -44,21 +44,24 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
              close: Callable[[N], None] = lambda node: None) -> int:
     """The ``main`` of every node (ros2/demos' shape): init, make, spin, clean up.
 
-    ``make`` builds the node after rclpy.init (a ValueError from it is a refused
-    parameter: one line on stderr after ``refused``, default the name, exit
-    EXIT_BAD_PARAMETER); the real-time options of ``name`` (graph.realtime) are applied
-    to the node's process; ``spin`` runs it and gives the exit status; Ctrl-C, SIGINT
+    Before rclpy.init the process's Fast DDS profile is chosen (graph.middleware). ``make``
+    builds the node after rclpy.init (a ValueError from it is a refused parameter: one
+    line on stderr after ``refused``, default the name, exit EXIT_BAD_PARAMETER); the
+    real-time options of ``name`` (graph.realtime) are applied to the node's process,
+    and both are logged; ``spin`` runs it and gives the exit status; Ctrl-C, SIGINT
     or SIGTERM end the spin between callbacks (:func:`install_stop_handlers`) and give
     ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
     that order, whatever happened; destroy and shutdown within teardown.TEARDOWN_S.
     """
+    profile = middleware.choose_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
     node = None
     status = 1  # an exception that escapes
     try:
         node = make()
+        node.get_logger().info(f"middleware profile: {profile}")
         realtime.apply(name, node.get_logger().info)
         status = spin(node)
         if stop_requested():

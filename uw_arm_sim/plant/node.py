@@ -136,6 +136,7 @@ class PlantNode(Node):
         self.pack_joints = cdr.JointStatePacker(self.joint_names)
         self.pack_actual = cdr.vector_packer(self.actual_label)
         self.pack_points: dict[int, cdr.MultiArrayPacker] = {}
+        self.readers: dict[tuple[str, int], cdr.MultiArrayReader] = {}
 
         self.k = 0
         self.x = np.concatenate((self.run.initial_q, self.run.initial_dq)).astype(np.float64)
@@ -235,7 +236,7 @@ class PlantNode(Node):
 
     def on_input(self, topic: str, data: bytes) -> None:
         try:
-            value = self.checked_input(topic, cdr.parse_multiarray(data))
+            value = self.checked_input(topic, data)
         except ValueError as err:
             self.input_error(topic, f"dropped message: {err}")
             return
@@ -267,22 +268,39 @@ class PlantNode(Node):
         if len(self.inputs) == len(INPUTS):
             self.step_lockstep()
 
-    def checked_input(self, topic: str, msg: cdr.Float64MultiArray) -> np.ndarray:
+    def checked_input(self, topic: str, data: bytes) -> np.ndarray:
         """The input as an array; ValueError naming what is wrong with it."""
-        if topic == topics.EFFORT_COMMANDS:
-            value = convert.vector_from_multiarray(msg, expected_len=self.n,
-                                                   label=self.effort_label)
-            limit, what = self.sup.max_torque, "torque"
+        effort = topic == topics.EFFORT_COMMANDS
+        limit, what = (self.sup.max_torque, "torque") if effort else \
+            (self.sup.max_fluid_speed, "fluid speed")
+        value = self.expected_layout(topic).data(data)  # None: not laid out as the peers do
+        if value is not None:
+            if not effort:
+                value = value.reshape(self.points.shape)
+            if np.isfinite(value).all() and (np.abs(value) <= limit).all():
+                return value  # else the checks below say what is wrong
+        elif effort:
+            value = convert.vector_from_multiarray(cdr.parse_multiarray(data),
+                                                   expected_len=self.n, label=self.effort_label)
         else:
-            value = convert.points_from_multiarray(msg)
+            value = convert.points_from_multiarray(cdr.parse_multiarray(data))
             if value.shape != self.points.shape:
                 raise ValueError(f"expected {self.points.shape[0]} points, got {value.shape[0]}")
-            limit, what = self.sup.max_fluid_speed, "fluid speed"
         if not np.all(np.isfinite(value)):
             raise ValueError("non-finite values")
         if np.max(np.abs(value), initial=0.0) > limit:
             raise ValueError(f"{what} {np.max(np.abs(value)):.3g} beyond the limit {limit:g}")
         return value
+
+    def expected_layout(self, topic: str) -> cdr.MultiArrayReader:
+        """How the peers lay out ``topic`` for this arm (points: as many as it has now)."""
+        count = self.n if topic == topics.EFFORT_COMMANDS else self.points.size
+        reader = self.readers.get((topic, count))
+        if reader is None:
+            packer = cdr.vector_packer(self.effort_label) if topic == topics.EFFORT_COMMANDS \
+                else cdr.points_packer(self.points.shape[0])
+            reader = self.readers[(topic, count)] = cdr.MultiArrayReader(packer, count)
+        return reader
 
     # -- stepping -----------------------------------------------------------------------
 

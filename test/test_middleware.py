@@ -1,0 +1,139 @@
+"""The Fast DDS profile the nodes load (uw_arm_sim.graph.middleware): who chooses it, and
+that Fast DDS takes it and does what it is for.
+
+What it is for: a writer's event thread should not wake for each sample it sends a
+reader in another process. Two processes play a lockstep of ROUNDS rounds (a sample
+out, its echo back); the writer counts the wake-ups of its Fast DDS event thread
+(``dds.ev.*``, voluntary context switches in /proc) over them, once on Fast DDS's
+defaults and once on the project's profile. Counts, not times.
+"""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from uw_arm_sim.graph import middleware
+
+ROUNDS = 300
+PING, ECHO = "/uw_arm_test/ping", "/uw_arm_test/echo"
+
+
+def test_the_project_profile_is_chosen_unless_the_user_chose():
+    env: dict[str, str] = {}
+    assert "project's" in middleware.choose_profile(env)
+    assert env == {"FASTRTPS_DEFAULT_PROFILES_FILE": str(middleware.PROFILE)}
+    assert middleware.PROFILE.is_file()
+    for name in middleware.PROFILE_VARIABLES:
+        mine = {name: "/home/me/my_profile.xml"}
+        assert "/home/me/my_profile.xml" in middleware.choose_profile(mine)
+        assert mine == {name: "/home/me/my_profile.xml"}, "the user's file is left alone"
+    off = {middleware.SWITCH: "off"}
+    assert "defaults" in middleware.choose_profile(off)
+    assert off == {middleware.SWITCH: "off"}, "off sets no profile"
+
+
+def wakeups(env: dict[str, str], profile: bool) -> tuple[float, str]:
+    """(event-thread wake-ups of the writer per round, Fast DDS's stderr) of one run."""
+    env = {k: v for k, v in env.items() if k not in middleware.PROFILE_VARIABLES}
+    env[middleware.SWITCH] = "on" if profile else "off"
+    me = [sys.executable, __file__]
+    echo = subprocess.Popen([*me, "echo"], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        out = subprocess.run([*me, "writer"], env=env, capture_output=True, text=True,
+                             timeout=120)
+    finally:
+        echo.terminate()
+        _, echo_err = echo.communicate(timeout=30)
+    assert out.returncode == 0, out.stdout + out.stderr
+    found = re.search(r"wakeups_per_round ([\d.]+)", out.stdout)
+    assert found, out.stdout
+    return float(found.group(1)), out.stderr + echo_err
+
+
+def test_fast_dds_takes_the_profile_and_its_event_thread_stops_waking_per_sample(ros_env):
+    default, _ = wakeups(ros_env, profile=False)
+    project, project_err = wakeups(ros_env, profile=True)
+    # On the defaults the NACK-suppression timer (0 s) fires for every sample sent: at
+    # least one wake-up a round. On the profile's 10 ms it stays armed over the rounds
+    # that follow (about 3 a millisecond here; the margin allows rounds 10x as slow). A
+    # profile Fast DDS refuses (its XMLPARSER errors in stderr) leaves the defaults.
+    assert default >= 0.9, f"{default} wake-ups a round on Fast DDS's defaults"
+    assert project <= 0.5 * default, \
+        f"{project} a round on the profile, {default} without; stderr:\n{project_err}"
+
+
+# -- the two processes (run as ``python test_middleware.py writer|echo``) -------------------
+
+
+def event_thread_wakeups() -> int:
+    """Voluntary context switches of this process's Fast DDS event threads."""
+    total = 0
+    for tid in os.listdir("/proc/self/task"):
+        task = Path("/proc/self/task") / tid
+        try:
+            if not (task / "comm").read_text().startswith("dds.ev"):
+                continue
+            status = (task / "status").read_text()
+        except OSError:  # the thread ended
+            continue
+        total += int(re.search(r"\nvoluntary_ctxt_switches:\s+(\d+)", status).group(1))
+    return total
+
+
+def role_main(role: str) -> int:
+    middleware.choose_profile()  # as run_node does, before rclpy.init
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from std_msgs.msg import Float64MultiArray
+
+    from uw_arm_sim.graph.qos import graph_qos
+
+    rclpy.init()
+    node = rclpy.create_node(f"middleware_{role}")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    out_topic, in_topic = (PING, ECHO) if role == "writer" else (ECHO, PING)
+    pub = node.create_publisher(Float64MultiArray, out_topic, graph_qos())
+    got: list[float] = []  # the first entries of the samples taken
+    node.create_subscription(Float64MultiArray, in_topic, lambda m: got.append(m.data[0]),
+                             graph_qos())
+    try:
+        if role == "echo":
+            try:
+                while rclpy.ok():
+                    executor.spin_once(timeout_sec=0.1)
+                    while got:
+                        pub.publish(Float64MultiArray(data=[got.pop(0), 2.0, 3.0]))
+            except ExternalShutdownException:  # the test's SIGTERM
+                pass
+            return 0
+        # Samples -1, -2, ... until one comes back: the echo's writer has matched too.
+        deadline = time.monotonic() + 60.0
+        k = 0
+        while not got:
+            if time.monotonic() > deadline:
+                print("no echo within 60 s")
+                return 1
+            if pub.get_subscription_count() >= 1:
+                k -= 1
+                pub.publish(Float64MultiArray(data=[float(k), 2.0, 3.0]))
+            executor.spin_once(timeout_sec=0.05)
+        before = event_thread_wakeups()
+        for k in range(ROUNDS):
+            pub.publish(Float64MultiArray(data=[float(k), 2.0, 3.0]))
+            while float(k) not in got:  # echoes of the warm-up may still come first
+                executor.spin_once(timeout_sec=1.0)
+        print(f"wakeups_per_round {(event_thread_wakeups() - before) / ROUNDS:.3f}")
+        return 0
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(role_main(sys.argv[1]))
