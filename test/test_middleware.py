@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+from graph_harness import Graph
+
 from uw_arm_sim.graph import middleware
 
 ROUNDS = 300
@@ -34,6 +36,16 @@ def test_the_project_profile_is_chosen_unless_the_user_chose():
     off = {middleware.SWITCH: "off"}
     assert "defaults" in middleware.choose_profile(off)
     assert off == {middleware.SWITCH: "off"}, "off sets no profile"
+
+
+def test_every_node_of_the_graph_loads_the_profile_and_says_so(tmp_path, ros_env):
+    env = {k: v for k, v in ros_env.items() if k not in middleware.PROFILE_VARIABLES}
+    with Graph(tmp_path / "bag", "adaptive_robust", env, steps=20) as graph:
+        status = graph.finish(timeout=120)
+        assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail(40)
+        for node in graph.nodes:
+            assert re.search(r"middleware profile: the project's \S+/fastdds_profile\.xml",
+                             graph.log(node)), f"{node}:\n{graph.log(node)}"
 
 
 def wakeups(env: dict[str, str], profile: bool) -> tuple[float, str]:

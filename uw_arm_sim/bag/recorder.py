@@ -47,7 +47,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
-from uw_arm_sim.graph import realtime, teardown, topics
+from uw_arm_sim.graph import middleware, realtime, teardown, topics
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import fast_executor
 from uw_arm_sim.graph.sim_clock import StepClock
@@ -374,6 +374,7 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     # rclpy's own signal handlers would shut the context down at once, and
     # nothing in flight could be drained: the recorder handles signals itself
     # (a flag, checked between callbacks, so no write is cut in half).
+    profile = middleware.choose_profile()  # as run_node does for the other nodes
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     previous = {}
@@ -393,6 +394,7 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
             return status
         if early_stop:
             node.request_stop()
+        node.get_logger().info(f"middleware profile: {profile}")
         realtime.apply("recorder", node.get_logger().info)
         executor = fast_executor()
         executor.add_node(node)
