@@ -50,12 +50,15 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 
-from graph_harness import Graph  # noqa: E402  (the tests' process-graph harness)
+from graph_harness import (  # noqa: E402  (the tests' process-graph harness)
+    Graph,
+    cpu_seconds,
+    thread_stats,
+)
 
 from uw_arm_sim.graph import middleware  # noqa: E402
 
 PLANT_STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant\]: (peers matched|finished)")
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 def bench_env(domain: int, **extra: str) -> dict[str, str]:
@@ -63,37 +66,6 @@ def bench_env(domain: int, **extra: str) -> dict[str, str]:
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     env.update(extra)
     return env
-
-
-def cpu_seconds(pid: int) -> float | None:
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
-
-
-def thread_stats(pid: int) -> dict[str, tuple[float, int, int]]:
-    """Thread kind ("python", "dds.shm", "dds.ev", ...: the name without its numbers) ->
-    (CPU s, voluntary, involuntary context switches), summed over the process's threads."""
-    out: dict[str, tuple[float, int, int]] = {}
-    try:
-        tids = os.listdir(f"/proc/{pid}/task")
-    except OSError:
-        return out
-    for tid in tids:
-        task = Path(f"/proc/{pid}/task/{tid}")
-        try:
-            kind = re.sub(r"[.\d]+$", "", (task / "comm").read_text().strip())
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
-            status = (task / "status").read_text()
-        except OSError:  # the thread or the process ended
-            continue
-        cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK
-        vol, invol = (int(v) for v in re.findall(r"voluntary_ctxt_switches:\s+(\d+)", status))
-        was = out.get(kind, (0.0, 0, 0))
-        out[kind] = (was[0] + cpu, was[1] + vol, was[2] + invol)
-    return out
 
 
 class CpuSampler(threading.Thread):

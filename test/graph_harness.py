@@ -8,11 +8,14 @@ run.sh starts them) built on it; :func:`run_graph` runs one to the end. Also her
 one-process :func:`reference` and :func:`assert_bag_is_reference`,
 :func:`spin_until` for nodes spun in the test's own process, and :func:`patient` for
 run.sh's scenario files. A Graph's plant waits PEER_TIMEOUT_S for its peers.
+:func:`cpu_seconds` and :func:`thread_stats` read a process's CPU and its threads' from
+/proc (Linux).
 """
 from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -39,6 +42,46 @@ NODES = ("recorder", "ocean", "controller", "plant")
 #: not turn into a fault run because the shared test machine held a peer for 2 s (the
 #: default). Fault tests set their own.
 PEER_TIMEOUT_S = 30.0
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid: int, tid: int | str | None = None) -> float | None:
+    """User + system CPU s of process ``pid`` (or of its thread ``tid``); None once it
+    has ended."""
+    path = Path(f"/proc/{pid}") if tid is None else Path(f"/proc/{pid}/task/{tid}")
+    try:
+        fields = (path / "stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK  # utime + stime
+
+
+def thread_stats(pid: int) -> dict[str, tuple[float, int, int]]:
+    """Thread kind ("python", "dds.shm", "dds.ev", ...: the name without its numbers) ->
+    (CPU s, voluntary, involuntary context switches), summed over the process's threads."""
+    out: dict[str, tuple[float, int, int]] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        task = Path(f"/proc/{pid}/task/{tid}")
+        try:
+            kind = re.sub(r"[.\d]+$", "", (task / "comm").read_text().strip())
+            status = (task / "status").read_text()
+        except OSError:  # the thread or the process ended
+            continue
+        cpu = cpu_seconds(pid, tid)
+        switches = [re.search(rf"^{name}_ctxt_switches:\s+(\d+)", status, re.MULTILINE)
+                    for name in ("voluntary", "nonvoluntary")]
+        if cpu is None or not all(switches):
+            continue
+        vol, invol = (int(m.group(1)) for m in switches if m)
+        was = out.get(kind, (0.0, 0, 0))
+        out[kind] = (was[0] + cpu, was[1] + vol, was[2] + invol)
+    return out
+
 
 def spin_until(executor: Any, condition: Callable[[], bool], deadline_s: float = 20.0) -> None:
     """Spin ``executor`` until ``condition()`` holds; fail at the deadline (s)."""

@@ -14,9 +14,8 @@ import re
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-from graph_harness import Graph
+from graph_harness import Graph, thread_stats
 
 from uw_arm_sim.graph import middleware
 
@@ -83,17 +82,7 @@ def test_fast_dds_takes_the_profile_and_its_event_thread_stops_waking_per_sample
 
 def event_thread_wakeups() -> int:
     """Voluntary context switches of this process's Fast DDS event threads."""
-    total = 0
-    for tid in os.listdir("/proc/self/task"):
-        task = Path("/proc/self/task") / tid
-        try:
-            if not (task / "comm").read_text().startswith("dds.ev"):
-                continue
-            status = (task / "status").read_text()
-        except OSError:  # the thread ended
-            continue
-        total += int(re.search(r"\nvoluntary_ctxt_switches:\s+(\d+)", status).group(1))
-    return total
+    return thread_stats(os.getpid()).get("dds.ev", (0.0, 0, 0))[1]
 
 
 def role_main(role: str) -> int:
@@ -135,10 +124,14 @@ def role_main(role: str) -> int:
                 pub.publish(Float64MultiArray(data=[float(k), 2.0, 3.0]))
             executor.spin_once(timeout_sec=0.05)
         before = event_thread_wakeups()
+        deadline = time.monotonic() + 60.0
         for k in range(ROUNDS):
             pub.publish(Float64MultiArray(data=[float(k), 2.0, 3.0]))
             while float(k) not in got:  # echoes of the warm-up may still come first
-                executor.spin_once(timeout_sec=1.0)
+                if time.monotonic() > deadline:
+                    print(f"no echo of round {k} within 60 s")
+                    return 1
+                executor.spin_once(timeout_sec=0.1)
         print(f"wakeups_per_round {(event_thread_wakeups() - before) / ROUNDS:.3f}")
         return 0
     finally:

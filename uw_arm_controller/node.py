@@ -144,13 +144,11 @@ class ControllerNode(Node):
     def joint_state_of(self, data: bytes) -> tuple[cdr.Time, np.ndarray, np.ndarray]:
         """(stamp, q, dq) of a /joint_states message; ValueError naming what is wrong."""
         read = self.joint_layout.read(data)  # None: not laid out as the plant does
-        if read is not None:
-            _, q, dq = read
-            if np.isfinite(q).all() and np.isfinite(dq).all() \
-                    and (np.abs(q) <= MAX_ANGLE).all() and (np.abs(dq) <= MAX_SPEED).all():
-                return read
-        msg = cdr.parse_joint_state(data)  # the full checks say what is wrong
-        return (msg.header.stamp, *joint_arrays(msg, self.joint_names))
+        if read is None:  # parsed and checked in full
+            msg = cdr.parse_joint_state(data)
+            return (msg.header.stamp, *joint_arrays(msg, self.joint_names))
+        check_joint_values(*read[1:])  # names and sizes are the layout's
+        return read
 
     @property
     def params(self) -> Any:
@@ -186,12 +184,17 @@ def joint_arrays(msg: JointState | cdr.JointState, names: tuple[str, ...] = topi
     if q.shape != (n,) or dq.shape != (n,):
         raise ValueError(f"expected {n} positions and {n} velocities, got {q.size} and "
                          f"{dq.size}")
+    check_joint_values(q, dq)
+    return q, dq
+
+
+def check_joint_values(q: np.ndarray, dq: np.ndarray) -> None:
+    """ValueError if a position or velocity is not finite, or absurd."""
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
         raise ValueError("non-finite position or velocity")
     if np.max(np.abs(q)) > MAX_ANGLE or np.max(np.abs(dq)) > MAX_SPEED:
         raise ValueError(f"absurd state: |q| beyond {MAX_ANGLE:g} rad or |dq| beyond "
                          f"{MAX_SPEED:g} rad/s")
-    return q, dq
 
 
 def nlink_params(values: dict[str, Any], desc: ArmDescription,

@@ -394,7 +394,7 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
             return status
         if early_stop:
             node.request_stop()
-        node.get_logger().info(f"middleware profile: {profile}")
+        node.get_logger().info(profile)
         realtime.apply("recorder", node.get_logger().info)
         executor = fast_executor()
         executor.add_node(node)

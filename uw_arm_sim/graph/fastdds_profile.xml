@@ -6,7 +6,7 @@
   One setting, on every writer of the process: NACK suppression for 10 ms instead of 0.
   After a reliable writer sends a sample to a reader in another process, Fast DDS arms
   that reader's NACK-suppression timer; a timer of 0 s fires at once, so the process's
-  event thread woke once per sample and reader (the plant: 7 times a step with a
+  event thread woke once per sample and reader (the plant: 5-8 times a step with a
   recorder), preempting the node's own thread each time. A timer of 10 ms stays armed
   across the steps that follow, and arming an armed timer wakes nobody.
 

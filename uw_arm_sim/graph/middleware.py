@@ -23,12 +23,12 @@ SWITCH = "UWARM_FASTDDS_PROFILE"
 
 def choose_profile(env: MutableMapping[str, str] | None = None) -> str:
     """Set the profile variable in ``env`` (default: this process's environment) unless
-    the user chose; what the process will load, in words for its log."""
+    the user chose; the node's log line saying what the process will load."""
     env = os.environ if env is None else env
     for name in PROFILE_VARIABLES:
         if env.get(name):
-            return f"the user's {name}={env[name]}"
+            return f"middleware profile: the user's {name}={env[name]}"
     if env.get(SWITCH, "").strip().lower() == "off":
-        return f"Fast DDS's defaults ({SWITCH}=off)"
+        return f"middleware profile: Fast DDS's defaults ({SWITCH}=off)"
     env[PROFILE_VARIABLES[0]] = str(PROFILE)
-    return f"the project's {PROFILE}"
+    return f"middleware profile: the project's {PROFILE}"

@@ -61,7 +61,7 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     status = 1  # an exception that escapes
     try:
         node = make()
-        node.get_logger().info(f"middleware profile: {profile}")
+        node.get_logger().info(profile)
         realtime.apply(name, node.get_logger().info)
         status = spin(node)
         if stop_requested():

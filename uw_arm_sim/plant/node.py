@@ -136,7 +136,6 @@ class PlantNode(Node):
         self.pack_joints = cdr.JointStatePacker(self.joint_names)
         self.pack_actual = cdr.vector_packer(self.actual_label)
         self.pack_points: dict[int, cdr.MultiArrayPacker] = {}
-        self.readers: dict[tuple[str, int], cdr.MultiArrayReader] = {}
 
         self.k = 0
         self.x = np.concatenate((self.run.initial_q, self.run.initial_dq)).astype(np.float64)
@@ -146,6 +145,10 @@ class PlantNode(Node):
                              f"{list(self.run.initial_dq)}")
         self.effort = np.zeros(n)
         self.points = self.model.hydro_points(self.x[:n])
+        # How the peers lay out the inputs (cdr.MultiArrayReader: read without parsing).
+        self.effort_layout = cdr.MultiArrayReader(cdr.vector_packer(self.effort_label), n)
+        self.points_layout = cdr.MultiArrayReader(cdr.points_packer(len(self.points)),
+                                                  self.points.size)
         self.inputs: dict[str, np.ndarray] = {}
         self.queued: dict[str, deque[np.ndarray]] = {t: deque() for t in INPUTS}
         self.ocean_answers = {topics.OCEAN_CURRENT: 0, topics.OCEAN_WAVE_VELOCITY: 0}
@@ -273,12 +276,11 @@ class PlantNode(Node):
         effort = topic == topics.EFFORT_COMMANDS
         limit, what = (self.sup.max_torque, "torque") if effort else \
             (self.sup.max_fluid_speed, "fluid speed")
-        value = self.expected_layout(topic).data(data)  # None: not laid out as the peers do
+        # The peers' layout, read at once (None: other bytes, parsed and checked in full).
+        value = (self.effort_layout if effort else self.points_layout).data(data)
         if value is not None:
             if not effort:
                 value = value.reshape(self.points.shape)
-            if np.isfinite(value).all() and (np.abs(value) <= limit).all():
-                return value  # else the checks below say what is wrong
         elif effort:
             value = convert.vector_from_multiarray(cdr.parse_multiarray(data),
                                                    expected_len=self.n, label=self.effort_label)
@@ -291,16 +293,6 @@ class PlantNode(Node):
         if np.max(np.abs(value), initial=0.0) > limit:
             raise ValueError(f"{what} {np.max(np.abs(value)):.3g} beyond the limit {limit:g}")
         return value
-
-    def expected_layout(self, topic: str) -> cdr.MultiArrayReader:
-        """How the peers lay out ``topic`` for this arm (points: as many as it has now)."""
-        count = self.n if topic == topics.EFFORT_COMMANDS else self.points.size
-        reader = self.readers.get((topic, count))
-        if reader is None:
-            packer = cdr.vector_packer(self.effort_label) if topic == topics.EFFORT_COMMANDS \
-                else cdr.points_packer(self.points.shape[0])
-            reader = self.readers[(topic, count)] = cdr.MultiArrayReader(packer, count)
-        return reader
 
     # -- stepping -----------------------------------------------------------------------
 
