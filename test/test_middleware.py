@@ -6,6 +6,12 @@ reader in another process. Two processes play a lockstep of ROUNDS rounds (a sam
 out, its echo back); the writer counts the wake-ups of its Fast DDS event thread
 (``dds.ev.*``, voluntary context switches in /proc) over them, once on Fast DDS's
 defaults and once on the project's profile. Counts, not times.
+
+And a reader that lost samples should get them again within a fraction of a second, not
+at the default 3 s heartbeat: a reader acknowledges, as it asks for what it lost, only
+when a heartbeat comes. So the writer, all acknowledged and idle, sends one sample and
+times ``wait_for_all_acked``: one heartbeat period (the first heartbeat is armed by the
+send), measured ACKS times on each configuration.
 """
 from __future__ import annotations
 
@@ -20,6 +26,7 @@ from graph_harness import Graph, thread_stats
 from uw_arm_sim.graph import middleware
 
 ROUNDS = 300
+ACKS = 3  # single samples timed to their acknowledgement
 PING, ECHO = "/uw_arm_test/ping", "/uw_arm_test/echo"
 
 
@@ -47,8 +54,8 @@ def test_every_node_of_the_graph_loads_the_profile_and_says_so(tmp_path, ros_env
                              graph.log(node)), f"{node}:\n{graph.log(node)}"
 
 
-def wakeups(env: dict[str, str], profile: bool) -> tuple[float, str]:
-    """(event-thread wake-ups of the writer per round, Fast DDS's stderr) of one run."""
+def writer_run(env: dict[str, str], profile: bool) -> tuple[str, str]:
+    """(the writer's stdout, both processes' stderr) of one run with its echo."""
     env = {k: v for k, v in env.items() if k not in middleware.PROFILE_VARIABLES}
     env[middleware.SWITCH] = "on" if profile else "off"
     me = [sys.executable, __file__]
@@ -60,14 +67,23 @@ def wakeups(env: dict[str, str], profile: bool) -> tuple[float, str]:
         echo.terminate()
         _, echo_err = echo.communicate(timeout=30)
     assert out.returncode == 0, out.stdout + out.stderr
-    found = re.search(r"wakeups_per_round ([\d.]+)", out.stdout)
-    assert found, out.stdout
-    return float(found.group(1)), out.stderr + echo_err
+    return out.stdout, out.stderr + echo_err
 
 
-def test_fast_dds_takes_the_profile_and_its_event_thread_stops_waking_per_sample(ros_env):
-    default, _ = wakeups(ros_env, profile=False)
-    project, project_err = wakeups(ros_env, profile=True)
+def wakeups(env: dict[str, str], profile: bool) -> tuple[float, list[float], str]:
+    """(event-thread wake-ups of the writer per round, the single samples' times to their
+    acknowledgement in s, Fast DDS's stderr) of one run."""
+    out, err = writer_run(env, profile)
+    found = re.search(r"wakeups_per_round ([\d.]+)", out)
+    acks = re.search(r"ack_s ([\d. ]+)", out)
+    assert found and acks, out
+    return float(found.group(1)), [float(s) for s in acks.group(1).split()], err
+
+
+def test_fast_dds_takes_the_profile_its_event_thread_wakes_less_and_it_heartbeats_at_0_1_s(
+        ros_env):
+    default, default_acks, _ = wakeups(ros_env, profile=False)
+    project, project_acks, project_err = wakeups(ros_env, profile=True)
     # On the defaults the NACK-suppression timer (0 s) fires for every sample sent: at
     # least one wake-up a round. On the profile's 10 ms it stays armed over the rounds
     # that follow (about 3 a millisecond here; the margin allows rounds 10x as slow). A
@@ -75,6 +91,11 @@ def test_fast_dds_takes_the_profile_and_its_event_thread_stops_waking_per_sample
     assert default >= 0.9, f"{default} wake-ups a round on Fast DDS's defaults"
     assert project <= 0.5 * default, \
         f"{project} a round on the profile, {default} without; stderr:\n{project_err}"
+    # A heartbeat every 3 s on the defaults, every 0.1 s on the profile; the bounds leave
+    # room for a loaded machine on both sides.
+    assert min(default_acks) >= 1.5, f"acknowledged after {default_acks} s on the defaults"
+    assert max(project_acks) <= 1.0, \
+        f"acknowledged after {project_acks} s on the profile; stderr:\n{project_err}"
 
 
 # -- the two processes (run as ``python test_middleware.py writer|echo``) -------------------
@@ -88,6 +109,7 @@ def event_thread_wakeups() -> int:
 def role_main(role: str) -> int:
     middleware.choose_profile()  # as run_node does, before rclpy.init
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
 
@@ -133,6 +155,19 @@ def role_main(role: str) -> int:
                     return 1
                 executor.spin_once(timeout_sec=0.1)
         print(f"wakeups_per_round {(event_thread_wakeups() - before) / ROUNDS:.3f}")
+        # Single samples, each sent with everything before it acknowledged.
+        acked_after = []
+        for k in range(ACKS):
+            if not pub.wait_for_all_acked(Duration(seconds=30.0)):
+                print("the rounds were not acknowledged within 30 s")
+                return 1
+            sent = time.monotonic()
+            pub.publish(Float64MultiArray(data=[-1.0e6 - k, 2.0, 3.0]))
+            if not pub.wait_for_all_acked(Duration(seconds=30.0)):
+                print(f"single sample {k} not acknowledged within 30 s")
+                return 1
+            acked_after.append(time.monotonic() - sent)
+        print("ack_s " + " ".join(f"{s:.3f}" for s in acked_after))
         return 0
     finally:
         executor.shutdown()

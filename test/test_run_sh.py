@@ -213,7 +213,8 @@ def test_run_sh_stopped_mid_run_ends_every_node_and_keeps_both_bags(tmp_path, ro
         events = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}.get(
             topics.PARAMETER_EVENTS, 0)
         assert sum(counts.values()) + events >= on_disk, (counts, events)
-        assert max(counts.values()) - min(counts.values()) <= 2, counts
+        # run.sh's log (every node's lines) says what each node saw if this fails.
+        assert max(counts.values()) - min(counts.values()) <= 2, (counts, text[-6000:])
         assert_bag_is_reference(bag, reference("adaptive_robust", 3000),
                                 steps=min(counts.values()) - 1)
         if "FATAL" in text or "KeyboardInterrupt" in text:

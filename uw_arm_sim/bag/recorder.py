@@ -18,9 +18,9 @@ same way: it is the first message of its topic, so it gets t_0.
 On SIGINT/SIGTERM (or :meth:`Recorder.drain_and_close`) it keeps taking
 messages until the graph has been quiet for ``drain_quiet_s`` with no graph
 publisher left, or for ``drain_linger_s`` while some are still there (a sample
-lost on the way comes again only at the writer's next heartbeat, up to 3 s
-later with Fast DDS's defaults), then closes the bag, so every message the
-publishers sent is in it.
+lost on the way comes again only at the writer's next heartbeat: up to 3 s
+later with Fast DDS's defaults, a user's own node's; 0.1 s on the nodes' profile),
+then closes the bag, so every message the publishers sent is in it.
 
 While recording it takes messages in turns ``take_period_s`` apart: it sleeps, then
 takes everything that came meanwhile. Fast DDS goes on delivering into the readers'
