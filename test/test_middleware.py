@@ -54,8 +54,9 @@ def test_every_node_of_the_graph_loads_the_profile_and_says_so(tmp_path, ros_env
                              graph.log(node)), f"{node}:\n{graph.log(node)}"
 
 
-def writer_run(env: dict[str, str], profile: bool) -> tuple[str, str]:
-    """(the writer's stdout, both processes' stderr) of one run with its echo."""
+def writer_figures(env: dict[str, str], profile: bool) -> tuple[float, list[float], str]:
+    """(event-thread wake-ups of the writer per round, the single samples' times to their
+    acknowledgement in s, both processes' stderr) of one run of the writer and its echo."""
     env = {k: v for k, v in env.items() if k not in middleware.PROFILE_VARIABLES}
     env[middleware.SWITCH] = "on" if profile else "off"
     me = [sys.executable, __file__]
@@ -67,23 +68,17 @@ def writer_run(env: dict[str, str], profile: bool) -> tuple[str, str]:
         echo.terminate()
         _, echo_err = echo.communicate(timeout=30)
     assert out.returncode == 0, out.stdout + out.stderr
-    return out.stdout, out.stderr + echo_err
-
-
-def wakeups(env: dict[str, str], profile: bool) -> tuple[float, list[float], str]:
-    """(event-thread wake-ups of the writer per round, the single samples' times to their
-    acknowledgement in s, Fast DDS's stderr) of one run."""
-    out, err = writer_run(env, profile)
-    found = re.search(r"wakeups_per_round ([\d.]+)", out)
-    acks = re.search(r"ack_s ([\d. ]+)", out)
-    assert found and acks, out
-    return float(found.group(1)), [float(s) for s in acks.group(1).split()], err
+    found = re.search(r"wakeups_per_round ([\d.]+)", out.stdout)
+    acks = re.search(r"ack_s ([\d. ]+)", out.stdout)
+    assert found and acks, out.stdout
+    return (float(found.group(1)), [float(s) for s in acks.group(1).split()],
+            out.stderr + echo_err)
 
 
 def test_fast_dds_takes_the_profile_its_event_thread_wakes_less_and_it_heartbeats_at_0_1_s(
         ros_env):
-    default, default_acks, _ = wakeups(ros_env, profile=False)
-    project, project_acks, project_err = wakeups(ros_env, profile=True)
+    default, default_acks, _ = writer_figures(ros_env, profile=False)
+    project, project_acks, project_err = writer_figures(ros_env, profile=True)
     # On the defaults the NACK-suppression timer (0 s) fires for every sample sent: at
     # least one wake-up a round. On the profile's 10 ms it stays armed over the rounds
     # that follow (about 3 a millisecond here; the margin allows rounds 10x as slow). A

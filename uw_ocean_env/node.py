@@ -90,7 +90,7 @@ class OceanNode(Node):
                 points = flat.reshape(-1, 3)
             else:
                 points = convert.points_from_multiarray(cdr.parse_multiarray(data))
-                self.points_layout = cdr.MultiArrayReader(cdr.points_packer(len(points)),
+                self.points_layout = cdr.MultiArrayReader(self.packer(len(points)),
                                                           points.size)
             if not np.all(np.isfinite(points)):
                 raise ValueError("non-finite point")
@@ -118,12 +118,17 @@ class OceanNode(Node):
             else:
                 self.input_error(topics.CLOCK, f"time went back from {self.last_ns} to {ns} "
                                  "ns; the current holds its value")
-            pack = self.packers.get(len(points))
-            if pack is None:
-                pack = self.packers[len(points)] = cdr.points_packer(len(points))
+            pack = self.packer(len(points))
             self.pub_current.publish(pack.pack(ocean.uniform_current(points,
                                                                      self.current.value())))
             self.pub_wave.publish(pack.pack(ocean.wave_velocity(points, t, self.params)))
+
+    def packer(self, n_points: int) -> cdr.MultiArrayPacker:
+        """The points layout of ``n_points`` (made once): the plant's and the answers'."""
+        pack = self.packers.get(n_points)
+        if pack is None:
+            pack = self.packers[n_points] = cdr.points_packer(n_points)
+        return pack
 
     def wait_for_acks(self, timeout: float = 5.0) -> None:
         wait_for_acks((self.pub_current, self.pub_wave), timeout, self.get_logger())

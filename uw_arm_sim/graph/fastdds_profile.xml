@@ -20,7 +20,8 @@
   end, and the bag lost the rest. At 0.1 s the repairs take about a second. It costs a
   small message a writer every 0.1 s while a reader has not acknowledged everything.
 
-  Acknowledgements, and so wait_for_all_acked at the end of a run, are untouched.
+  What a reader acknowledges, and so what wait_for_all_acked at the end of a run waits
+  for, is unchanged; the acknowledgements come at each heartbeat, so sooner.
   rmw_fastrtps_cpp still sets every ROS QoS (reliability, durability, history, depth)
   over this profile.
 -->

@@ -273,21 +273,23 @@ class PlantNode(Node):
 
     def checked_input(self, topic: str, data: bytes) -> np.ndarray:
         """The input as an array; ValueError naming what is wrong with it."""
-        effort = topic == topics.EFFORT_COMMANDS
-        limit, what = (self.sup.max_torque, "torque") if effort else \
-            (self.sup.max_fluid_speed, "fluid speed")
-        # The peers' layout, read at once (None: other bytes, parsed and checked in full).
-        value = (self.effort_layout if effort else self.points_layout).data(data)
-        if value is not None:
-            if not effort:
-                value = value.reshape(self.points.shape)
-        elif effort:
-            value = convert.vector_from_multiarray(cdr.parse_multiarray(data),
-                                                   expected_len=self.n, label=self.effort_label)
+        # The peers' layout is read at once; None: other bytes, parsed and checked in full.
+        if topic == topics.EFFORT_COMMANDS:
+            limit, what = self.sup.max_torque, "torque"
+            value = self.effort_layout.data(data)
+            if value is None:
+                value = convert.vector_from_multiarray(
+                    cdr.parse_multiarray(data), expected_len=self.n, label=self.effort_label)
         else:
-            value = convert.points_from_multiarray(cdr.parse_multiarray(data))
-            if value.shape != self.points.shape:
-                raise ValueError(f"expected {self.points.shape[0]} points, got {value.shape[0]}")
+            limit, what = self.sup.max_fluid_speed, "fluid speed"
+            value = self.points_layout.data(data)
+            if value is not None:
+                value = value.reshape(self.points.shape)
+            else:
+                value = convert.points_from_multiarray(cdr.parse_multiarray(data))
+                if value.shape != self.points.shape:
+                    raise ValueError(f"expected {self.points.shape[0]} points, "
+                                     f"got {value.shape[0]}")
         if not np.all(np.isfinite(value)):
             raise ValueError("non-finite values")
         if np.max(np.abs(value), initial=0.0) > limit:
