@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from uw_arm_controller import law  # noqa: E402
-from uw_arm_sim import closed_loop  # noqa: E402
+from uw_arm_sim.experiment import closed_loop  # noqa: E402
 from uw_arm_sim.experiment.scenario import Scenario  # noqa: E402
 from uw_ocean_env import ocean  # noqa: E402
 

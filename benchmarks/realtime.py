@@ -16,6 +16,12 @@ ocean, controller and recorder ~0.36-0.38 ms each): three on one CPU would need 
 than its 1 ms a step.
 Target (issue 14): p99 under 1 ms, under 1 % late (aim: 0.5 ms, 0.1 %).
 
+Beside them, in the same alternation, the baseline the machine allows: a bare loop in
+a process of its own with the plant's real-time options (CPU 0, SCHED_FIFO 80, GC off)
+that does nothing but keep the plant's schedule (its Pacer: sleep until the deadline,
+skip the slots an overrun missed), for as many steps; and for every run the CPU time the
+hypervisor took from this machine (steal, /proc/stat), which no option here can give back.
+
 Each run is also checked for a stable loop: the plant finished every step (exit 0),
 and from the bag, the share of steps the controller answered, the steps under the
 brake, and the largest joint tracking error |q - qd| beside that of the lockstep
@@ -24,6 +30,7 @@ reference (experiment.closed_loop.simulate, the same steps).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import signal
@@ -31,6 +38,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -131,12 +139,14 @@ def delayed_loop(delay: int, steps: int) -> str:
 def run_once(seconds: float, rate: float, extra: dict[str, str],
              recorder_params: tuple[str, ...] = ()) -> tuple[float, ...]:
     """(p50, p99, max) lateness in ms, late steps and their share in %, missed slots and
-    the share of slots late or missed in %, then :func:`stability`'s six, and the
-    plant's exit status, of one run. ``recorder_params``: the recorder's ("name:=value")."""
+    the share of slots late or missed in %, then :func:`stability`'s six, the plant's
+    exit status, and the steal over the run in %, of one run. ``recorder_params``: the
+    recorder's ("name:=value")."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
     common = ["--ros-args", "--params-file", str(PARAMS)]
+    before, start = steal_ticks(), time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
         procs = [
             subprocess.Popen([LIB / "recorder", "--ros-args", "-p",
@@ -162,13 +172,72 @@ def run_once(seconds: float, rate: float, extra: dict[str, str],
             raise RuntimeError(f"the plant exited {plant.returncode} and printed no lateness")
         if plant.returncode != 0:  # diverged (4): an unstable loop, reported as such
             print(plant.stderr, file=sys.stderr)
+        steal = steal_pct(steal_ticks() - before, time.monotonic() - start)
         return (*(float(v) for v in found.groups()), *stability(Path(tmp) / "bag"),
-                float(plant.returncode))
+                float(plant.returncode), steal)
+
+
+def steal_ticks() -> int:
+    """The CPU time the hypervisor has taken from this machine so far, in USER_HZ ticks
+    (/proc/stat, steal; 0 where not reported)."""
+    try:
+        with open("/proc/stat") as stat:
+            fields = stat.readline().split()
+        return int(fields[8]) if len(fields) > 8 else 0
+    except OSError:
+        return 0
+
+
+def steal_pct(ticks: int, wall_s: float) -> float:
+    """``ticks`` of steal over ``wall_s`` as a share of every CPU's time, %."""
+    return 100.0 * ticks / (os.sysconf("SC_CLK_TCK") * wall_s * (os.cpu_count() or 1))
+
+
+def bare_loop(steps: int, period: float) -> dict[str, float]:
+    """In this process: the plant's real-time options (RT_OPTIONS, as the plant), then
+    ``steps`` slots of the plant's schedule with nothing to do in them; Pacer.summary()."""
+    import gc
+    import time
+
+    from uw_arm_sim.graph import realtime
+    from uw_arm_sim.plant.pacing import Pacer
+
+    realtime.apply("plant", lambda line: print(line, file=sys.stderr), RT_OPTIONS)
+    gc.disable()
+    pacer = Pacer(period, time.monotonic())
+    for k in range(1, steps + 1):
+        left = pacer.deadline(k) - time.monotonic()
+        if left > 0:
+            time.sleep(left)
+        pacer.record(k, time.monotonic())
+    return pacer.summary()
+
+
+def run_bare(seconds: float, rate: float) -> tuple[float, ...]:
+    """:func:`bare_loop` in a process of its own: (p50, p99, max) ms, late steps and their
+    share %, missed slots, the share of slots late or missed %, then steal %."""
+    steps = round(seconds * 1000)
+    before, start = steal_ticks(), time.monotonic()
+    out = subprocess.run([sys.executable, __file__, "--bare-loop", str(steps),
+                          str(1e-3 / rate)], capture_output=True, text=True, check=True,
+                         timeout=3 * seconds / rate + 60)
+    summary = json.loads(out.stdout)
+    return (*(float(summary[key]) for key in ("p50_ms", "p99_ms", "max_ms", "late",
+                                              "late_pct", "missed", "late_or_missed_pct")),
+            steal_pct(steal_ticks() - before, time.monotonic() - start))
 
 
 def spread(runs: list[tuple[float, ...]], i: int) -> str:
     values = sorted(r[i] for r in runs)
     return f"{values[0]:.3f} / {statistics.median(values):.3f} / {values[-1]:.3f}"
+
+
+def ratio(runs: list[tuple[float, ...]], base: list[tuple[float, ...]], i: int,
+          j: int) -> str:
+    """The median of ``runs``' field i over that of ``base``'s field j."""
+    below = statistics.median(r[j] for r in base)
+    above = statistics.median(r[i] for r in runs)
+    return f"{above / below:.2f}" if below > 0 else "n/a (baseline 0)"
 
 
 def main() -> int:
@@ -179,15 +248,22 @@ def main() -> int:
     parser.add_argument("--recorder-per-message", action="store_true",
                         help="also run the real-time options with the recorder taking each "
                         "message as it comes (take_period_s 0, as before it took in turns)")
+    parser.add_argument("--bare-loop", nargs=2, metavar=("STEPS", "PERIOD_S"),
+                        help=argparse.SUPPRESS)  # the baseline's own process
     args = parser.parse_args()
+    if args.bare_loop:
+        print(json.dumps(bare_loop(int(args.bare_loop[0]), float(args.bare_loop[1]))))
+        return 0
     configs = {"defaults (baseline)": ({}, ()), "real-time options": (RT_OPTIONS, ())}
     if args.recorder_per_message:
         configs["real-time options, recorder woken per message"] = (
             RT_OPTIONS, ("take_period_s:=0.0",))
     results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
+    bare: list[tuple[float, ...]] = []
     for _ in range(args.runs):
         for name, (extra, recorder_params) in configs.items():
             results[name].append(run_once(args.seconds, args.rate, extra, recorder_params))
+        bare.append(run_bare(args.seconds, args.rate))
     print(f"real-time plant at {args.rate:g}x, {round(args.seconds * 1000)} steps of 1 ms, "
           f"recorder on, {args.runs} runs each; load average after: "
           + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
@@ -204,6 +280,17 @@ def main() -> int:
         print(f"    steps that applied the command answering their own state (not an older "
               f"one, held) {spread(runs, 10)} %; states missing from the bag "
               f"{spread(runs, 11)}; ocean answers in the bag {spread(runs, 12)} % of states")
+        print(f"    steal (CPU time the hypervisor took) {spread(runs, 14)} %")
+    print("  baseline: the plant's schedule alone, nothing in its slots, same options "
+          "(CPU 0, SCHED_FIFO 80, GC off), own process (min / median / max):")
+    print(f"    lateness p50 {spread(bare, 0)} ms, p99 {spread(bare, 1)} ms, "
+          f"max {spread(bare, 2)} ms")
+    print(f"    late steps {spread(bare, 4)} %; slots missed and skipped {spread(bare, 5)}, "
+          f"late or missed {spread(bare, 6)} % of slots; steal {spread(bare, 7)} %")
+    options = results["real-time options"]
+    print("  ratio real-time options / baseline, medians: p99 "
+          f"{ratio(options, bare, 1, 1)}, late steps {ratio(options, bare, 4, 4)}, "
+          f"late or missed {ratio(options, bare, 6, 6)}")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")
     for delay in range(6):

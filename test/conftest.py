@@ -1,8 +1,9 @@
 """Shared fixtures: every test gets a ROS domain of its own.
 
-Graph topics are transient-local, so a node left over from one test would hand
-its history to the next one on the same domain. test.sh gives the run a
-domain; each test here takes the next one in a block of its own.
+A node left over from one test would keep publishing to the next one on the same
+domain (and the latched topics, /robot_description and /plant/arm_description,
+would hand it their message). test.sh gives the run a domain; each test here takes
+the next one in a block of its own.
 """
 from __future__ import annotations
 

@@ -55,8 +55,8 @@ def test_graph_in_one_process_equals_reference(context, mode):
                    lambda: plant.done and len(seen[topics.ESTIMATES]) == STEPS + 1, 20.0)
     finally:
         # Destroyed now, not whenever they are collected: a node left alive keeps its
-        # name's /rosout publisher (rcl registers one per logger name) and its
-        # transient-local history, and a later test on the same domain would see them.
+        # name's /rosout publisher (rcl registers one per logger name) and its latched
+        # topics' messages, and a later test on the same domain would see them.
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
