@@ -36,7 +36,7 @@ pytestmark = pytest.mark.integration
 
 BIN = Path(sys.prefix) / "bin"
 # Long enough that the kill lands mid-run however late the test's /clock reader is matched
-# (the graph runs 3,000 steps in about 3 s); the run is interrupted, not finished.
+# (the graph runs 3,000 steps in 2-6 s); the run is interrupted, not finished.
 STEPS = 20000
 FLUSH_PERIOD_S = 1.0  # the recorder's default
 TAKE_PERIOD_S = 0.05  # the recorder's default: what came since its last take is lost too
@@ -44,18 +44,39 @@ TAKE_PERIOD_S = 0.05  # the recorder's default: what came since its last take is
 HOLD_S = 3.0
 
 
-class ClockWatch:
-    """A /clock reader in the test process: how far the plant has got (sim ns)."""
+#: the plant's min_subscriptions with a ClockWatch(from_step_0=True) among its readers
+WATCHED_MIN_SUBSCRIPTIONS = 3
 
-    def __init__(self, context) -> None:
+
+class ClockWatch:
+    """A reader of sim time in the test process: how far the plant has got (sim ns).
+
+    By default it reads /clock, matched whenever discovery gets to it. ``from_step_0``:
+    it reads the time from /joint_states and also reads /plant/hydro_points and
+    /plant/actual_parameters, so that a plant started with ``min_subscriptions`` one
+    above a Graph's (WATCHED_MIN_SUBSCRIPTIONS) takes step 0 only once this watch is
+    matched, and the watch sees the whole run however fast the graph goes.
+    """
+
+    def __init__(self, context, from_step_0: bool = False) -> None:
         self.node = Node("clock_watch", context=context)
         self.latest_ns = -1
-        self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, graph_qos())
+        if from_step_0:
+            self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_joints,
+                                          graph_qos())
+            for topic in (topics.HYDRO_POINTS, topics.ACTUAL_PARAMETERS):
+                self.node.create_subscription(Float64MultiArray, topic, lambda data: None,
+                                              graph_qos(), raw=True)
+        else:
+            self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, graph_qos())
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
 
     def _on_clock(self, msg: Clock) -> None:
         self.latest_ns = max(self.latest_ns, convert.ns_from_stamp(msg.clock))
+
+    def _on_joints(self, msg: JointState) -> None:
+        self.latest_ns = max(self.latest_ns, convert.ns_from_stamp(msg.header.stamp))
 
     def wait_for(self, sim_ns: int, graph: Graph, timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -190,10 +211,15 @@ def test_a_peer_held_for_seconds_costs_time_not_the_result(tmp_path, ros_env, co
     """The controller held (SIGSTOP) for HOLD_S mid-run, past the plant's default
     peer_timeout (2 s): lockstep waits (a Graph's plant waits 30 s), and the bag is still
     the reference's. With the default the run turns into a fault run (the safe action),
-    which is why every Graph takes the longer timeout."""
+    which is why every Graph takes the longer timeout.
+
+    The run must finish for its bag to be compared whole, so it is short (3,000 steps,
+    about 2 s on a quick day): the watch is matched before step 0, or the run could end
+    before a late /clock reader saw 0.3 s (it did once)."""
     steps = 3000
-    watch = ClockWatch(context)
-    graph = Graph(tmp_path / "run", "adaptive_robust", ros_env, steps)
+    watch = ClockWatch(context, from_step_0=True)
+    graph = Graph(tmp_path / "run", "adaptive_robust", ros_env, steps,
+                  plant_params=[f"min_subscriptions:={WATCHED_MIN_SUBSCRIPTIONS}"])
     try:
         graph.start()
         watch.wait_for(int(0.3e9), graph)

@@ -151,13 +151,19 @@ def with_ros2(env: dict[str, str]) -> dict[str, str]:
     return {**env, "PATH": f"{Path(exe).parent}{os.pathsep}{env['PATH']}"}
 
 
+#: steps of the run a test stops mid-run
+MID_RUN_STEPS = 10000
+
+
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "sigint-ignored", "ros2-ctrl-c"])
 def test_run_sh_stopped_mid_run_ends_every_node_and_keeps_both_bags(tmp_path, ros_env, how):
     token = uuid.uuid4().hex
     env = {**ros_env, TOKEN_VAR: token}
     if how.startswith("ros2"):
         env = with_ros2(env)  # skips, before anything is made, where ros2 is absent
-    out = Outputs(tmp_path)
+    # Long enough that the stop, once a chunk is on disk (about 1 s in), lands mid-run on a
+    # quick day too (3,000 steps took 2.3 s once).
+    out = Outputs(tmp_path, _short(MID_RUN_STEPS))
     previous = old_bag(out.bag(""))
     log = tmp_path / "run.log"
     run = start_run_sh([str(out.scenario)], env, log, ignore_sigint=how == "sigint-ignored")
@@ -215,8 +221,7 @@ def test_run_sh_stopped_mid_run_ends_every_node_and_keeps_both_bags(tmp_path, ro
         assert sum(counts.values()) + events >= on_disk, (counts, events)
         # run.sh's log (every node's lines) says what each node saw if this fails.
         assert max(counts.values()) - min(counts.values()) <= 2, (counts, text[-6000:])
-        assert_bag_is_reference(bag, reference("adaptive_robust", 3000),
-                                steps=min(counts.values()) - 1)
+        assert_bag_is_reference(bag, reference("adaptive_robust", min(counts.values()) - 1))
         if "FATAL" in text or "KeyboardInterrupt" in text:
             pytest.xfail("a node logged a FATAL KeyboardInterrupt on SIGINT: the nodes' clean "
                          "end is issue 11.4's node-side fix (graph/runtime.py), not run.sh's")
