@@ -197,7 +197,6 @@ def bare_loop(steps: int, period: float) -> dict[str, float]:
     """In this process: the plant's real-time options (RT_OPTIONS, as the plant), then
     ``steps`` slots of the plant's schedule with nothing to do in them; Pacer.summary()."""
     import gc
-    import time
 
     from uw_arm_sim.graph import realtime
     from uw_arm_sim.plant.pacing import Pacer
@@ -232,10 +231,9 @@ def spread(runs: list[tuple[float, ...]], i: int) -> str:
     return f"{values[0]:.3f} / {statistics.median(values):.3f} / {values[-1]:.3f}"
 
 
-def ratio(runs: list[tuple[float, ...]], base: list[tuple[float, ...]], i: int,
-          j: int) -> str:
-    """The median of ``runs``' field i over that of ``base``'s field j."""
-    below = statistics.median(r[j] for r in base)
+def ratio(runs: list[tuple[float, ...]], base: list[tuple[float, ...]], i: int) -> str:
+    """The median of field i of ``runs`` over that of ``base``."""
+    below = statistics.median(r[i] for r in base)
     above = statistics.median(r[i] for r in runs)
     return f"{above / below:.2f}" if below > 0 else "n/a (baseline 0)"
 
@@ -289,8 +287,8 @@ def main() -> int:
           f"late or missed {spread(bare, 6)} % of slots; steal {spread(bare, 7)} %")
     options = results["real-time options"]
     print("  ratio real-time options / baseline, medians: p99 "
-          f"{ratio(options, bare, 1, 1)}, late steps {ratio(options, bare, 4, 4)}, "
-          f"late or missed {ratio(options, bare, 6, 6)}")
+          f"{ratio(options, bare, 1)}, late steps {ratio(options, bare, 4)}, "
+          f"late or missed {ratio(options, bare, 6)}")
     print(f"  lockstep reference, same steps: max |q - qd| "
           f"{reference_error(round(args.seconds * 1000)):.3f} rad")
     for delay in range(6):
