@@ -196,13 +196,11 @@ def steal_pct(ticks: int, wall_s: float) -> float:
 def bare_loop(steps: int, period: float) -> dict[str, float]:
     """In this process: the plant's real-time options (RT_OPTIONS, as the plant), then
     ``steps`` slots of the plant's schedule with nothing to do in them; Pacer.summary()."""
-    import gc
-
     from uw_arm_sim.graph import realtime
     from uw_arm_sim.plant.pacing import Pacer
 
+    # As the plant's process: CPU 0, SCHED_FIFO 80, and (UWARM_GC=off) the GC frozen, off.
     realtime.apply("plant", lambda line: print(line, file=sys.stderr), RT_OPTIONS)
-    gc.disable()
     pacer = Pacer(period, time.monotonic())
     for k in range(1, steps + 1):
         left = pacer.deadline(k) - time.monotonic()

@@ -135,7 +135,6 @@ class PlantNode(Node):
         }
         self.pack_joints = cdr.JointStatePacker(self.joint_names)
         self.pack_actual = cdr.vector_packer(self.actual_label)
-        self.pack_points: dict[int, cdr.MultiArrayPacker] = {}
 
         self.k = 0
         self.x = np.concatenate((self.run.initial_q, self.run.initial_dq)).astype(np.float64)
@@ -145,10 +144,12 @@ class PlantNode(Node):
                              f"{list(self.run.initial_dq)}")
         self.effort = np.zeros(n)
         self.points = self.model.hydro_points(self.x[:n])
+        # The arm fixes its count of hydro points: one layout for what the plant sends on
+        # /plant/hydro_points and for the ocean's answers at those points.
+        self.pack_points = cdr.points_packer(len(self.points))
         # How the peers lay out the inputs (cdr.MultiArrayReader: read without parsing).
         self.effort_layout = cdr.MultiArrayReader(cdr.vector_packer(self.effort_label), n)
-        self.points_layout = cdr.MultiArrayReader(cdr.points_packer(len(self.points)),
-                                                  self.points.size)
+        self.points_layout = cdr.MultiArrayReader(self.pack_points, self.points.size)
         self.inputs: dict[str, np.ndarray] = {}
         self.queued: dict[str, deque[np.ndarray]] = {t: deque() for t in INPUTS}
         self.ocean_answers = {topics.OCEAN_CURRENT: 0, topics.OCEAN_WAVE_VELOCITY: 0}
@@ -364,15 +365,11 @@ class PlantNode(Node):
         self.step_clock.set(self.k * self.run.dt_ns)
         q, dq = self.x[:self.n], self.x[self.n:]
         self.points = self.model.hydro_points(q)
-        pack_points = self.pack_points.get(len(self.points))
-        if pack_points is None:
-            pack_points = self.pack_points[len(self.points)] = cdr.points_packer(
-                len(self.points))
         # What the peers wait for first: the controller the state, the ocean the time and
         # the points; the true parameters (read by the recorder alone) last.
         self.pub_joints.publish(self.pack_joints.pack(sec, nanosec, q, dq, self.effort))
         self.pub_clock.publish(cdr.clock(sec, nanosec))
-        self.pub_points.publish(pack_points.pack(self.points))
+        self.pub_points.publish(self.pack_points.pack(self.points))
         self.pub_actual.publish(self.pack_actual.pack(self.model.actual_parameters(q)))
         self.waiting_since = time.monotonic()
         self.progress.update(self.k)
