@@ -179,6 +179,7 @@ ROLES = sorted({role for pattern in PATTERNS.values() for role in pattern})
 def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
     """One process of a pattern (run as a process of its own); the hub prints the rate."""
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
     from rosgraph_msgs.msg import Clock
@@ -256,8 +257,8 @@ def rounds_main(pattern: str, role: str, qos_name: str, n: int) -> int:
             per_publish = state["in_publish"] / max(1, (n - 1) * len(pubs)) * 1e6
             print(f"round_trips_per_s {n / (state['t1'] - state['t0']):.1f} "
                   f"publish_us {per_publish:.1f}", flush=True)
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # the hub is done: rounds() ends its peers with SIGINT
     finally:
         executor.shutdown()
         node.destroy_node()

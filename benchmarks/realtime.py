@@ -9,8 +9,9 @@ next step's deadline; after an overrun the plant skips the slots it missed, whic
 counted too), min/median/max over --runs runs of each configuration, in
 alternation: the defaults (the baseline) and the real-time options of
 uw_arm_sim.graph.realtime (the plant and the ocean on CPU 0, the plant's node thread
-at SCHED_FIFO 80; the controller and the recorder on CPU 1, the controller's node
-thread at SCHED_FIFO 70, the recorder at nice 19; the cyclic GC off after start-up).
+at SCHED_FIFO 80 and its Fast DDS receive and event threads at SCHED_FIFO 1; the controller and the
+recorder on CPU 1, the controller's node thread at SCHED_FIFO 70, the recorder at nice 19;
+the cyclic GC off after start-up).
 The split balances the CPU each needs a step (benchmarks/lockstep.py: plant ~0.52 ms,
 ocean, controller and recorder ~0.36-0.38 ms each): three on one CPU would need more
 than its 1 ms a step.
@@ -54,6 +55,7 @@ LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) 
 
 
 RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
+              "UWARM_FIFO_MIDDLEWARE_PLANT": "1",
               "UWARM_CPUS_OCEAN": "0", "UWARM_CPUS_CONTROLLER": "1",
               "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
               "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
@@ -153,8 +155,13 @@ def run_once(seconds: float, rate: float, extra: dict[str, str],
                               f"recorder:bag_path:={Path(tmp) / 'bag'}",
                               *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
                              env=env),
-            subprocess.Popen([LIB / "ocean", *common], env=env),
-            subprocess.Popen([LIB / "controller", *common], env=env),
+            # As run.sh starts them: answers matched by the recorder too before the first
+            # (else its first answers may be missing from the bag, and the controller's
+            # commands paired with the wrong states).
+            subprocess.Popen([LIB / "ocean", *common, "-p", "ocean:min_subscriptions:=2"],
+                             env=env),
+            subprocess.Popen([LIB / "controller", *common,
+                              "-p", "controller:min_subscriptions:=2"], env=env),
         ]
         # Safe action instead of a stop if the loop goes unstable when late.
         plant = subprocess.run(
@@ -229,6 +236,11 @@ def spread(runs: list[tuple[float, ...]], i: int) -> str:
     return f"{values[0]:.3f} / {statistics.median(values):.3f} / {values[-1]:.3f}"
 
 
+def pairs(runs: list[tuple[float, ...]], steal: int, late: int) -> str:
+    """Each run's (steal, late) fields, in the order run: how the lateness follows steal."""
+    return ", ".join(f"{r[steal]:.1f} -> {r[late]:.2f}" for r in runs)
+
+
 def ratio(runs: list[tuple[float, ...]], base: list[tuple[float, ...]], i: int) -> str:
     """The median of field i of ``runs`` over that of ``base``."""
     below = statistics.median(r[i] for r in base)
@@ -244,6 +256,9 @@ def main() -> int:
     parser.add_argument("--recorder-per-message", action="store_true",
                         help="also run the real-time options with the recorder taking each "
                         "message as it comes (take_period_s 0, as before it took in turns)")
+    parser.add_argument("--middleware-other", action="store_true",
+                        help="also run the real-time options with the plant's Fast DDS "
+                        "threads left SCHED_OTHER (no UWARM_FIFO_MIDDLEWARE_PLANT)")
     parser.add_argument("--bare-loop", nargs=2, metavar=("STEPS", "PERIOD_S"),
                         help=argparse.SUPPRESS)  # the baseline's own process
     args = parser.parse_args()
@@ -254,6 +269,9 @@ def main() -> int:
     if args.recorder_per_message:
         configs["real-time options, recorder woken per message"] = (
             RT_OPTIONS, ("take_period_s:=0.0",))
+    if args.middleware_other:
+        configs["real-time options, the plant's middleware SCHED_OTHER"] = (
+            {k: v for k, v in RT_OPTIONS.items() if k != "UWARM_FIFO_MIDDLEWARE_PLANT"}, ())
     results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
     bare: list[tuple[float, ...]] = []
     for _ in range(args.runs):
@@ -276,13 +294,15 @@ def main() -> int:
         print(f"    steps that applied the command answering their own state (not an older "
               f"one, held) {spread(runs, 10)} %; states missing from the bag "
               f"{spread(runs, 11)}; ocean answers in the bag {spread(runs, 12)} % of states")
-        print(f"    steal (CPU time the hypervisor took) {spread(runs, 14)} %")
+        print(f"    steal (CPU time the hypervisor took) {spread(runs, 14)} %; each run's "
+              f"steal and slots late or missed: {pairs(runs, 14, 6)} %")
     print("  baseline: the plant's schedule alone, nothing in its slots, same options "
           "(CPU 0, SCHED_FIFO 80, GC off), own process (min / median / max):")
     print(f"    lateness p50 {spread(bare, 0)} ms, p99 {spread(bare, 1)} ms, "
           f"max {spread(bare, 2)} ms")
     print(f"    late steps {spread(bare, 4)} %; slots missed and skipped {spread(bare, 5)}, "
           f"late or missed {spread(bare, 6)} % of slots; steal {spread(bare, 7)} %")
+    print(f"    each run's steal and slots late or missed: {pairs(bare, 7, 6)} %")
     options = results["real-time options"]
     print("  ratio real-time options / baseline, medians: p99 "
           f"{ratio(options, bare, 1)}, late steps {ratio(options, bare, 4)}, "

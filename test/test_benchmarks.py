@@ -62,3 +62,19 @@ def test_a_benchmark_starts_and_explains_itself(path: Path) -> None:
                           text=True, timeout=120, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("usage:"), done.stdout
+
+
+def test_the_readme_gives_the_real_time_options_the_benchmark_measures() -> None:
+    """The README's export line under "Real-time options" is benchmarks/realtime.py's
+    RT_OPTIONS, variable for variable: a user who copies it runs what was measured."""
+    readme = (REPO / "README.md").read_text()
+    section = readme.split("### Real-time options", 1)[1]
+    block = section.split("```sh\n", 1)[1].split("```", 1)[0]
+    words = block.replace("\\\n", " ").split()
+    assert words[0] == "export"
+    exported = dict(word.split("=", 1) for word in words[1:])
+    tree = ast.parse((REPO / "benchmarks" / "realtime.py").read_text())
+    (measured,) = [ast.literal_eval(node.value) for node in ast.walk(tree)
+                   if isinstance(node, ast.Assign)
+                   and any(getattr(t, "id", None) == "RT_OPTIONS" for t in node.targets)]
+    assert exported == measured

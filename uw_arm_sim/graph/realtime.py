@@ -13,6 +13,15 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
   preempted by the thread it waits for (seen: the real-time plant stopped mid-run, its
   event thread at 100 % of CPU 0). Where not permitted (no CAP_SYS_NICE, a container's
   limits) the node stays SCHED_OTHER and says so. Default: off.
+- ``UWARM_FIFO_MIDDLEWARE_<NODE>``: a SCHED_FIFO priority for Fast DDS's receive and
+  event threads (:data:`MIDDLEWARE_THREADS`, by name), below the node thread's
+  ``UWARM_FIFO_<NODE>`` (refused otherwise). The node thread then waits less inside
+  ``publish``: Fast DDS takes locks there that those threads hold for a moment, and a
+  SCHED_OTHER holder can be kept off the CPU for milliseconds by any normal thread beside
+  it (the ocean beside the plant). Every other thread stays SCHED_OTHER: Fast DDS's
+  asynchronous writer thread (``dds.asyn.*``) busy-waits for a writer's lock by design,
+  and at SCHED_FIFO beside the thread holding it, that never runs (seen: the plant hung
+  mid-run, that thread at 100 % of CPU 0). Default: off.
 - ``UWARM_NICE_<NODE>``: a nice increment (``os.nice``), e.g. 19 for a recorder that
   should yield to the loop. Default: 0.
 - ``UWARM_GC``: ``freeze`` (default) moves what start-up made out of the collector's
@@ -22,14 +31,22 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
 
 ``<NODE>`` is the node's name in capitals (PLANT, OCEAN, CONTROLLER, RECORDER).
 Affinity and nice are set on every thread of the process (the middleware's too), once
-the node exists; SCHED_FIFO on the calling thread alone.
+the node exists; ``UWARM_FIFO_<NODE>`` on the calling thread alone,
+``UWARM_FIFO_MIDDLEWARE_<NODE>`` on the receive and event threads that exist then.
 Every option degrades to a logged note, never an error: a node runs wherever it can.
 """
 from __future__ import annotations
 
 import gc
 import os
+import re
+import threading
 from collections.abc import Callable, Mapping
+
+#: Fast DDS's (2.x) names for the threads that take what comes (receive: shared memory,
+#: UDP and TCP, by port) and run its timers (events); they block when idle and never
+#: busy-wait for a lock.
+MIDDLEWARE_THREADS = re.compile(r"dds\.(shm|udp|tcp)\.\d+|dds\.ev\.\d+")
 
 
 def threads() -> list[int]:
@@ -81,6 +98,9 @@ def apply(node: str, log: Callable[[str], None] = print,
             done["fifo"] = str(priority)
         except (ValueError, OSError, AttributeError) as err:
             done["fifo"] = f"refused, SCHED_OTHER ({err})"
+    middleware = env.get(f"UWARM_FIFO_MIDDLEWARE_{key}", "").strip()
+    if middleware:
+        done["middleware_fifo"] = middleware_fifo(middleware, done.get("fifo", ""), key, tids)
     mode = env.get("UWARM_GC", "freeze").strip() or "freeze"
     if mode in ("freeze", "off"):
         gc.collect()
@@ -94,3 +114,39 @@ def apply(node: str, log: Callable[[str], None] = print,
     if noted:
         log("process options: " + ", ".join(f"{k} {v}" for k, v in noted.items()))
     return done
+
+
+def thread_name(tid: int) -> str:
+    """The name of thread ``tid`` of this process ("" if it has ended)."""
+    try:
+        with open(f"/proc/self/task/{tid}/comm") as comm:
+            return comm.read().strip()
+    except OSError:
+        return ""
+
+
+def middleware_fifo(value: str, node_fifo: str, key: str, tids: list[int]) -> str:
+    """SCHED_FIFO ``value`` on the threads of ``tids`` named as MIDDLEWARE_THREADS, if it is
+    below the node thread's priority ``node_fifo`` (what apply gave it); what was done."""
+    try:
+        priority = int(value)
+        below = int(node_fifo) if node_fifo.isdigit() else 0
+        if below < 2:
+            raise ValueError(f"needs the node thread at a SCHED_FIFO priority above it "
+                             f"(UWARM_FIFO_{key}: {node_fifo or 'not set'})")
+        if not 1 <= priority < below:
+            raise ValueError(f"priority {priority} not in 1..{below - 1}, below the node "
+                             f"thread's {below}")
+        me = threading.get_native_id()
+        chosen = [tid for tid in tids
+                  if tid != me and MIDDLEWARE_THREADS.fullmatch(thread_name(tid))]
+        if not chosen:
+            raise ValueError("no thread named as Fast DDS's receive and event threads")
+        for tid in chosen:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            except ProcessLookupError:  # a thread that ended since it was listed
+                pass
+        return f"{priority} ({len(chosen)} threads)"
+    except (ValueError, OSError, AttributeError) as err:
+        return f"refused, SCHED_OTHER ({err})"
