@@ -181,6 +181,6 @@ def test_a_node_s_fast_dds_threads_are_found_and_its_asynchronous_writer_left_al
         pytest.skip("SCHED_FIFO is not permitted here")
     fifo = {name for name, policy in policies.items() if policy == os.SCHED_FIFO}
     assert any(name.startswith("dds.ev.") for name in fifo), policies
-    assert any(name.startswith("dds.shm.") or name.startswith("dds.udp.") for name in fifo)
+    assert any(name.startswith(("dds.shm.", "dds.udp.")) for name in fifo), policies
     assert all(policies[name] == os.SCHED_OTHER for name in policies
                if name.startswith("dds.asyn.")), policies

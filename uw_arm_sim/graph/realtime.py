@@ -8,10 +8,11 @@ What real-time ROS users set (ROS 2 real-time working group; ros2_control's
   (``os.sched_setaffinity``). Default: any.
 - ``UWARM_FIFO_<NODE>``: a SCHED_FIFO priority 1-99 (``os.sched_setscheduler``) for
   the node's own thread (the one that spins it and runs its callbacks): it runs before
-  every normal thread on its CPUs. The middleware's threads stay SCHED_OTHER: at the
-  node's FIFO priority on the same CPU, a Fast DDS thread that busy-waits is never
-  preempted by the thread it waits for (seen: the real-time plant stopped mid-run, its
-  event thread at 100 % of CPU 0). Where not permitted (no CAP_SYS_NICE, a container's
+  every normal thread on its CPUs. The middleware's threads stay SCHED_OTHER (unless
+  ``UWARM_FIFO_MIDDLEWARE_<NODE>`` below): at the node's FIFO priority on the same CPU, a
+  Fast DDS thread that busy-waits is never preempted by the thread it waits for (seen,
+  with every thread at the node's priority: the real-time plant stopped mid-run, a Fast
+  DDS thread at 100 % of CPU 0). Where not permitted (no CAP_SYS_NICE, a container's
   limits) the node stays SCHED_OTHER and says so. Default: off.
 - ``UWARM_FIFO_MIDDLEWARE_<NODE>``: a SCHED_FIFO priority for Fast DDS's receive and
   event threads (:data:`MIDDLEWARE_THREADS`, by name), below the node thread's
@@ -44,8 +45,9 @@ import threading
 from collections.abc import Callable, Mapping
 
 #: Fast DDS's (2.x) names for the threads that take what comes (receive: shared memory,
-#: UDP and TCP, by port) and run its timers (events); they block when idle and never
-#: busy-wait for a lock.
+#: UDP and TCP, by port) and run its timers (events). They block when idle and take their
+#: locks blocking; the asynchronous writer's thread (dds.asyn.*) spins on try_lock
+#: (Fast DDS 2.14, FlowControllerImpl::run) and is left out.
 MIDDLEWARE_THREADS = re.compile(r"dds\.(shm|udp|tcp)\.\d+|dds\.ev\.\d+")
 
 
