@@ -40,6 +40,8 @@ BIN = Path(sys.prefix) / "bin"
 STEPS = 20000
 FLUSH_PERIOD_S = 1.0  # the recorder's default
 TAKE_PERIOD_S = 0.05  # the recorder's default: what came since its last take is lost too
+#: answers a SIGKILLed controller may have sent that never reach the recorder (see the test)
+UNDELIVERED_TAIL = 5
 #: s a process is held (SIGSTOP) mid-run: past the plant's default peer_timeout (2 s)
 HOLD_S = 3.0
 
@@ -181,6 +183,7 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
     try:
         graph.start()
         watch.wait_for(int(0.3e9), graph)
+        seen_step = watch.latest_ns // 1_000_000  # the plant had every command before it
         graph.procs["controller"].send_signal(signal.SIGKILL)
         for node in ("plant", "ocean", "recorder"):
             graph.signal(node, signal.SIGINT)
@@ -195,8 +198,16 @@ def test_sigkilled_controller_still_leaves_a_closed_bag(tmp_path, ros_env, conte
                             text=True, timeout=120)
     assert doctor.returncode == 0, doctor.stdout + doctor.stderr
     counts = topic_counts(bag)
+    # The plant lives on to its SIGINT and waits for its readers' acknowledgements, so
+    # the bag has every state it sent up to the one the watch saw.
+    assert counts[topics.CLOCK] >= seen_step + 1, counts
+    # The dead controller had sent seen_step commands, but what it had sent and the
+    # recorder had not yet received when it died is lost: nobody resends it. Its writer
+    # sends to one reader after another, so the plant can have a command the recorder
+    # never gets (seen in CI: 299 of 300), and a sample lost on the way would have been
+    # asked for again only at the next heartbeat (0.1 s). A few steps' margin for that tail.
     commands = counts[topics.EFFORT_COMMANDS]
-    assert commands >= 300, counts
+    assert commands >= seen_step - UNDELIVERED_TAIL, (seen_step, counts)
     # Up to the last step with every answer recorded (the ocean is stopped at the
     # same moment, so it may have answered one step fewer; the kill may fall between
     # the controller's command and its estimates) the run is the reference's.
