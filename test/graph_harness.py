@@ -38,9 +38,9 @@ REPO = Path(__file__).resolve().parent.parent
 PARAMS = REPO / "config" / "paper_case.yaml"
 STEPS = 300
 NODES = ("recorder", "ocean", "controller", "plant")
-#: The plant's peer_timeout in a Graph, s: a run that must equal the reference should
-#: not turn into a fault run because the shared test machine held a peer for 2 s (the
-#: default). Fault tests set their own.
+#: The plant's peer_timeout and start_timeout in a Graph, s: a run that must equal the
+#: reference should not turn into a fault run because the shared test machine held a
+#: peer for 2 s (the default; 10 s for step 0). Fault tests set their own.
 PEER_TIMEOUT_S = 30.0
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -98,11 +98,13 @@ REFERENCE_KEYS = {"q": "q", "dq": "dq", "effort": "effort", "commands": "tau",
 
 
 def patient(scenario_text: str) -> str:
-    """A parameter file's text with the plant's peer_timeout at PEER_TIMEOUT_S, for a
-    run.sh test: a peer the shared test machine holds for 2 s must not end the run."""
+    """A parameter file's text with the plant's peer_timeout and start_timeout at
+    PEER_TIMEOUT_S, for a run.sh test: a peer the shared test machine holds for 2 s must
+    not end the run."""
     head = "plant:\n  ros__parameters:\n"
-    assert head in scenario_text and "peer_timeout" not in scenario_text
-    return scenario_text.replace(head, f"{head}    peer_timeout: {PEER_TIMEOUT_S}\n", 1)
+    assert head in scenario_text and "_timeout" not in scenario_text
+    return scenario_text.replace(head, f"{head}    peer_timeout: {PEER_TIMEOUT_S}\n"
+                                 f"    start_timeout: {PEER_TIMEOUT_S}\n", 1)
 
 
 def ros2() -> str | None:
@@ -221,6 +223,7 @@ class Graph:
             "controller": [*exe["controller"], *common, "-p", f"controller:mode:={mode}"],
             "plant": [*exe["plant"], *common, "-p", f"plant:steps:={steps}",
                       "-p", f"plant:peer_timeout:={peer_timeout}",
+                      "-p", f"plant:start_timeout:={PEER_TIMEOUT_S}",
                       *(a for p in plant_params for a in ("-p", f"plant:{p}"))],
         }
         if not recorder:

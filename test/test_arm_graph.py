@@ -127,7 +127,7 @@ def test_a_controller_for_another_arm_does_not_command_the_plant(launch):
     ocean = launch("ocean", params=params)
     controller = launch("controller", params=CONFIG / "vertical_two_link.yaml",
                         stderr=subprocess.PIPE, text=True)
-    plant = launch("plant", "-p", "plant:peer_timeout:=1.0", "-p", "plant:safe_duration:=0.1",
+    plant = launch("plant", "-p", "plant:start_timeout:=1.0", "-p", "plant:safe_duration:=0.1",
                    params=params)
     assert plant.wait(timeout=90) == 3  # EXIT_PEER_LOST: no command for step 0
     interrupt(ocean, timeout=60)

@@ -140,7 +140,8 @@ class Harness:
 def started_plant(context, *overrides: Parameter) -> Harness:
     """A plant (100 steps, ``overrides`` applied) with its peers' topics, past step 0."""
     plant = PlantNode(context=context, parameter_overrides=[
-        Parameter("steps", value=100), Parameter("peer_timeout", value=30.0), *overrides])
+        Parameter("steps", value=100), Parameter("peer_timeout", value=30.0),
+        Parameter("start_timeout", value=30.0), *overrides])
     h = Harness(context, plant)
     for topic in (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
         h.publisher(topic, Float64MultiArray)

@@ -193,9 +193,13 @@ class PlantNode(Node):
                     self.log_overrun(late, self.pacer.missed - missed)
                 self.step_paced()
             return 0.0 if self.pacer is None else max(0.0, self.pacer.deadline(self.k + 1) - now)
-        if now - self.waiting_since > self.sup.peer_timeout:
+        if now - self.waiting_since > self.answer_timeout():
             self.on_peer_timeout()
         return 0.05
+
+    def answer_timeout(self) -> float:
+        """How long step k's answers may take, s: start_timeout for step 0."""
+        return self.sup.start_timeout if self.k == 0 else self.sup.peer_timeout
 
     def log_overrun(self, late: float, missed: int) -> None:
         """Say (once a second at most) that step k + 1 began late and slots were skipped."""
@@ -377,7 +381,7 @@ class PlantNode(Node):
     # -- faults -------------------------------------------------------------------------
 
     def on_peer_timeout(self) -> None:
-        """No answer for step k within peer_timeout: apply the safe action."""
+        """No answer for step k within its timeout: apply the safe action."""
         missing = [t for t in INPUTS if t not in self.inputs]
         self.lost = set(missing)
         self.commands_since_loss = 0
@@ -389,7 +393,7 @@ class PlantNode(Node):
                           and topics.EFFORT_COMMANDS in missing and ocean_alive)
         then = "resuming when the peers return" if self.resumable else "stopping"
         self.get_logger().error(
-            f"no {', '.join(missing)} for step {self.k} within {self.sup.peer_timeout} s: "
+            f"no {', '.join(missing)} for step {self.k} within {self.answer_timeout()} s: "
             f"applying {self.sup.safe_action} at {self.sup.real_time_factor:g}x real time, "
             f"then {then}")
         self.held.update(self.inputs)

@@ -20,6 +20,10 @@ class SupervisionParams:
     #: sim s per wall s, in realtime timing and under a lockstep run's safe action
     real_time_factor: float = 1.0
     peer_timeout: float = 2.0  #: s of wall time to wait for a step's answers (lockstep)
+    #: s of wall time to wait for step 0's answers, in either timing: a peer's reader may
+    #: still be matching the plant's writer then, and Fast DDS resends a lost discovery
+    #: message only a second later
+    start_timeout: float = 10.0
     #: s of the schedule (steps taken x their period) with no new command, after which
     #: the safe action applies (realtime)
     command_timeout: float = 0.05
@@ -37,8 +41,8 @@ class SupervisionParams:
                               ("on_peer_loss", ON_PEER_LOSS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        for name in ("real_time_factor", "peer_timeout", "command_timeout", "max_joint_speed",
-                     "max_torque", "max_fluid_speed"):
+        for name in ("real_time_factor", "peer_timeout", "start_timeout", "command_timeout",
+                     "max_joint_speed", "max_torque", "max_fluid_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and positive, got {value!r}")
