@@ -38,10 +38,16 @@ def loss_errors(h) -> list[str]:
     return [m.msg for m in h.logs if m.level >= Log.ERROR and "within" in m.msg]
 
 
-def test_step_0_waits_start_timeout_not_peer_timeout(harness, wall):
+@pytest.mark.parametrize(("step", "timeout"), [(0, START_TIMEOUT), (1, PEER_TIMEOUT)],
+                         ids=["step-0-waits-start_timeout", "step-1-waits-peer_timeout"])
+def test_the_plant_waits_the_steps_own_timeout(harness, wall, step, timeout):
+    """Step 0 is given START_TIMEOUT, ten times PEER_TIMEOUT; step 1 PEER_TIMEOUT."""
     h, plant = harness, harness.node
-    assert plant.k == 0 and plant.pacer is None
-    wall.now += START_TIMEOUT - 0.01  # ten peer_timeouts: still waiting
+    if step == 1:
+        send_good_step(h)
+        h.spin_until(lambda: plant.k == 1)
+    assert plant.k == step and plant.pacer is None
+    wall.now += timeout - 0.01
     plant.tick()
     assert plant.pacer is None and not plant.lost
     wall.now += 0.02
@@ -49,22 +55,7 @@ def test_step_0_waits_start_timeout_not_peer_timeout(harness, wall):
     assert plant.lost == set(INPUTS) and plant.pacer is not None
     h.spin_until(lambda: loss_errors(h))
     (error,) = loss_errors(h)
-    assert f"for step 0 within {START_TIMEOUT} s" in error, error
-
-
-def test_a_later_step_waits_peer_timeout(harness, wall):
-    h, plant = harness, harness.node
-    send_good_step(h)
-    h.spin_until(lambda: plant.k == 1)
-    wall.now += PEER_TIMEOUT - 0.01
-    plant.tick()
-    assert plant.pacer is None and not plant.lost
-    wall.now += 0.02
-    plant.tick()
-    assert plant.lost == set(INPUTS) and plant.pacer is not None
-    h.spin_until(lambda: loss_errors(h))
-    (error,) = loss_errors(h)
-    assert f"for step 1 within {PEER_TIMEOUT} s" in error, error
+    assert f"for step {step} within {timeout} s" in error, error
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan")])
