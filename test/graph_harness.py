@@ -299,10 +299,12 @@ class Graph:
 
 def run_graph(bag: Path, mode: str, env: dict[str, str], steps: int = STEPS,
               params: Path = PARAMS, timeout: float = 120.0) -> None:
-    """One lockstep run to its end; asserts every node exits 0."""
+    """One lockstep run to its end; asserts every node exits 0 and the recorder found
+    no topic short of the run's steps."""
     with Graph(bag, mode, env, steps, params=params) as graph:
         status = graph.finish(timeout)
         assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail(40)
+        assert "topics short" not in graph.log("recorder"), graph.logs_tail(40)
 
 
 def reference(mode: str, steps: int, params: Path = PARAMS) -> dict[str, np.ndarray]:

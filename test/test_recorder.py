@@ -7,12 +7,14 @@ import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from graph_harness import spin_until
+from rclpy.event_handler import QoSSubscriptionEventType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -27,6 +29,7 @@ from uw_arm_sim.graph.qos import graph_qos
 from uw_arm_sim.graph.runtime import fast_executor
 
 REPO = Path(__file__).resolve().parents[1]
+MESSAGE_LOST = QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST
 RECORDED = [
     topics.CLOCK,
     topics.JOINT_STATES,
@@ -70,14 +73,11 @@ class StepPublisher:
                 np.arange(5.0) + k, convert.ESTIMATES_LABEL, Float64MultiArray
             ),
         }
-        if k % 2:
-            for topic, msg in plain.items():
-                self.pubs[topic].publish(msg)
-        self.pubs[topics.CLOCK].publish(Clock(clock=stamp))
-        self.pubs[topics.JOINT_STATES].publish(joints)
-        if not k % 2:
-            for topic, msg in plain.items():
-                self.pubs[topic].publish(msg)
+        messages = {**plain, topics.CLOCK: Clock(clock=stamp), topics.JOINT_STATES: joints}
+        stamped = [topics.CLOCK, topics.JOINT_STATES]
+        for topic in [*plain, *stamped] if k % 2 else [*stamped, *plain]:
+            if topic in self.pubs:  # a test may take one away
+                self.pubs[topic].publish(messages[topic])
 
     def matched(self) -> bool:
         return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
@@ -131,6 +131,7 @@ def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
 
     assert not recorder.bag.is_open
     assert recorder.bag.counts == {topic: STEPS for topic in RECORDED}
+    assert recorder.short_topics() == {}
     assert_bag_holds_steps(bag_path, STEPS)
     assert bagio.bag_info(bag_path)["message_count"] == 5 * STEPS
 
@@ -178,6 +179,84 @@ def test_recorder_takes_in_turns_what_came_while_it_slept(context, tmp_path):
     assert taken_at[0] - published_at[0] >= period
     assert first_of_second - published_at[1] >= period
     assert first_of_second - taken_at[5 * (STEPS // 2) - 1] >= period
+
+
+class NeverTold:
+    """An executor that was told of no message: spin_once waits and takes nothing."""
+
+    def spin_once(self, timeout_sec: float) -> None:
+        time.sleep(timeout_sec)
+
+
+def test_the_drain_records_what_no_executor_callback_took(context, tmp_path):
+    """What an executor was never told of (an announcement the middleware's count
+    missed) is still in the readers at the drain's end: taken and recorded there."""
+    source = Node("step_source", context=context)
+    publisher = StepPublisher(source)
+    bag_path = tmp_path / "bag"
+    recorder = recorder_of_steps(context, bag_path, drain_linger_s=0.3)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(source)
+    executor.add_node(recorder)  # for its subscriptions to the plant's topics (a timer)
+    try:
+        spin_until(executor, publisher.matched)
+        executor.remove_node(recorder)  # from now on, no executor takes its messages
+        for k in range(STEPS):
+            publisher.publish(k)
+        recorder.drain_and_close(NeverTold())
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        source.destroy_node()
+
+    assert recorder.unannounced == 5 * STEPS
+    assert_bag_holds_steps(bag_path, STEPS)
+
+
+def test_every_reader_counts_what_the_middleware_reports_lost(context, tmp_path):
+    """Each subscription carries a message-lost handler (the middleware's word that a
+    writer gave samples up before this reader had them); its counts add up per topic."""
+    recorder = recorder_of_steps(context, tmp_path / "bag")
+    try:
+        assert topics.OCEAN_CURRENT in {s.topic_name for s in recorder.subs}
+        for sub in recorder.subs:
+            (handler,) = [h for h in sub.event_handlers if h.event_type == MESSAGE_LOST]
+            for change in (3, 2):
+                handler.callback(types.SimpleNamespace(total_count_change=change))
+        assert recorder.lost == {s.topic_name: 5 for s in recorder.subs}
+        recorder.drain_and_close()
+    finally:
+        recorder.destroy_node()
+
+
+@pytest.mark.parametrize(("extra", "missing", "short"), [
+    (2, topics.CLOCK, False), (3, topics.CLOCK, True), (3, topics.OCEAN_CURRENT, True)])
+def test_close_names_the_topics_short_of_the_steps(context, tmp_path, extra, missing, short):
+    """``extra`` steps with every topic but ``missing``: up to SHORT_SLACK (2) of them
+    are a cut-off end, more are messages lost on the way, and close names the topic
+    (/clock too: the recorder counts its steps by the longest topic)."""
+    source = Node("step_source", context=context)
+    publisher = StepPublisher(source)
+    recorder = recorder_of_steps(context, tmp_path / "bag")
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(source)
+    executor.add_node(recorder)
+    try:
+        spin_until(executor, publisher.matched)
+        for k in range(STEPS):
+            publisher.publish(k)
+        missing_pub = publisher.pubs.pop(missing)
+        for k in range(STEPS, STEPS + extra):
+            publisher.publish(k)
+        publisher.pubs[missing] = missing_pub
+        recorder.drain_and_close(executor)
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        source.destroy_node()
+    assert recorder.bag.counts == {t: STEPS + extra * (t != missing) for t in RECORDED}
+    expected = {missing: STEPS} if short else {}
+    assert recorder.short_topics() == expected
 
 
 def test_drain_and_close_work_without_an_executor_and_twice(context, tmp_path):

@@ -41,6 +41,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -54,6 +55,9 @@ from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
+#: messages a graph topic may lack against /clock at the end (the step a stop cut off,
+#: a controller's command whose desired state did not follow) before close warns
+SHORT_SLACK = 2
 
 #: The plant's topics, and those its peers answer it on (CONTRACT.md, Lockstep order).
 PLANT_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.HYDRO_POINTS,
@@ -159,6 +163,9 @@ class Recorder(Node):
         self.controller_timed = False
         self.last_rx = time.monotonic()
         self.taken = 0  # messages taken, all topics
+        #: messages the drain's end found in the readers that no executor callback took
+        self.unannounced = 0
+        self.lost: dict[str, int] = {}  #: topic -> messages the middleware reported lost
         self.stop_requested = False
         self.stop_requested_at = 0.0  # monotonic s of the first request_stop
         self.abort_drain = False
@@ -188,8 +195,18 @@ class Recorder(Node):
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
 
     def _subscribe(self, topic: str) -> Any:
+        events = SubscriptionEventCallbacks(
+            message_lost=lambda info: self.on_message_lost(topic, info))
         return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]), topic,
-                                        self._callback(topic), qos_for(topic), raw=True)
+                                        self._callback(topic), qos_for(topic), raw=True,
+                                        event_callbacks=events)
+
+    def on_message_lost(self, topic: str, info: Any) -> None:
+        """The middleware says messages of ``topic`` will never come (a writer gave them
+        up before this reader had them): counted, named at close."""
+        self.lost[topic] = self.lost.get(topic, 0) + info.total_count_change
+        self.get_logger().warning(f"{topic}: the middleware reports messages lost "
+                                  f"({self.lost[topic]} so far)", throttle_duration_sec=1.0)
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """The drain's times, live (ranges checked by rclpy); the rest is read-only."""
@@ -296,6 +313,25 @@ class Recorder(Node):
             executor.spin_once(timeout_sec=0.0)
             idle = 0 if self.taken != before else idle + 1
 
+    def take_waiting(self) -> int:
+        """Take, topic by topic, whatever the readers still hold; how many messages.
+
+        An executor takes as many messages as the middleware announced to it (rclpy's
+        events executor: the count each new-data callback brings); one the count missed
+        would wait in the reader, acknowledged to its writer, until a later
+        announcement, or be lost with the recorder at the end.
+        """
+        count = 0
+        for sub in list(self.subs):
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                sub.callback(taken[0])
+                count += 1
+        return count
+
     def quiet_needed(self) -> float:
         """How long a quiet spell ends the drain: short once the publishers are gone.
 
@@ -338,6 +374,8 @@ class Recorder(Node):
                 self.get_logger().warning(
                     f"drain cut off after {self.drain_timeout_s} s: messages still came"
                 )
+            if self.context.ok():
+                self.unannounced += self.take_waiting()
         finally:
             if own is not None:
                 own.remove_node(self)
@@ -358,9 +396,38 @@ class Recorder(Node):
         counts = ", ".join(f"{t} {n}" for t, n in self.bag.counts.items())
         total = sum(self.bag.counts.values())
         self.get_logger().info(f"closed {self.bag.path}: {total} messages ({counts})")
+        short = self.short_topics()
+        if short:
+            self.get_logger().warning(
+                f"topics short of the run's {max(self.step_counts_taken().values())} steps: "
+                + ", ".join(f"{t} {n}" for t, n in short.items())
+                + " (in lockstep every topic has one a step: a writer's messages were lost on "
+                "the way, or it stopped early; in real time a peer that falls behind answers "
+                "fewer)")
+        if self.lost:
+            self.get_logger().warning(
+                "messages the middleware reported lost, never recorded: "
+                + ", ".join(f"{t} {n}" for t, n in self.lost.items()))
+        if self.unannounced:
+            self.get_logger().warning(
+                f"{self.unannounced} messages were still in the readers after the drain, "
+                "with no executor callback for them; taken and recorded")
         if orphans:
             self.get_logger().warning(f"{orphans} messages had no time of their step (no "
                                       "/clock, or no desired state for a controller's)")
+
+    def step_counts_taken(self) -> dict[str, int]:
+        """Messages of each graph topic in the bag; /clock's as taken, recorded or not."""
+        counts = {t: n for t, n in self.bag.counts.items() if t in topics.GRAPH_TOPICS}
+        counts[topics.CLOCK] = len(self.clock_ns)
+        return counts
+
+    def short_topics(self) -> dict[str, int]:
+        """The graph topics with messages, but more than SHORT_SLACK fewer than the
+        longest (a cut-off last step may lack that many); /clock may be the short one."""
+        counts = self.step_counts_taken()
+        steps = max(counts.values())
+        return {t: n for t, n in counts.items() if 0 < n < steps - SHORT_SLACK}
 
     def drain_and_close(self, executor: Executor | None = None) -> None:
         """Take what is still in flight, then close the bag."""
