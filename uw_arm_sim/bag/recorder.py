@@ -55,8 +55,8 @@ from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
-#: messages a graph topic may lack against /clock at the end (the step a stop cut off,
-#: a controller's command whose desired state did not follow) before close warns
+#: messages a graph topic may lack against the longest at the end (the step a stop cut
+#: off, a controller's command whose desired state did not follow) before close warns
 SHORT_SLACK = 2
 
 #: The plant's topics, and those its peers answer it on (CONTRACT.md, Lockstep order).
