@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 import types
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -104,19 +105,31 @@ def recorder_of_steps(context, bag_path: Path, **params: float) -> Recorder:
         *(Parameter(name, value=value) for name, value in params.items())])
 
 
-def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
+@contextmanager
+def matched_source(context, recorder: Recorder):
+    """A StepPublisher on a node of its own, matched to ``recorder``, both in one
+    SingleThreadedExecutor: (publisher, executor); all destroyed at the end."""
     source = Node("step_source", context=context)
     publisher = StepPublisher(source)
-    bag_path = tmp_path / "bag"
-    recorder = recorder_of_steps(context, bag_path)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(source)
-    executor.add_node(recorder)
+    executor.add_node(recorder)  # for its subscriptions to the plant's topics (a timer)
     try:
-        # The graph's topics are volatile: a recorder gets what is published once it has
-        # matched. The first half goes out before the recorder spins: it is taken in a
-        # burst, all topics at once, in no particular order.
         spin_until(executor, publisher.matched)
+        yield publisher, executor
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
+        source.destroy_node()
+
+
+def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
+    bag_path = tmp_path / "bag"
+    recorder = recorder_of_steps(context, bag_path)
+    # The graph's topics are volatile: a recorder gets what is published once it has
+    # matched. The first half goes out before the recorder spins: it is taken in a
+    # burst, all topics at once, in no particular order.
+    with matched_source(context, recorder) as (publisher, executor):
         for k in range(STEPS // 2):
             publisher.publish(k)
         spin_until(executor, lambda: sum(recorder.bag.counts.values()) == 5 * (STEPS // 2))
@@ -124,10 +137,6 @@ def test_recorder_writes_every_message_with_sim_log_times(context, tmp_path):
             publisher.publish(k)
         # No spinning in between: the drain itself must take what is in flight.
         recorder.drain_and_close(executor)
-    finally:
-        executor.shutdown()
-        recorder.destroy_node()
-        source.destroy_node()
 
     assert not recorder.bag.is_open
     assert recorder.bag.counts == {topic: STEPS for topic in RECORDED}
@@ -191,23 +200,13 @@ class NeverTold:
 def test_the_drain_records_what_no_executor_callback_took(context, tmp_path):
     """What an executor was never told of (an announcement the middleware's count
     missed) is still in the readers at the drain's end: taken and recorded there."""
-    source = Node("step_source", context=context)
-    publisher = StepPublisher(source)
     bag_path = tmp_path / "bag"
     recorder = recorder_of_steps(context, bag_path, drain_linger_s=0.3)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(source)
-    executor.add_node(recorder)  # for its subscriptions to the plant's topics (a timer)
-    try:
-        spin_until(executor, publisher.matched)
+    with matched_source(context, recorder) as (publisher, executor):
         executor.remove_node(recorder)  # from now on, no executor takes its messages
         for k in range(STEPS):
             publisher.publish(k)
         recorder.drain_and_close(NeverTold())
-    finally:
-        executor.shutdown()
-        recorder.destroy_node()
-        source.destroy_node()
 
     assert recorder.unannounced == 5 * STEPS
     assert_bag_holds_steps(bag_path, STEPS)
@@ -235,25 +234,14 @@ def test_close_names_the_topics_short_of_the_steps(context, tmp_path, extra, mis
     """``extra`` steps with every topic but ``missing``: up to SHORT_SLACK (2) of them
     are a cut-off end, more are messages lost on the way, and close names the topic
     (/clock too: the recorder counts its steps by the longest topic)."""
-    source = Node("step_source", context=context)
-    publisher = StepPublisher(source)
     recorder = recorder_of_steps(context, tmp_path / "bag")
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(source)
-    executor.add_node(recorder)
-    try:
-        spin_until(executor, publisher.matched)
+    with matched_source(context, recorder) as (publisher, executor):
         for k in range(STEPS):
             publisher.publish(k)
-        missing_pub = publisher.pubs.pop(missing)
+        del publisher.pubs[missing]  # the node keeps the publisher; it just goes quiet
         for k in range(STEPS, STEPS + extra):
             publisher.publish(k)
-        publisher.pubs[missing] = missing_pub
         recorder.drain_and_close(executor)
-    finally:
-        executor.shutdown()
-        recorder.destroy_node()
-        source.destroy_node()
     assert recorder.bag.counts == {t: STEPS + extra * (t != missing) for t in RECORDED}
     expected = {missing: STEPS} if short else {}
     assert recorder.short_topics() == expected

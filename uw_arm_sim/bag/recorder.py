@@ -399,7 +399,7 @@ class Recorder(Node):
         short = self.short_topics()
         if short:
             self.get_logger().warning(
-                f"topics short of the run's {max(self.step_counts_taken().values())} steps: "
+                f"topics short of the run's {max(self.graph_counts().values())} steps: "
                 + ", ".join(f"{t} {n}" for t, n in short.items())
                 + " (in lockstep every topic has one a step: a writer's messages were lost on "
                 "the way, or it stopped early; in real time a peer that falls behind answers "
@@ -416,7 +416,7 @@ class Recorder(Node):
             self.get_logger().warning(f"{orphans} messages had no time of their step (no "
                                       "/clock, or no desired state for a controller's)")
 
-    def step_counts_taken(self) -> dict[str, int]:
+    def graph_counts(self) -> dict[str, int]:
         """Messages of each graph topic in the bag; /clock's as taken, recorded or not."""
         counts = {t: n for t, n in self.bag.counts.items() if t in topics.GRAPH_TOPICS}
         counts[topics.CLOCK] = len(self.clock_ns)
@@ -425,7 +425,7 @@ class Recorder(Node):
     def short_topics(self) -> dict[str, int]:
         """The graph topics with messages, but more than SHORT_SLACK fewer than the
         longest (a cut-off last step may lack that many); /clock may be the short one."""
-        counts = self.step_counts_taken()
+        counts = self.graph_counts()
         steps = max(counts.values())
         return {t: n for t, n in counts.items() if 0 < n < steps - SHORT_SLACK}
 

@@ -47,7 +47,7 @@ from uw_arm_sim.model.arm_files import description_yaml
 from uw_arm_sim.model.config import RunParams
 from uw_arm_sim.plant.model import DescribedPlant, PaperPlant
 from uw_arm_sim.plant.pacing import Pacer
-from uw_arm_sim.plant.supervision import SupervisionParams, safe_torque
+from uw_arm_sim.plant.supervision import SupervisionParams, answer_timeout, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
 #: input -> the plant's topics its publisher answers (the lockstep order of CONTRACT.md)
@@ -193,13 +193,9 @@ class PlantNode(Node):
                     self.log_overrun(late, self.pacer.missed - missed)
                 self.step_paced()
             return 0.0 if self.pacer is None else max(0.0, self.pacer.deadline(self.k + 1) - now)
-        if now - self.waiting_since > self.answer_timeout():
+        if now - self.waiting_since > answer_timeout(self.k, self.sup):
             self.on_peer_timeout()
         return 0.05
-
-    def answer_timeout(self) -> float:
-        """How long step k's answers may take, s: start_timeout for step 0."""
-        return self.sup.start_timeout if self.k == 0 else self.sup.peer_timeout
 
     def log_overrun(self, late: float, missed: int) -> None:
         """Say (once a second at most) that step k + 1 began late and slots were skipped."""
@@ -392,8 +388,9 @@ class PlantNode(Node):
         self.resumable = (self.sup.on_peer_loss == "resume"
                           and topics.EFFORT_COMMANDS in missing and ocean_alive)
         then = "resuming when the peers return" if self.resumable else "stopping"
+        waited = answer_timeout(self.k, self.sup)
         self.get_logger().error(
-            f"no {', '.join(missing)} for step {self.k} within {self.answer_timeout()} s: "
+            f"no {', '.join(missing)} for step {self.k} within {waited} s: "
             f"applying {self.sup.safe_action} at {self.sup.real_time_factor:g}x real time, "
             f"then {then}")
         self.held.update(self.inputs)

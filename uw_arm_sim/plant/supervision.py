@@ -52,6 +52,12 @@ class SupervisionParams:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
 
 
+def answer_timeout(k: int, p: SupervisionParams) -> float:
+    """s of wall time step k's answers may take: start_timeout for step 0, else
+    peer_timeout."""
+    return p.start_timeout if k == 0 else p.peer_timeout
+
+
 def safe_torque(dq: NDArray[np.float64], p: SupervisionParams) -> NDArray[np.float64]:
     """The safe action's torque, N m: zero, or a viscous brake -brake_gain dq."""
     if p.safe_action == "zero_torque":
