@@ -8,11 +8,13 @@ each in a namespace of its own, veth pairs to a bridge in a fourth, addresses
 the recorder, the steps per wall second (the plant's "peers matched" to
 "finished"):
 
-- on one host, as the graph normally runs (LOCALHOST discovery, Fast DDS's
-  default transports: shared memory between the processes);
-- on one host with Fast DDS held to UDPv4 (loopback);
+- on one host, as the graph normally runs (LOCALHOST discovery: rmw_fastrtps's
+  shared memory and UDPv4, the processes' data over shared memory);
+- on one host over UDPv4 alone (SUBNET discovery, under which Fast DDS takes
+  ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``; under LOCALHOST it is ignored);
 - across the namespaces, discovery by SUBNET multicast, UDPv4 over the veths;
-- across the namespaces, LOCALHOST with ROS_STATIC_PEERS (unicast discovery);
+- across the namespaces, LOCALHOST with ROS_STATIC_PEERS (unicast discovery; shared
+  memory between plant and recorder only, who share a namespace, test/test_netns.py);
 
 and whether LOCALHOST discovery alone crosses (it does not: the plant waits).
 """
@@ -37,7 +39,7 @@ from test_netns import HOSTS, Netns, discovery_env, netns_unavailable  # noqa: E
 
 def localhost_crosses(tmp: Path, net: Netns, domain: int, wait_s: float = 15.0) -> bool:
     """Whether the plant matches its peers across the namespaces with LOCALHOST only."""
-    env = bench_env(domain, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    env = bench_env(domain)
     graph = Graph(tmp / "localhost", "adaptive_robust", env, 10, prefix=net.exec_prefix)
     with graph:
         deadline = time.monotonic() + wait_s
@@ -67,8 +69,9 @@ def main() -> int:
             d = args.domain
             variants = {
                 "one host, shared memory + UDP (default)": dict(env=bench_env(d)),
-                "one host, UDPv4 loopback only": dict(
-                    env=bench_env(d, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")),
+                "one host, UDPv4 only (SUBNET discovery)": dict(
+                    env=bench_env(d, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
+                                  FASTDDS_BUILTIN_TRANSPORTS="UDPv4")),
                 "3 namespaces, SUBNET multicast discovery": dict(
                     env=discovery_env(bench_env(d), net, "subnet"), prefix=net.exec_prefix),
                 "3 namespaces, LOCALHOST + ROS_STATIC_PEERS": dict(

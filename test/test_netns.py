@@ -3,9 +3,18 @@
 Each of plant (with the recorder beside it), ocean and controller runs in a
 network namespace of its own, made here with ``ip netns``: a veth pair from each
 to a bridge in a fourth namespace, addresses 10.231.0.1-3/24 that exist only
-inside these namespaces (nothing is routed anywhere else). Fast DDS is held to
-UDPv4, so every message crosses a veth link (shared memory would bypass them);
-the links' byte counters show it did.
+inside these namespaces (nothing is routed anywhere else). Between the namespaces
+every message goes over UDPv4 and a veth link, as between hosts; the links' byte
+counters and the processes' shared-memory mappings show it:
+
+- with SUBNET discovery Fast DDS takes ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``, so no
+  process maps a Fast DDS shared-memory file at all;
+- under LOCALHOST discovery rmw_fastrtps builds the transports itself (shared
+  memory and UDPv4; the variable is ignored), but Fast DDS offers shared memory
+  only to a participant with its host id, a hash of the IPv4 addresses it sees,
+  which differ from namespace to namespace. So plant and recorder, in one
+  namespace, share memory as on one host; no process maps a file of a process in
+  another namespace.
 
 Discovery (what works, found by trying, see benchmarks/netns.py):
 - ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (the project's default) does not cross:
@@ -23,8 +32,10 @@ import json
 import os
 import shutil
 import subprocess
+import time
 import uuid
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from graph_harness import Graph, assert_bag_is_reference, reference, topic_counts
@@ -106,16 +117,37 @@ class Netns:
 
 def discovery_env(env: dict[str, str], net: Netns, how: str) -> dict[str, str]:
     """The nodes' environment for discovery ``how``: 'subnet' or 'static_peers'."""
-    out = {k: v for k, v in env.items() if k not in ("ROS_STATIC_PEERS",)}
-    out["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"  # no shared memory between the "hosts"
+    out = {k: v for k, v in env.items()
+           if k not in ("ROS_STATIC_PEERS", "FASTDDS_BUILTIN_TRANSPORTS")}
     if how == "subnet":
         out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+        # Fast DDS's own transports apply under SUBNET: UDPv4 alone, no shared memory.
+        out["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
     elif how == "static_peers":
         out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         out["ROS_STATIC_PEERS"] = net.static_peers()
     else:
         raise ValueError(how)
     return out
+
+
+def shm_files(group: int) -> set[str]:
+    """The Fast DDS shared-memory files (/dev/shm/fastrtps_*) that the processes of
+    process group ``group`` map: each participant's segment, and the ports it listens
+    on or pushes to."""
+    files = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(stat.read_text().rsplit(")", 1)[1].split()[2]) != group:
+                continue
+            maps = (stat.parent / "maps").read_text()
+        except (OSError, ValueError, IndexError):
+            continue  # the process ended meanwhile
+        for line in maps.splitlines():
+            path = line.split(maxsplit=5)[5:]
+            if path and path[0].startswith("/dev/shm/fastrtps_"):
+                files.add(path[0].removesuffix(" (deleted)"))
+    return files
 
 
 def netns_unavailable() -> str | None:
@@ -153,9 +185,31 @@ def test_graph_across_three_namespaces_equals_the_reference(tmp_path, ros_env, n
     before = {host: net.rx_bytes(host) for host in HOSTS}
     graph = Graph(tmp_path / "run", "adaptive_robust", discovery_env(ros_env, net, how),
                   STEPS, prefix=net.exec_prefix)
+    shm: dict[str, set[str]] = {node: set() for node in graph.nodes}
     with graph:
+        # What each process maps while the plant runs, and after (the others still
+        # run then): a reader maps its writer's segment, a writer its reader's port.
+        deadline = time.monotonic() + 120
+        while True:
+            plant_done = graph.procs["plant"].poll() is not None
+            for node, proc in graph.procs.items():
+                shm[node] |= shm_files(proc.pid)
+            if plant_done:
+                break
+            assert time.monotonic() < deadline, graph.logs_tail()
+            time.sleep(0.02)
         status = graph.finish()
     assert status == dict.fromkeys(status, 0), graph.logs_tail()
+    if how == "subnet":
+        assert shm == dict.fromkeys(shm, set()), shm
+    else:
+        # Plant and recorder, in one namespace, share memory as on one host (so the
+        # check sees sharing where there is some); no file is shared across namespaces.
+        assert shm["plant"] & shm["recorder"], shm
+        for a in graph.nodes:
+            for b in graph.nodes:
+                if a < b and HOST_OF[a] != HOST_OF[b]:
+                    assert not shm[a] & shm[b], (a, b, shm)
     assert topic_counts(graph.bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1), \
         graph.logs_tail()
     assert_bag_is_reference(graph.bag, reference("adaptive_robust", STEPS))
