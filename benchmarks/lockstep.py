@@ -12,7 +12,8 @@ Prints:
    (voluntary + involuntary context switches: python, the node's own; dds.shm, Fast
    DDS's shared-memory receiver; dds.ev, its event thread); also on Fast DDS's defaults
    (UWARM_FASTDDS_PROFILE=off, without the nodes' profile: the baseline of
-   uw_arm_sim/graph/fastdds_profile.xml), with the recorder woken for every message
+   uw_arm_sim/graph/fastdds_profile.xml), over UDPv4 alone (SUBNET discovery with
+   FASTDDS_BUILTIN_TRANSPORTS=UDPv4: no shared memory), with the recorder woken for every message
    (take_period_s 0, as before it took in turns), without the recorder, and with the
    processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1, the
    recorder at nice 19: uw_arm_sim.graph.realtime's options);
@@ -491,8 +492,12 @@ def main() -> int:
         each = ("take_period_s:=0.0",)
         # Fast DDS's defaults instead of the nodes' profile (uw_arm_sim.graph.middleware).
         defaults = {middleware.SWITCH: "off"}
+        # UDPv4 alone, no shared memory: Fast DDS takes the variable under SUBNET discovery
+        # (under LOCALHOST rmw_fastrtps sets the transports itself). README, Faults.
+        udp = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
         configs = [("with recorder", True, {}, None, ()),
                    ("on Fast DDS's defaults", True, defaults, None, ()),
+                   ("over UDPv4 alone", True, udp, None, ()),
                    ("recorder woken per message", True, {}, None, each),
                    ("without recorder", False, {}, None, ()),
                    ("with recorder, pinned", True, pinned, None, ())]

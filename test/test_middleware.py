@@ -44,6 +44,37 @@ def test_the_project_profile_is_chosen_unless_the_user_chose():
     assert off == {middleware.SWITCH: "off"}, "off sets no profile"
 
 
+def test_replaced_shm_ports_names_a_port_mapped_from_a_removed_file_made_again(tmp_path):
+    """As the held recorder's maps showed: its port's file removed (mapped "(deleted)")
+    and made again by a sender (another inode under the same name). Nothing else."""
+    for name in ("fastrtps_port30411", "fastrtps_febe887647403b2e", "fastdds_port7411",
+                 "fastrtps_port30411_el"):
+        (tmp_path / name).write_bytes(b"")
+
+    def line(name: str, inode: int, deleted: bool = True) -> str:
+        return (f"7f0000000000-7f0000100000 rw-s 00000000 00:1a {inode}    "
+                f"{tmp_path / name}{' (deleted)' if deleted else ''}")
+
+    def ino(name: str) -> int:
+        return (tmp_path / name).stat().st_ino
+
+    maps = "\n".join([
+        "55d0c0000000-55d0c0021000 rw-p 00000000 00:00 0 ",  # anonymous
+        line("fastrtps_port30411", ino("fastrtps_port30411") + 1),  # made again: named
+        line("fastrtps_port30411", ino("fastrtps_port30411") + 1),  # once
+        line("fastdds_port7411", ino("fastdds_port7411") + 7),  # Fast DDS 3's name
+        line("fastrtps_port30411", ino("fastrtps_port30411"), deleted=False),  # the new one
+        line("fastrtps_port7000", 12345),  # removed, not made again
+        line("fastrtps_febe887647403b2e", 12345),  # a writer's segment, not a port
+        line("fastrtps_port30411_el", 12345),  # a port's lock file
+    ])
+    assert middleware.replaced_shm_ports(maps, tmp_path) == ["fastrtps_port30411",
+                                                              "fastdds_port7411"]
+    assert middleware.replaced_shm_ports(maps, tmp_path / "elsewhere") == []
+    # This process's own maps (rclpy loaded, no port made again under it).
+    assert middleware.replaced_shm_ports() == []
+
+
 def test_every_node_of_the_graph_loads_the_profile_and_says_so(tmp_path, ros_env):
     env = {k: v for k, v in ros_env.items() if k not in middleware.PROFILE_VARIABLES}
     with Graph(tmp_path / "bag", "adaptive_robust", env, steps=20) as graph:

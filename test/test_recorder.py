@@ -24,8 +24,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim.bag import bagio
+from uw_arm_sim.bag import recorder as recorder_module
 from uw_arm_sim.bag.recorder import Recorder, message_class
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import convert, middleware, topics
 from uw_arm_sim.graph.qos import graph_qos
 from uw_arm_sim.graph.runtime import fast_executor
 
@@ -230,10 +231,14 @@ def test_every_reader_counts_what_the_middleware_reports_lost(context, tmp_path)
 
 @pytest.mark.parametrize(("extra", "missing", "short"), [
     (2, topics.CLOCK, False), (3, topics.CLOCK, True), (3, topics.OCEAN_CURRENT, True)])
-def test_close_names_the_topics_short_of_the_steps(context, tmp_path, extra, missing, short):
+def test_close_names_the_topics_short_of_the_steps(context, tmp_path, monkeypatch, extra,
+                                                  missing, short):
     """``extra`` steps with every topic but ``missing``: up to SHORT_SLACK (2) of them
     are a cut-off end, more are messages lost on the way, and close names the topic
-    (/clock too: the recorder counts its steps by the longest topic)."""
+    (/clock too: the recorder counts its steps by the longest topic); then, and only
+    then, it looks for a shared-memory port made again under it (the likely cause)."""
+    monkeypatch.setattr(middleware, "replaced_shm_ports", lambda: ["fastrtps_port9"])
+    monkeypatch.setattr(recorder_module, "PORT_CHECK_S", 3600.0)  # close's look alone
     recorder = recorder_of_steps(context, tmp_path / "bag")
     with matched_source(context, recorder) as (publisher, executor):
         for k in range(STEPS):
@@ -245,6 +250,33 @@ def test_close_names_the_topics_short_of_the_steps(context, tmp_path, extra, mis
     assert recorder.bag.counts == {t: STEPS + extra * (t != missing) for t in RECORDED}
     expected = {missing: STEPS} if short else {}
     assert recorder.short_topics() == expected
+    assert recorder.replaced_ports == (["fastrtps_port9"] if short else [])
+
+
+def test_a_port_made_again_under_the_recorder_is_found_while_it_records(context, tmp_path,
+                                                                       monkeypatch):
+    """Every PORT_CHECK_S the recorder looks for a shared-memory port made again under it
+    (middleware.replaced_shm_ports, tested on maps in test_middleware) and names each
+    such port once, as it is found."""
+    found = [["fastrtps_port9"]]
+    monkeypatch.setattr(middleware, "replaced_shm_ports", lambda: found[-1])
+    monkeypatch.setattr(recorder_module, "PORT_CHECK_S", 0.02)
+    recorder = recorder_of_steps(context, tmp_path / "bag")
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    try:
+        checks = []
+        real_check = recorder.check_ports
+        recorder.port_timer.callback = lambda: (checks.append(1), real_check())
+        spin_until(executor, lambda: len(checks) >= 3)
+        assert recorder.replaced_ports == ["fastrtps_port9"]  # once, not once a look
+        found.append(["fastrtps_port9", "fastrtps_port12"])
+        spin_until(executor, lambda: len(checks) >= 6)
+        assert recorder.replaced_ports == ["fastrtps_port9", "fastrtps_port12"]
+        recorder.drain_and_close(executor)
+    finally:
+        executor.shutdown()
+        recorder.destroy_node()
 
 
 def test_drain_and_close_work_without_an_executor_and_twice(context, tmp_path):

@@ -58,6 +58,9 @@ SAME_STOP_S = 0.5
 #: messages a graph topic may lack against the longest at the end (the step a stop cut
 #: off, a controller's command whose desired state did not follow) before close warns
 SHORT_SLACK = 2
+#: s between looks for a shared-memory port Fast DDS made again under the recorder
+#: (middleware.replaced_shm_ports: one read of /proc/self/maps, 2-4 ms of CPU here)
+PORT_CHECK_S = 1.0
 
 #: The plant's topics, and those its peers answer it on (CONTRACT.md, Lockstep order).
 PLANT_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.HYDRO_POINTS,
@@ -166,6 +169,8 @@ class Recorder(Node):
         #: messages the drain's end found in the readers that no executor callback took
         self.unannounced = 0
         self.lost: dict[str, int] = {}  #: topic -> messages the middleware reported lost
+        #: shared-memory ports made again under this recorder (check_ports)
+        self.replaced_ports: list[str] = []
         self.stop_requested = False
         self.stop_requested_at = 0.0  # monotonic s of the first request_stop
         self.abort_drain = False
@@ -192,6 +197,8 @@ class Recorder(Node):
         timer = self.create_timer(0.01, subscribe_plant_topics,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.flush_timer = self.create_timer(self.bag.flush_period_s / 2, self.bag.flush_if_due)
+        self.port_timer = self.create_timer(PORT_CHECK_S, self.check_ports,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
 
     def _subscribe(self, topic: str) -> Any:
@@ -207,6 +214,19 @@ class Recorder(Node):
         self.lost[topic] = self.lost.get(topic, 0) + info.total_count_change
         self.get_logger().warning(f"{topic}: the middleware reports messages lost "
                                   f"({self.lost[topic]} so far)", throttle_duration_sec=1.0)
+
+    def check_ports(self) -> None:
+        """Warn, once a port, of a shared-memory port made again under this recorder: the
+        writers that moved to the new file reach no reader here from then on."""
+        new = [p for p in middleware.replaced_shm_ports() if p not in self.replaced_ports]
+        if new:
+            self.replaced_ports += new
+            self.get_logger().warning(
+                "Fast DDS made the shared-memory port " + ", ".join(new) + " again, and this "
+                "recorder still maps its removed file: a port whose listener has not taken for "
+                "over a second (stopped or starved) is made again by the next process that "
+                "finds it not ok, and what writers that moved to the new file send from now "
+                "on may never reach the bag (README, Faults)")
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """The drain's times, live (ranges checked by rclpy); the rest is read-only."""
@@ -404,6 +424,12 @@ class Recorder(Node):
                 + " (in lockstep every topic has one a step: a writer's messages were lost on "
                 "the way, or it stopped early; in real time a peer that falls behind answers "
                 "fewer)")
+            self.check_ports()
+            if self.replaced_ports:
+                self.get_logger().warning(
+                    "the likely cause: the shared-memory port "
+                    + ", ".join(self.replaced_ports) + " made again under this recorder "
+                    "(README, Faults)")
         if self.lost:
             self.get_logger().warning(
                 "messages the middleware reported lost, never recorded: "
