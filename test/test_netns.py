@@ -40,7 +40,7 @@ from pathlib import Path
 import pytest
 from graph_harness import Graph, assert_bag_is_reference, reference, topic_counts
 
-from uw_arm_sim.graph import topics
+from uw_arm_sim.graph import middleware, topics
 
 pytestmark = pytest.mark.integration
 
@@ -132,21 +132,17 @@ def discovery_env(env: dict[str, str], net: Netns, how: str) -> dict[str, str]:
 
 
 def shm_files(group: int) -> set[str]:
-    """The Fast DDS shared-memory files (/dev/shm/fastrtps_*) that the processes of
-    process group ``group`` map: each participant's segment, and the ports it listens
-    on or pushes to."""
+    """The Fast DDS shared-memory files that the processes of process group ``group``
+    map: each participant's segment, and the ports it listens on or pushes to."""
     files = set()
-    for stat in Path("/proc").glob("[0-9]*/stat"):
+    for proc in Path("/proc").glob("[0-9]*"):
         try:
-            if int(stat.read_text().rsplit(")", 1)[1].split()[2]) != group:
+            if os.getpgid(int(proc.name)) != group:
                 continue
-            maps = (stat.parent / "maps").read_text()
-        except (OSError, ValueError, IndexError):
+            maps = (proc / "maps").read_text()
+        except OSError:
             continue  # the process ended meanwhile
-        for line in maps.splitlines():
-            path = line.split(maxsplit=5)[5:]
-            if path and path[0].startswith("/dev/shm/fastrtps_"):
-                files.add(path[0].removesuffix(" (deleted)"))
+        files |= {path.name for path, _, _ in middleware.shm_mappings(maps)}
     return files
 
 

@@ -259,15 +259,18 @@ def test_a_port_made_again_under_the_recorder_is_found_while_it_records(context,
     (middleware.replaced_shm_ports, tested on maps in test_middleware) and names each
     such port once, as it is found."""
     found = [["fastrtps_port9"]]
-    monkeypatch.setattr(middleware, "replaced_shm_ports", lambda: found[-1])
+    checks = []
+
+    def replaced_shm_ports() -> list[str]:
+        checks.append(1)
+        return found[-1]
+
+    monkeypatch.setattr(middleware, "replaced_shm_ports", replaced_shm_ports)
     monkeypatch.setattr(recorder_module, "PORT_CHECK_S", 0.02)
     recorder = recorder_of_steps(context, tmp_path / "bag")
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(recorder)
     try:
-        checks = []
-        real_check = recorder.check_ports
-        recorder.port_timer.callback = lambda: (checks.append(1), real_check())
         spin_until(executor, lambda: len(checks) >= 3)
         assert recorder.replaced_ports == ["fastrtps_port9"]  # once, not once a look
         found.append(["fastrtps_port9", "fastrtps_port12"])

@@ -42,6 +42,21 @@ def choose_profile(env: MutableMapping[str, str] | None = None) -> str:
     return f"middleware profile: the project's {PROFILE}"
 
 
+def shm_mappings(maps: str, shm_dir: Path = SHM_DIR) -> list[tuple[Path, int, bool]]:
+    """The Fast DDS files of ``shm_dir`` (fastrtps_* or fastdds_*: segments and ports)
+    mapped in ``maps``, the text of a /proc/<pid>/maps: (path, inode, removed since)."""
+    found = []
+    for line in maps.splitlines():
+        fields = line.split(maxsplit=5)  # address perms offset dev inode path
+        if len(fields) < 6:
+            continue  # anonymous
+        removed = fields[5].endswith(" (deleted)")
+        path = Path(fields[5].removesuffix(" (deleted)"))
+        if path.parent == shm_dir and path.name.startswith(("fastrtps_", "fastdds_")):
+            found.append((path, int(fields[4]), removed))
+    return found
+
+
 def replaced_shm_ports(maps: str | None = None, shm_dir: Path = SHM_DIR) -> list[str]:
     """The Fast DDS shared-memory ports this process maps from a removed file while a
     file of the same name exists again: made again by another process.
@@ -59,17 +74,12 @@ def replaced_shm_ports(maps: str | None = None, shm_dir: Path = SHM_DIR) -> list
         except OSError:
             return []
     replaced = []
-    for line in maps.splitlines():
-        fields = line.split(maxsplit=5)  # address perms offset dev inode path
-        if len(fields) < 6 or not fields[5].endswith(" (deleted)"):
-            continue
-        path = Path(fields[5].removesuffix(" (deleted)"))
-        if path.parent != shm_dir or not _PORT.fullmatch(path.name):
+    for path, inode, removed in shm_mappings(maps, shm_dir):
+        if not removed or not _PORT.fullmatch(path.name) or path.name in replaced:
             continue
         try:
-            inode = path.stat().st_ino
+            if path.stat().st_ino != inode:
+                replaced.append(path.name)
         except OSError:
             continue  # removed and not made again
-        if inode != int(fields[4]) and path.name not in replaced:
-            replaced.append(path.name)
     return replaced
