@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import statistics
 import subprocess
 import sys
 import time
@@ -257,9 +258,12 @@ def test_play_with_clock_publishes_one_monotonic_clock_per_step(bag, context, ro
 
 
 def wall_span(probe: Probe, topic: str) -> float:
-    """Wall time between the receipt of step STEPS // 5 and of the last step."""
-    times = [t for t, _ in probe.got[topic]]
-    return times[-1] - times[STEPS // 5]
+    """Wall time from step STEPS // 5 to the last, as the median interval between the
+    receipts of successive steps times their count: a stall of the host and the player's
+    catch-up after it (its schedule is kept from its start) move a few intervals, not
+    the median."""
+    times = [t for t, _ in probe.got[topic]][STEPS // 5:]
+    return statistics.median(np.diff(times)) * (len(times) - 1)
 
 
 def test_play_keeps_the_recorded_timing_and_rate_2_halves_it(bag, context, ros_env):
