@@ -380,7 +380,7 @@ def step_parts() -> dict[str, float]:
 
 def rk4_step_timings(repeats: int = 7, n: int = 2000) -> dict[str, list[float]]:
     """us per call of the plant's RK4 step, numpy (paper_arm.step, the reference) and
-    compiled (PaperPlant.step: paper_kernels.step, the same bits), in one run:
+    compiled (PaperPlant.step: paper_kernels.step), in one run:
     ``repeats`` timeit repeats of ``n`` calls each, sorted."""
     import timeit
 

@@ -17,6 +17,7 @@ from uw_arm_sim.experiment.closed_loop import simulate
 from uw_arm_sim.experiment.scenario import Scenario
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.model import paper_arm
 from uw_arm_sim.model.config import RunParams
 from uw_arm_sim.plant.node import PlantNode
 from uw_ocean_env.node import OceanNode
@@ -34,7 +35,10 @@ def spin_until(executor, plant, condition, deadline_s):
 
 
 @pytest.mark.parametrize("mode", ["adaptive_robust", "baseline"])
-def test_graph_in_one_process_equals_reference(context, mode):
+def test_graph_in_one_process_equals_reference(context, monkeypatch, mode):
+    """Bit for bit, with the reference stepping the arm by the plant's compiled step: numpy's
+    step (the reference's) rounds its 2x2 solve as the LAPACK it loads does, and
+    test_paper_one_arm holds the two steps to that rounding."""
     steps = Parameter("steps", value=STEPS)
     plant = PlantNode(context=context, parameter_overrides=[steps])
     ocean = OceanNode(context=context)
@@ -61,6 +65,8 @@ def test_graph_in_one_process_equals_reference(context, mode):
         for node in nodes:
             node.destroy_node()
 
+    monkeypatch.setattr(paper_arm, "step",
+                        lambda x, tau, u, dt, arm: plant.model.step(x, tau, u, dt))
     ref = simulate(Scenario(run=RunParams(steps=STEPS), controller=controller.params))
     joints = seen[topics.JOINT_STATES]
     assert len(joints) == STEPS + 1

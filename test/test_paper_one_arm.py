@@ -1,11 +1,13 @@
-"""The plant's compiled step of one paper arm is paper_arm.step, to the last bit or two.
+"""The plant's compiled step of one paper arm is paper_arm.step's, to the rounding of a solve.
 
 ``PaperPlant.step`` (the plant node's) runs ``paper_kernels.step``; the one-process
-reference (``closed_loop``, one arm) runs the numpy ``paper_arm.step``. On the project's
-machines the two give the same float64 bits (1e6 random steps and every paper scenario
-checked once; the kernel's 2x2 solve does what OpenBLAS's dgesv does there, multiply-adds
-fused). numpy's own bits depend on the BLAS it finds, so a test that must pass on any
-machine holds them within 2 ulp a step, and a whole run within 1e-12.
+reference (``closed_loop``, one arm) runs the numpy ``paper_arm.step``, whose 2x2 solve is
+np.linalg.solve, i.e. whatever LAPACK numpy loads. The kernel restates OpenBLAS's dgesv with
+its multiply-adds fused, as OpenBLAS's AVX-512 kernels compute it: there the two give the
+same float64 bits (1e6 random steps and every paper scenario checked once). OpenBLAS's other
+kernels (Haswell, Zen, Sandybridge, chosen by CPU or OPENBLAS_CORETYPE) round the solve's
+multiply-adds apart, and a step differs in its last bits. So a test that must pass on any
+machine holds a step within the solve's rounding, and a whole run within 1e-12.
 """
 from __future__ import annotations
 
@@ -34,18 +36,31 @@ def _random_arm(rng: np.random.Generator) -> paper_arm.ArmParams:
             continue
 
 
-def test_compiled_step_equals_numpy_step_to_two_ulp() -> None:
-    """20,000 seeded states, torques, fluid velocities and steps over 200 arms (1e6 were
-    checked once, and every config/ paper scenario's run, all equal)."""
+def test_compiled_step_equals_numpy_step_to_the_rounding_of_the_solve() -> None:
+    """20,000 seeded states, torques, fluid velocities and steps over 200 arms.
+
+    Two backward-stable solves of H* ddq = r differ by a few eps cond(H*) |ddq|; RK4 adds
+    ddq to x' times dt. So |x'_compiled - x'_numpy| <= 8 eps (|x'| + cond(H*) dt |dx/dt|),
+    elementwise. Measured: at most 0.86 of that bound under OpenBLAS's Haswell, Zen,
+    Sandybridge and Prescott kernels, 0 (the same bits) under SkylakeX; a relative error
+    of 1e-12 in the torque alone exceeds it.
+    """
+    eps = np.finfo(np.float64).eps
     rng = np.random.default_rng(14)
+    worst = 0.0
     for a in range(200):
         plant = PaperPlant(paper_arm.PAPER_ARM if a == 0 else _random_arm(rng))
         for _ in range(100):
             x = np.concatenate((rng.uniform(-4.0, 4.0, 2), rng.uniform(-6.0, 6.0, 2)))
             tau, u = rng.uniform(-300.0, 300.0, 2), rng.uniform(-2.0, 2.0, (2, 3))
             dt = 1e-3 if rng.random() < 0.8 else float(rng.uniform(1e-4, 2e-2))
-            np.testing.assert_array_max_ulp(plant.step(x, tau, u, dt),
-                                            paper_arm.step(x, tau, u, dt, plant.arm), 2)
+            compiled, numpy_step = plant.step(x, tau, u, dt), paper_arm.step(x, tau, u, dt,
+                                                                              plant.arm)
+            cond = np.linalg.cond(paper_arm.inertia(x[:2], plant.arm))
+            dx = paper_arm.state_derivative(x, tau, u, plant.arm)
+            bound = 8.0 * eps * (np.abs(numpy_step) + cond * dt * np.abs(dx))
+            worst = max(worst, float(np.max(np.abs(compiled - numpy_step) / bound)))
+    assert worst <= 1.0, f"{worst:.3g} of the solve's rounding bound"
 
 
 def test_the_paper_case_through_the_plant_equals_the_reference(

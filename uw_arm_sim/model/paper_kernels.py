@@ -7,7 +7,8 @@ in ``uw_ocean_env.ocean`` (eq. 9), the law in ``uw_arm_controller.law`` (eq. 14,
 reference's order of operations. Over a batch the numpy code makes hundreds of passes over
 arrays of the batch size per step, each with its temporaries; the kernel makes one.
 test/test_paper_kernels.py holds the two equal (1e-12). :func:`step` is one arm's RK4 step
-for the plant node, the same bits as paper_arm.step (test/test_paper_one_arm.py).
+for the plant node: paper_arm.step's bits under OpenBLAS's AVX-512 kernels, within the
+rounding of its 2x2 solve under others (test/test_paper_one_arm.py).
 
 Each arm's parameters are one row of three tables (columns below), built once per run by
 ``uw_arm_sim.experiment.closed_loop``: the arm, the controller, the sea.
@@ -99,9 +100,10 @@ _fma: Any = intrinsic(_fma_typing)
 @jit
 def _solve_as_dgesv(h11: float, h12: float, h21: float, h22: float, r1: float,
                     r2: float) -> tuple[float, float]:
-    """x solving H x = r as np.linalg.solve does for one 2x2 system, to the bit: OpenBLAS's
-    dgesv (dgetf2: partial pivoting, the column scaled by the pivot's reciprocal; dgetrs:
-    two trsv, their axpy fused multiply-adds, divisions by the diagonal)."""
+    """x solving H x = r as np.linalg.solve does for one 2x2 system under OpenBLAS's AVX-512
+    kernels, to the bit: dgesv (dgetf2: partial pivoting, the column scaled by the pivot's
+    reciprocal; dgetrs: two trsv, their axpy fused multiply-adds, divisions by the
+    diagonal)."""
     if abs(h21) > abs(h11):  # idamax: the first of equal magnitudes
         h11, h12, h21, h22, r1, r2 = h21, h22, h11, h12, r2, r1
     l21 = h21 * (1.0 / h11)
@@ -155,7 +157,7 @@ def _rk4(q1: float, q2: float, dq1: float, dq2: float, tau1: float, tau2: float,
 @jit
 def step_one(x: Any, tau: Any, u_fluid: Any, dt: float, arm: Any, squares: Any,
              configuration_dependent: bool, out: Any) -> None:
-    """One classical RK4 step of one arm, bit for bit paper_arm.step's: x, out (4,), tau (2,),
+    """One classical RK4 step of one arm, as paper_arm.step (:func:`step`): x, out (4,), tau (2,),
     u_fluid (2, 3), arm one row (1, 16) of ARM_COLUMNS, squares (L1^2, Lc1^2, Lc2^2) as
     Python computes them (its pow is not always x * x)."""
     out[0], out[1], out[2], out[3] = _rk4(
@@ -186,7 +188,8 @@ def one_arm(arm: Any) -> OneArm | None:
 
 def step(x: ArrayLike, tau: ArrayLike, u_fluid: ArrayLike, dt: float,
          one: OneArm) -> NDArray[np.float64]:
-    """paper_arm.step of one arm, compiled, the same bits: x (4,), tau (2,), u_fluid (2, 3)."""
+    """paper_arm.step of one arm, compiled: x (4,), tau (2,), u_fluid (2, 3). Its bits do not
+    depend on the BLAS; numpy's do (the same under OpenBLAS's AVX-512 kernels)."""
     xa, ta, ua = arg(x), arg(tau), arg(u_fluid)
     if xa.shape != (4,) or ta.shape != (2,) or ua.shape != (2, 3):
         raise ValueError(f"one arm: x (4,), tau (2,), u_fluid (2, 3), got {xa.shape}, "

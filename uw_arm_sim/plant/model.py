@@ -5,7 +5,8 @@ one of them without knowing which arm it runs:
 
 - :class:`PaperPlant`: ``uw_arm_sim.model.paper_arm`` (MODEL.md 4), the paper case's ``ArmParams``;
   the true parameters are (a1, a2, a3, b1, b2). Its RK4 step is compiled
-  (``paper_kernels.step``), bit for bit ``paper_arm.step``'s.
+  (``paper_kernels.step``): ``paper_arm.step`` to the rounding of its 2x2 solve, which
+  depends on the BLAS numpy loads.
 - :class:`DescribedPlant`: ``uw_arm_sim.model.dynamics`` for an ``ArmDescription`` (any n,
   lumped or strip hydro points); the true parameters are those the n-link law
   estimates (``uw_arm_controller.nlink.parameters``), named by its structure.
@@ -41,7 +42,7 @@ class PaperPlant:
     dof: int = 2
     labels: tuple[str, ...] = topics.ESTIMATE_LABELS  #: of the true parameters
     description: ArmDescription | None = None  #: none: the paper plant is not described
-    #: the arm for paper_kernels.step (paper_arm.step compiled, the same bits); None: a batch
+    #: the arm for paper_kernels.step (paper_arm.step compiled); None: a batch
     one: paper_kernels.OneArm | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
