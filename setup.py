@@ -13,6 +13,7 @@ EXECUTABLES = {
     "plant": "uw_arm_sim.plant.node:main",
     "controller": "uw_arm_controller.node:main",
     "recorder": "uw_arm_sim.bag.recorder:main",
+    "composed": "uw_arm_sim.composed:main",
 }
 LAUNCHERS = [os.path.join("launchers", name) for name in EXECUTABLES]
 

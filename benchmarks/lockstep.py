@@ -16,7 +16,8 @@ Prints:
    FASTDDS_BUILTIN_TRANSPORTS=UDPv4: no shared memory), with the recorder woken for every message
    (take_period_s 0, as before it took in turns), without the recorder, and with the
    processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1, the
-   recorder at nice 19: uw_arm_sim.graph.realtime's options);
+   recorder at nice 19: uw_arm_sim.graph.realtime's options); and the four nodes in one
+   process (``composed``, one executor, recorder on), with its CPU a step;
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
    (uw_arm_sim.graph.qos.graph_qos) and with rclpy's default QoS; rounds per second
@@ -52,7 +53,9 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "test"))
 
 from graph_harness import (  # noqa: E402  (the tests' process-graph harness)
+    PARAMS,
     Graph,
+    Processes,
     cpu_seconds,
     thread_stats,
 )
@@ -154,6 +157,36 @@ def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
     rate = steps / (end - start)
     return {"steps_per_s": rate, "wall_s": end - start, "cpu_us": cpu,
             "threads": sampler.threads_per_step(start, end, rate), "graph": graph}
+
+
+def composed_run(tmp: Path, domain: int, steps: int) -> dict:
+    """One run of the four nodes in one process (``composed``): steps/s and its CPU
+    us/step over the plant's window."""
+    bag, log = tmp / f"composed{domain}", tmp / f"composed{domain}.log"
+    processes = Processes(bench_env(domain))
+    samples: list[tuple[float, float]] = []
+    with log.open("wb") as out:
+        proc = processes.start("composed", "--ros-args", "--params-file", str(PARAMS),
+                               "-p", f"recorder:bag_path:={bag}", "-p", f"plant:steps:={steps}",
+                               stdout=out, stderr=subprocess.STDOUT)
+    try:
+        while proc.poll() is None:
+            if (used := cpu_seconds(proc.pid)) is not None:
+                samples.append((time.time(), used))
+            time.sleep(0.02)
+    finally:
+        processes.stop()
+    text = log.read_text(errors="replace")
+    if proc.returncode:
+        raise RuntimeError(f"composed exited {proc.returncode}\n{text[-3000:]}")
+    stamps = {what: float(t) for t, what in PLANT_STAMP.findall(text)}
+    start, end = stamps["peers matched"], stamps["finished"]
+
+    def at(t: float) -> float:
+        return max((c for when, c in samples if when <= t), default=0.0)
+
+    return {"steps_per_s": steps / (end - start),
+            "cpu_us": (at(end) - at(start)) / steps * 1e6}
 
 
 # --- rounds of messages between processes: a bare ping-pong, and the graph's pattern ----
@@ -508,12 +541,14 @@ def main() -> int:
         math_us = math_per_step()
         # In alternation, so that the machine's drift falls on every configuration alike.
         all_runs: dict[str, list[dict]] = {label: [] for label, *_ in configs}
+        composed: list[dict] = []
         for _ in range(args.runs):
             for label, recorder, extra, params, rec_params in configs:
                 all_runs[label].append(lockstep_run(
                     tmp, args.domain, args.steps, recorder=recorder,
                     env=bench_env(args.domain, **extra), params=params,
                     recorder_params=rec_params))
+            composed.append(composed_run(tmp, args.domain, args.steps))
         for label, _, extra, params, rec_params in configs:
             runs = all_runs[label]
             rates = sorted(r["steps_per_s"] for r in runs)
@@ -536,6 +571,14 @@ def main() -> int:
             if extra or rec_params:
                 print("    (" + ", ".join([*(f"{k}={v}" for k, v in extra.items()),
                                           *(f"recorder {p}" for p in rec_params)]) + ")")
+
+        rates = sorted(r["steps_per_s"] for r in composed)
+        results["composed"] = statistics.median(rates)
+        print(f"  {'composed (one process)':26s} {results['composed']:7.0f} steps/s median "
+              f"({1e6 / results['composed']:5.0f} us/step); min {rates[0]:.0f}, max "
+              f"{rates[-1]:.0f}; CPU per step "
+              f"{statistics.median(r['cpu_us'] for r in composed):.0f} us, the four nodes "
+              "on one executor (ros2 run uw_arm composed)")
 
         print(f"ping-pong, {args.round_trips} round trips, 2 processes")
         pp = {}
@@ -564,6 +607,9 @@ def main() -> int:
               f" (pinned: {results['with recorder, pinned'] / pp['graph']:.2f}); "
               f"steps/s target >= 1000 (issue 14): "
               f"{'met' if max(lock, results['with recorder, pinned']) >= 1000 else 'NOT met'}")
+        print(f"ratio composed (one process) / ping-pong (graph QoS): "
+              f"{results['composed'] / pp['graph']:.2f}; / lockstep with recorder: "
+              f"{results['composed'] / lock:.2f}")
 
         print("parts of a step, one process, us per call:")
         for name, us in step_parts().items():

@@ -17,7 +17,8 @@ MODEL, GRAPH, BAG = "uw_arm_sim.model", "uw_arm_sim.graph", "uw_arm_sim.bag"
 PLANT, EXPERIMENT = "uw_arm_sim.plant", "uw_arm_sim.experiment"
 CONTROLLER, OCEAN = "uw_arm_controller", "uw_ocean_env"
 NODES = ("uw_arm_sim.plant", "uw_arm_controller.node", "uw_ocean_env.node",
-         "uw_arm_sim.bag.recorder", "uw_arm_sim.bag.player", "uw_arm_sim.cli")
+         "uw_arm_sim.bag.recorder", "uw_arm_sim.bag.player", "uw_arm_sim.cli",
+         "uw_arm_sim.composed")
 #: ROS and bag libraries: none of them in the pure core
 ROS = ("rclpy", "std_msgs", "sensor_msgs", "rosgraph_msgs", "builtin_interfaces",
        "rcl_interfaces", "rosidl_runtime_py", "rosbags", "mcap", "mcap_ros2")
@@ -32,6 +33,7 @@ RULES: dict[str, tuple[str, ...]] = {
     OCEAN: (MODEL, GRAPH, OCEAN),
     EXPERIMENT: (MODEL, GRAPH, BAG, EXPERIMENT, CONTROLLER, OCEAN),
     "uw_arm_sim.cli": ("uw_arm_sim", CONTROLLER, OCEAN),
+    "uw_arm_sim.composed": ("uw_arm_sim", CONTROLLER, OCEAN),
     "uw_arm_sim": ("uw_arm_sim",),  # the package's own __init__
 }
 #: the pure core: no ROS library, whatever its layer may import otherwise

@@ -100,7 +100,8 @@ def test_ros2_pkg_executables_lists_the_nodes(env):
     out = ros2(["pkg", "executables", "uw_arm"], env)
     assert out.returncode == 0, out.stderr
     assert set(out.stdout.split("\n")) >= {"uw_arm controller", "uw_arm ocean",
-                                           "uw_arm plant", "uw_arm recorder"}
+                                           "uw_arm plant", "uw_arm recorder",
+                                           "uw_arm composed"}
 
 
 def test_ros2_topic_list_shows_every_graph_topic(graph, env):

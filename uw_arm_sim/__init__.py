@@ -2,7 +2,8 @@
 
 Layers, each a subpackage; an import may only point down this list (test/test_layers.py):
 
-- ``cli``: the ``uwarm`` command line; may import anything.
+- ``cli``: the ``uwarm`` command line; ``composed``: the four nodes in one process
+  (``ros2 run uw_arm composed``); may import anything.
 - ``experiment``: scenarios, the one-process reference loops, sweeps, figures; may import
   the model, the graph, the bag tools, the controller's law and the ocean's core.
 - ``plant``: the plant node and what it steps; the model and the graph.

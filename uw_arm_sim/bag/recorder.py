@@ -187,10 +187,12 @@ class Recorder(Node):
         # recorder (min_subscriptions 2) starts after that.
         answers = [s for s in self.subs if s.topic_name in ANSWER_TOPICS]
         later = [t for t in wanted if t in PLANT_TOPICS]
+        self.plant_topics_subscribed = not later  #: every topic it records is subscribed
 
         def subscribe_plant_topics() -> None:
             if all(sub.get_publisher_count() > 0 for sub in answers):
                 self.subs += [self._subscribe(t) for t in later]
+                self.plant_topics_subscribed = True
                 timer.cancel()
                 self.destroy_timer(timer)
 

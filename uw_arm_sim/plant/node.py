@@ -239,6 +239,8 @@ class PlantNode(Node):
     # -- inputs -------------------------------------------------------------------------
 
     def on_input(self, topic: str, data: bytes) -> None:
+        if self.done:  # the run is over; an answer to its last state changes nothing
+            return
         try:
             value = self.checked_input(topic, data)
         except ValueError as err:
@@ -466,7 +468,7 @@ def _spin(node: PlantNode) -> int:
     return node.exit_status
 
 
-def _interrupted(node: PlantNode | None) -> int:
+def interrupted(node: PlantNode | None) -> int:
     """A stop by SIGINT or SIGTERM is clean (0); the log says the run was cut short."""
     if node is None:
         return EXIT_DONE
@@ -475,9 +477,10 @@ def _interrupted(node: PlantNode | None) -> int:
     node.progress.close()
     node.get_logger().info(f"interrupted at step {node.k} of {node.run.steps}: "
                            f"the run did not finish")
+    node.done = True  # no further step, though an executor may still spin it (composed)
     return EXIT_DONE
 
 
 def main(args=None) -> int:
     return run_node("plant", PlantNode, args, refused="plant: bad parameter", spin=_spin,
-                    interrupted=_interrupted, close=lambda node: node.progress.close())
+                    interrupted=interrupted, close=lambda node: node.progress.close())

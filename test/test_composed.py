@@ -1,0 +1,114 @@
+"""Integration: ``composed``, the four nodes in one process, as an installed executable.
+
+Its bag equals the one-process reference as the four processes' does (1e-12), from step 0,
+in either mode; a refused parameter leaves an existing bag as it was; Ctrl-C ends it with
+a closed bag and nothing left running.
+"""
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+from graph_harness import (
+    PARAMS,
+    PEER_TIMEOUT_S,
+    Processes,
+    assert_bag_is_reference,
+    reference,
+    ros2,
+    topic_counts,
+)
+from test_clean_ends import assert_clean
+
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.bag.recorder import SHORT_SLACK
+from uw_arm_sim.graph import topics
+
+pytestmark = pytest.mark.integration
+
+STEPS = 300
+
+
+def composed_args(bag, *params: str) -> list[str]:
+    return ["--ros-args", "--params-file", str(PARAMS), "-p", f"recorder:bag_path:={bag}",
+            "-p", f"plant:peer_timeout:={PEER_TIMEOUT_S}",
+            "-p", f"plant:start_timeout:={PEER_TIMEOUT_S}",
+            *(a for p in params for a in ("-p", p))]
+
+
+def run(processes: Processes, *args: str, timeout: float = 120.0) -> tuple[int, str]:
+    proc = processes.start("composed", *args, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    out, _ = proc.communicate(timeout=timeout)
+    return proc.returncode, out
+
+
+@pytest.mark.parametrize("mode", ["adaptive_robust", "baseline"])
+def test_composed_graph_equals_the_one_process_reference(tmp_path, ros_env, mode):
+    processes = Processes(ros_env)
+    bag = tmp_path / mode
+    try:
+        status, out = run(processes, *composed_args(
+            bag, f"plant:steps:={STEPS}", f"controller:mode:={mode}"))
+    finally:
+        processes.stop()
+    assert status == 0, out
+    assert "in one process" in out and f"finished at step {STEPS}" in out, out
+    assert "topics short" not in out and "WARN" not in out, out
+    assert topic_counts(bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1)
+    assert_bag_is_reference(bag, reference(mode, STEPS))
+    assert processes.left_running() == []
+
+
+def test_a_refused_parameter_leaves_the_bag_as_it_was(tmp_path, ros_env):
+    processes = Processes(ros_env)
+    bag = tmp_path / "bag"
+    try:
+        assert run(processes, *composed_args(bag, "plant:steps:=20"))[0] == 0
+        before = {p.name: p.read_bytes() for p in bag.iterdir()}
+        status, out = run(processes, *composed_args(bag, "plant:steps:=-1"))
+        assert status == 2, out
+        assert "composed: plant: bad parameter: steps must be >= 0, got -1" in out, out
+        assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+        status, out = run(processes, *composed_args(bag, "recorder:overwrite:=false"))
+        assert status == 2, out
+        assert "composed: recorder: bad parameter:" in out and str(bag) in out, out
+        assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+    finally:
+        processes.stop()
+    assert processes.left_running() == []
+
+
+@pytest.mark.parametrize(("sig", "ros2_run"), [
+    (signal.SIGINT, False), (signal.SIGTERM, False),
+    pytest.param(signal.SIGINT, True, marks=pytest.mark.skipif(
+        ros2() is None, reason="no ros2 executable (ros2cli is not installed)"))],
+    ids=["SIGINT", "SIGTERM", "ros2 run, SIGINT"])
+def test_a_signal_ends_a_composed_run_with_a_closed_bag(tmp_path, ros_env, sig, ros2_run):
+    processes = Processes(ros_env, ros2_run=ros2_run)
+    bag, log = tmp_path / "bag", tmp_path / "composed.log"
+    try:
+        with log.open("wb") as out:
+            proc = processes.start("composed", *composed_args(bag, "plant:steps:=1000000"),
+                                   stdout=out, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 60.0
+        while "peers matched" not in log.read_text(errors="replace"):
+            assert proc.poll() is None, log.read_text(errors="replace")
+            assert time.monotonic() < deadline, log.read_text(errors="replace")
+            time.sleep(0.02)
+        processes.signal(proc, sig)
+        assert proc.wait(timeout=60) == 0, log.read_text(errors="replace")
+    finally:
+        processes.stop()
+    text = log.read_text(errors="replace")
+    assert "interrupted at step" in text and "of 1000000: the run did not finish" in text, text
+    assert "closed " in text, text
+    assert_clean(text, "composed")
+    counts = topic_counts(bag)  # the bag is closed: its summary reads
+    assert min(counts.values()) >= 1, counts
+    assert max(counts.values()) - min(counts.values()) <= SHORT_SLACK and \
+        "topics short" not in text, counts
+    assert bagio.bag_arrays(bag)["t"][0] == 0.0
+    assert processes.left_running() == []
