@@ -428,8 +428,15 @@ def rk4_step_timings(repeats: int = 7, n: int = 2000) -> dict[str, list[float]]:
     x, tau, u = np.array([0.1, 0.2, 0.3, 0.4]), np.array([1.0, 2.0]), np.full((2, 3), 0.1)
     fns = {"numpy paper_arm.step": lambda: paper_arm.step(x, tau, u, 0.001, sc.arm),
            "compiled PaperPlant.step": lambda: plant.step(x, tau, u, 0.001)}
-    same = np.array_equal(fns["numpy paper_arm.step"](), fns["compiled PaperPlant.step"]())
-    print(f"  plant RK4 step, compiled and numpy the same bits on this machine: {same}")
+    # numpy's bits follow the OpenBLAS kernel it runs (test/test_paper_one_arm.py)
+    rng = np.random.default_rng(14)
+    states = [(np.concatenate((rng.uniform(-4, 4, 2), rng.uniform(-6, 6, 2))),
+               rng.uniform(-300, 300, 2), rng.uniform(-2, 2, (2, 3))) for _ in range(1000)]
+    same = sum(np.array_equal(paper_arm.step(xs, ts, us, 0.001, sc.arm), plant.step(xs, ts, us,
+                                                                                    0.001))
+               for xs, ts, us in states)
+    print(f"  plant RK4 step, compiled and numpy the same bits in {same} of 1000 random states "
+          f"(OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')})")
     return {name: sorted(t / n * 1e6 for t in timeit.repeat(fn, repeat=repeats, number=n))
             for name, fn in fns.items()}
 

@@ -23,6 +23,9 @@ that does nothing but keep the plant's schedule (its Pacer: sleep until the dead
 skip the slots an overrun missed), for as many steps; and for every run the CPU time the
 hypervisor took from this machine (steal, /proc/stat), which no option here can give back.
 
+With --composed, the four nodes in one process (``composed``) run in the same
+alternation, with their own options (COMPOSED_OPTIONS).
+
 Each run is also checked for a stable loop: the plant finished every step (exit 0),
 and from the bag, the share of steps the controller answered, the steps under the
 brake, and the largest joint tracking error |q - qd| beside that of the lockstep
@@ -59,6 +62,9 @@ RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
               "UWARM_CPUS_OCEAN": "0", "UWARM_CPUS_CONTROLLER": "1",
               "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
               "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
+#: composed's: every thread of its process on CPU 0 (CPU 1 left to the rest of the
+#: machine), its one node thread at the plant's SCHED_FIFO 80, the GC off
+COMPOSED_OPTIONS = {"UWARM_CPUS_COMPOSED": "0", "UWARM_FIFO_COMPOSED": "80", "UWARM_GC": "off"}
 
 
 def stability(bag: Path) -> tuple[float, ...]:
@@ -139,21 +145,30 @@ def delayed_loop(delay: int, steps: int) -> str:
 
 
 def run_once(seconds: float, rate: float, extra: dict[str, str],
-             recorder_params: tuple[str, ...] = ()) -> tuple[float, ...]:
+             recorder_params: tuple[str, ...] = (), composed: bool = False
+             ) -> tuple[float, ...]:
     """(p50, p99, max) lateness in ms, late steps and their share in %, missed slots and
     the share of slots late or missed in %, then :func:`stability`'s six, the plant's
     exit status, and the steal over the run in %, of one run. ``recorder_params``: the
-    recorder's ("name:=value")."""
+    recorder's ("name:=value"); ``composed``: the four nodes in one process."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
     common = ["--ros-args", "--params-file", str(PARAMS)]
+    # Safe action instead of a stop if the loop goes unstable when late.
+    plant_params = ["-p", "plant:timing:=realtime", "-p", f"plant:real_time_factor:={rate}",
+                    "-p", f"plant:steps:={steps}", "-p", "plant:max_joint_speed:=1000.0"]
+    recorder_args = [a for p in recorder_params for a in ("-p", f"recorder:{p}")]
     before, start = steal_ticks(), time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
+        bag_arg = f"recorder:bag_path:={Path(tmp) / 'bag'}"
+        if composed:
+            plant = subprocess.run(
+                [LIB / "composed", *common, "-p", bag_arg, *recorder_args, *plant_params],
+                env=env, capture_output=True, text=True, timeout=3 * seconds / rate + 120)
+            return _result(plant, Path(tmp) / "bag", before, start)
         procs = [
-            subprocess.Popen([LIB / "recorder", "--ros-args", "-p",
-                              f"recorder:bag_path:={Path(tmp) / 'bag'}",
-                              *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
+            subprocess.Popen([LIB / "recorder", "--ros-args", "-p", bag_arg, *recorder_args],
                              env=env),
             # As run.sh starts them: answers matched by the recorder too before the first
             # (else its first answers may be missing from the bag, and the controller's
@@ -163,25 +178,28 @@ def run_once(seconds: float, rate: float, extra: dict[str, str],
             subprocess.Popen([LIB / "controller", *common,
                               "-p", "controller:min_subscriptions:=2"], env=env),
         ]
-        # Safe action instead of a stop if the loop goes unstable when late.
         plant = subprocess.run(
-            [LIB / "plant", *common, "-p", "plant:timing:=realtime",
-             "-p", f"plant:real_time_factor:={rate}", "-p", f"plant:steps:={steps}",
-             "-p", "plant:min_subscriptions:=2", "-p", "plant:max_joint_speed:=1000.0"],
+            [LIB / "plant", *common, *plant_params, "-p", "plant:min_subscriptions:=2"],
             env=env, capture_output=True, text=True, timeout=3 * seconds / rate + 120)
         for proc in procs:
             proc.send_signal(signal.SIGINT)
         for proc in procs:
             proc.wait(timeout=60)
-        found = LATENESS.search(plant.stderr)
-        if not found:
-            print(plant.stderr, file=sys.stderr)
-            raise RuntimeError(f"the plant exited {plant.returncode} and printed no lateness")
-        if plant.returncode != 0:  # diverged (4): an unstable loop, reported as such
-            print(plant.stderr, file=sys.stderr)
-        steal = steal_pct(steal_ticks() - before, time.monotonic() - start)
-        return (*(float(v) for v in found.groups()), *stability(Path(tmp) / "bag"),
-                float(plant.returncode), steal)
+        return _result(plant, Path(tmp) / "bag", before, start)
+
+
+def _result(plant: subprocess.CompletedProcess, bag: Path, steal_before: int,
+            start: float) -> tuple[float, ...]:
+    """run_once's figures from the plant's output and the bag."""
+    found = LATENESS.search(plant.stderr)
+    if not found:
+        print(plant.stderr, file=sys.stderr)
+        raise RuntimeError(f"the plant exited {plant.returncode} and printed no lateness")
+    if plant.returncode != 0:  # diverged (4): an unstable loop, reported as such
+        print(plant.stderr, file=sys.stderr)
+    steal = steal_pct(steal_ticks() - steal_before, time.monotonic() - start)
+    return (*(float(v) for v in found.groups()), *stability(bag), float(plant.returncode),
+            steal)
 
 
 def steal_ticks() -> int:
@@ -259,24 +277,32 @@ def main() -> int:
     parser.add_argument("--middleware-other", action="store_true",
                         help="also run the real-time options with the plant's Fast DDS "
                         "threads left SCHED_OTHER (no UWARM_FIFO_MIDDLEWARE_PLANT)")
+    parser.add_argument("--composed", action="store_true",
+                        help="also run the four nodes in one process (composed) with its "
+                        "real-time options (COMPOSED_OPTIONS)")
     parser.add_argument("--bare-loop", nargs=2, metavar=("STEPS", "PERIOD_S"),
                         help=argparse.SUPPRESS)  # the baseline's own process
     args = parser.parse_args()
     if args.bare_loop:
         print(json.dumps(bare_loop(int(args.bare_loop[0]), float(args.bare_loop[1]))))
         return 0
-    configs = {"defaults (baseline)": ({}, ()), "real-time options": (RT_OPTIONS, ())}
+    configs = {"defaults (baseline)": ({}, (), False),
+               "real-time options": (RT_OPTIONS, (), False)}
     if args.recorder_per_message:
         configs["real-time options, recorder woken per message"] = (
-            RT_OPTIONS, ("take_period_s:=0.0",))
+            RT_OPTIONS, ("take_period_s:=0.0",), False)
     if args.middleware_other:
         configs["real-time options, the plant's middleware SCHED_OTHER"] = (
-            {k: v for k, v in RT_OPTIONS.items() if k != "UWARM_FIFO_MIDDLEWARE_PLANT"}, ())
+            {k: v for k, v in RT_OPTIONS.items() if k != "UWARM_FIFO_MIDDLEWARE_PLANT"}, (),
+            False)
+    if args.composed:
+        configs["composed (one process), its real-time options"] = (COMPOSED_OPTIONS, (), True)
     results: dict[str, list[tuple[float, ...]]] = {name: [] for name in configs}
     bare: list[tuple[float, ...]] = []
     for _ in range(args.runs):
-        for name, (extra, recorder_params) in configs.items():
-            results[name].append(run_once(args.seconds, args.rate, extra, recorder_params))
+        for name, (extra, recorder_params, composed) in configs.items():
+            results[name].append(run_once(args.seconds, args.rate, extra, recorder_params,
+                                          composed))
         bare.append(run_bare(args.seconds, args.rate))
     print(f"real-time plant at {args.rate:g}x, {round(args.seconds * 1000)} steps of 1 ms, "
           f"recorder on, {args.runs} runs each; load average after: "
@@ -315,6 +341,9 @@ def main() -> int:
     print("  target: p99 < 1 ms and < 1 % late (aim: 0.5 ms, 0.1 %); judged here on the "
           "slots late or missed")
     print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
+    if args.composed:
+        print("  composed's options: " + ", ".join(f"{k}={v}" for k, v in
+                                                  COMPOSED_OPTIONS.items()))
     return 0
 
 

@@ -3,16 +3,17 @@
 ``ros2 run uw_arm composed --ros-args --params-file config/paper_case.yaml
 -p recorder:bag_path:=bags/run`` runs what run.sh starts as four processes: the same node
 classes, names, topics, parameters (``-p <node>:<name>:=<value>`` reaches one node, a
-params file's sections theirs) and bag. One thread takes every callback, so a message
-crosses no process or core; the separate processes stay the graph's usual form, and the
-one a user's own node joins in the same way.
+params file's sections theirs) and bag. One thread takes every callback, so no message
+crosses a process or a core. A user's own node, in a process of its own, joins it as it
+joins the four processes, which stay the graph's usual form.
 
 Step 0 waits until every reader in the process has matched every writer of its topic in
 the process (the recorder subscribes the plant's topics last), so the bag has the run from
 step 0 whatever ``min_subscriptions`` says. The run ends when the plant's does, or on
-SIGINT / SIGTERM; then the three nodes hold their last messages until they are acknowledged
-and leave, and the recorder drains and closes its bag. Exit status: the plant's (0 done,
-3 peer lost, 4 diverged), 2 for a refused parameter (before the bag is opened).
+SIGINT / SIGTERM; then the recorder drains (the other three still answering what reaches
+them) and closes its bag, and the nodes leave. Exit status: the plant's (0 done, 3 peer
+lost, 4 diverged), 2 for a refused parameter (named with its node, before the bag is
+opened).
 """
 from __future__ import annotations
 
