@@ -1,8 +1,9 @@
 """Integration: ``composed``, the four nodes in one process, as an installed executable.
 
 Its bag equals the one-process reference as the four processes' does (1e-12), from step 0,
-in either mode; a refused parameter leaves an existing bag as it was; Ctrl-C ends it with
-a closed bag and nothing left running.
+in either mode, and with the controller in a process of its own (--without controller); a
+refused parameter or argument leaves an existing bag as it was; Ctrl-C ends it with a
+closed bag and nothing left running.
 """
 from __future__ import annotations
 
@@ -38,9 +39,9 @@ def composed_args(bag, *params: str) -> list[str]:
             *(a for p in params for a in ("-p", p))]
 
 
-def run(processes: Processes, *args: str, timeout: float = 120.0) -> tuple[int, str]:
+def run(processes: Processes, *args: str, timeout: float = 120.0, **popen) -> tuple[int, str]:
     proc = processes.start("composed", *args, stdout=subprocess.PIPE,
-                           stderr=subprocess.STDOUT, text=True)
+                           stderr=subprocess.STDOUT, text=True, **popen)
     out, _ = proc.communicate(timeout=timeout)
     return proc.returncode, out
 
@@ -76,8 +77,51 @@ def test_a_refused_parameter_leaves_the_bag_as_it_was(tmp_path, ros_env):
         assert status == 2, out
         assert "composed: recorder: bad parameter:" in out and str(bag) in out, out
         assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
+        status, out = run(processes, "--without", "plant", *composed_args(bag))
+        assert status == 2, out
+        assert "composed: error: argument --without: invalid choice: 'plant'" in out, out
+        assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
     finally:
         processes.stop()
+    assert processes.left_running() == []
+
+
+def test_without_the_controller_it_runs_against_one_in_another_process(tmp_path, ros_env):
+    """A user's own controller in its own process: here the project's, as run.sh starts it
+    (its answers matched by the recorder too before the first)."""
+    processes = Processes(ros_env)
+    bag = tmp_path / "bag"
+    try:
+        controller = processes.start(
+            "controller", "--ros-args", "--params-file", str(PARAMS),
+            "-p", "controller:min_subscriptions:=2", stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True)
+        status, out = run(processes, "--without", "controller",
+                          *composed_args(bag, f"plant:steps:={STEPS}"))
+        assert status == 0, out
+        assert "ocean, plant, recorder in one process, without controller" in out, out
+        assert "[controller]" not in out and "topics short" not in out, out
+        processes.signal(controller, signal.SIGINT)
+        controller_out, _ = controller.communicate(timeout=60)
+        assert controller.returncode == 0, controller_out
+    finally:
+        processes.stop()
+    assert topic_counts(bag) == dict.fromkeys(topics.GRAPH_TOPICS, STEPS + 1)
+    assert_bag_is_reference(bag, reference("adaptive_robust", STEPS))
+    assert processes.left_running() == []
+
+
+def test_without_the_recorder_it_needs_no_bag_path(tmp_path, ros_env):
+    processes = Processes(ros_env)
+    try:
+        status, out = run(processes, "--without", "recorder", "--ros-args", "--params-file",
+                          str(PARAMS), "-p", "plant:steps:=50", cwd=tmp_path)
+    finally:
+        processes.stop()
+    assert status == 0, out
+    assert "ocean, controller, plant in one process, without recorder" in out, out
+    assert "finished at step 50" in out and "[recorder]" not in out, out
+    assert list(tmp_path.iterdir()) == []
     assert processes.left_running() == []
 
 

@@ -11,12 +11,18 @@ Step 0 waits until every reader in the process has matched every writer of its t
 the process (the recorder subscribes the plant's topics last), so the bag has the run from
 step 0 whatever ``min_subscriptions`` says. The run ends when the plant's does, or on
 SIGINT / SIGTERM; then the recorder drains (the other three still answering what reaches
-them) and closes its bag, and the nodes leave. Exit status: the plant's (0 done, 3 peer
-lost, 4 diverged), 2 for a refused parameter (named with its node, before the bag is
-opened).
+them) and closes its bag, and the nodes leave.
+
+``--without controller`` (or ocean, recorder; before ``--ros-args``) leaves a node out, for
+one of the user's own in another process: the plant waits for it as for any peer, and the
+recorder's drain lingers again for its writers (they may resend).
+
+Exit status: the plant's (0 done, 3 peer lost, 4 diverged), 2 for a refused parameter
+(named with its node, before the bag is opened) or argument.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 from collections import Counter
 from collections.abc import Iterable
@@ -25,6 +31,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from uw_arm_controller.node import ControllerNode
 from uw_arm_sim.bag.recorder import Recorder
@@ -39,6 +46,19 @@ from uw_arm_sim.plant import node as plant_node
 from uw_ocean_env.node import OceanNode
 
 NAME = "composed"  #: its real-time options: UWARM_<OPTION>_COMPOSED (graph.realtime)
+PEERS = {"ocean": OceanNode, "controller": ControllerNode}  #: the nodes --without may leave out
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """composed's own arguments (those before ``--ros-args``); exits 2 on a bad one."""
+    parser = argparse.ArgumentParser(
+        prog=NAME, description="ocean, plant, controller and recorder in one process; "
+        "ROS arguments follow --ros-args (parameters as -p <node>:<name>:=<value>)")
+    parser.add_argument("--without", nargs="+", default=[], metavar="NODE",
+                        choices=[*PEERS, "recorder"],
+                        help="leave these out, for a node of your own in another process "
+                        f"(of: {', '.join([*PEERS, 'recorder'])})")
+    return parser.parse_args(remove_ros_args(argv)[1:])
 
 
 def matched_in_process(nodes: Iterable[Node]) -> bool:
@@ -50,6 +70,7 @@ def matched_in_process(nodes: Iterable[Node]) -> bool:
 
 
 def main(args: list[str] | None = None) -> int:
+    without = set(parse_args(sys.argv if args is None else args).without)
     profile = middleware.choose_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
@@ -61,23 +82,26 @@ def main(args: list[str] | None = None) -> int:
     making = ""  # the node being made, to name in a refusal
     try:
         # The recorder last: a refused parameter of another node leaves any bag as it was.
-        for name, make in (("ocean", OceanNode), ("controller", ControllerNode),
-                           ("plant", plant_node.PlantNode)):
+        for name, make in [*((n, m) for n, m in PEERS.items() if n not in without),
+                           ("plant", plant_node.PlantNode)]:
             making = name
             peers.append(make())
         plant = peers[-1]
-        making = "recorder"
-        recorder = Recorder()
+        if "recorder" not in without:
+            making = "recorder"
+            recorder = Recorder()
         making = ""
-        nodes = [*peers, recorder]
-        plant.get_logger().info(f"{profile}; ocean, plant, controller and recorder in one "
-                                "process")
+        nodes = [*peers, *([recorder] if recorder is not None else [])]
+        plant.get_logger().info(f"{profile}; {', '.join(n.get_name() for n in nodes)} in one "
+                                "process" + (f", without {', '.join(sorted(without))}"
+                                             if without else ""))
         realtime.apply(NAME, plant.get_logger().info)
         executor = fast_executor(plant.context)
         for node in nodes:
             executor.add_node(node)
         while plant.context.ok() and not stop_requested() and not (
-                recorder.plant_topics_subscribed and matched_in_process(nodes)):
+                (recorder is None or recorder.plant_topics_subscribed)
+                and matched_in_process(nodes)):
             executor.spin_once(timeout_sec=0.01)
         while plant.context.ok() and not plant.done and not stop_requested():
             executor.spin_once(timeout_sec=plant.tick())
@@ -91,10 +115,11 @@ def main(args: list[str] | None = None) -> int:
         status = EXIT_BAD_PARAMETER
     finally:
         if recorder is not None and executor is not None and recorder.context.ok():
-            # Every writer is in this process and delivers as it publishes: nothing is
-            # resent, so the drain need not linger while they are matched. The three
-            # nodes stay in the executor: it may hold callbacks of theirs still to run.
-            recorder.drain_linger_s = recorder.drain_quiet_s
+            if not without:
+                # Every writer is in this process and delivers as it publishes: nothing
+                # is resent, so the drain need not linger while they are matched.
+                recorder.drain_linger_s = recorder.drain_quiet_s
+            # The other nodes stay in the executor: it may hold callbacks of theirs.
             recorder.drain_and_close(executor)
         for node in peers:
             node.wait_for_acks()  # type: ignore[attr-defined]
