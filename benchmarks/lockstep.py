@@ -121,9 +121,10 @@ class CpuSampler(threading.Thread):
         return out
 
 
-def plant_window(graph: Graph) -> tuple[float, float]:
-    """Wall times (s since the epoch) of the plant's "peers matched" and "finished"."""
-    stamps = {what: float(t) for t, what in PLANT_STAMP.findall(graph.log("plant"))}
+def plant_window(log: str) -> tuple[float, float]:
+    """Wall times (s since the epoch) of the plant's "peers matched" and "finished" in a
+    log's text."""
+    stamps = {what: float(t) for t, what in PLANT_STAMP.findall(log)}
     return stamps["peers matched"], stamps["finished"]
 
 
@@ -147,7 +148,7 @@ def lockstep_run(tmp: Path, domain: int, steps: int, recorder: bool = True,
         sampler.join()
     if any(status.values()):
         raise RuntimeError(f"a node failed: {status}\n{graph.logs_tail()}")
-    start, end = plant_window(graph)
+    start, end = plant_window(graph.log("plant"))
     cpu = {}
     for node in graph.nodes:
         # The plant's samples end when it exits, shortly after "finished".
@@ -179,8 +180,7 @@ def composed_run(tmp: Path, domain: int, steps: int) -> dict:
     text = log.read_text(errors="replace")
     if proc.returncode:
         raise RuntimeError(f"composed exited {proc.returncode}\n{text[-3000:]}")
-    stamps = {what: float(t) for t, what in PLANT_STAMP.findall(text)}
-    start, end = stamps["peers matched"], stamps["finished"]
+    start, end = plant_window(text)
 
     def at(t: float) -> float:
         return max((c for when, c in samples if when <= t), default=0.0)
@@ -432,9 +432,8 @@ def rk4_step_timings(repeats: int = 7, n: int = 2000) -> dict[str, list[float]]:
     rng = np.random.default_rng(14)
     states = [(np.concatenate((rng.uniform(-4, 4, 2), rng.uniform(-6, 6, 2))),
                rng.uniform(-300, 300, 2), rng.uniform(-2, 2, (2, 3))) for _ in range(1000)]
-    same = sum(np.array_equal(paper_arm.step(xs, ts, us, 0.001, sc.arm), plant.step(xs, ts, us,
-                                                                                    0.001))
-               for xs, ts, us in states)
+    same = sum(np.array_equal(paper_arm.step(*state, 0.001, sc.arm), plant.step(*state, 0.001))
+               for state in states)
     print(f"  plant RK4 step, compiled and numpy the same bits in {same} of 1000 random states "
           f"(OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', 'unset')})")
     return {name: sorted(t / n * 1e6 for t in timeit.repeat(fn, repeat=repeats, number=n))

@@ -74,7 +74,7 @@ def main(args: list[str] | None = None) -> int:
     profile = middleware.choose_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
-    peers: list[Node] = []
+    nodes: list[Node] = []  # as they are made; the recorder last
     recorder: Recorder | None = None
     plant: plant_node.PlantNode | None = None
     status = 1  # an exception that escapes
@@ -85,13 +85,13 @@ def main(args: list[str] | None = None) -> int:
         for name, make in [*((n, m) for n, m in PEERS.items() if n not in without),
                            ("plant", plant_node.PlantNode)]:
             making = name
-            peers.append(make())
-        plant = peers[-1]
+            nodes.append(make())
+        plant = nodes[-1]
         if "recorder" not in without:
             making = "recorder"
             recorder = Recorder()
+            nodes.append(recorder)
         making = ""
-        nodes = [*peers, *([recorder] if recorder is not None else [])]
         plant.get_logger().info(f"{profile}; {', '.join(n.get_name() for n in nodes)} in one "
                                 "process" + (f", without {', '.join(sorted(without))}"
                                              if without else ""))
@@ -103,8 +103,7 @@ def main(args: list[str] | None = None) -> int:
                 (recorder is None or recorder.plant_topics_subscribed)
                 and matched_in_process(nodes)):
             executor.spin_once(timeout_sec=0.01)
-        while plant.context.ok() and not plant.done and not stop_requested():
-            executor.spin_once(timeout_sec=plant.tick())
+        plant_node.run_steps(plant, executor)
         status = plant.exit_status if plant.done else plant_node.interrupted(plant)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = plant_node.interrupted(plant)
@@ -114,21 +113,22 @@ def main(args: list[str] | None = None) -> int:
         print(f"{NAME}: {making}: bad parameter: {err}", file=sys.stderr)
         status = EXIT_BAD_PARAMETER
     finally:
-        if recorder is not None and executor is not None and recorder.context.ok():
-            if not without:
-                # Every writer is in this process and delivers as it publishes: nothing
-                # is resent, so the drain need not linger while they are matched.
-                recorder.drain_linger_s = recorder.drain_quiet_s
-            # The other nodes stay in the executor: it may hold callbacks of theirs.
-            recorder.drain_and_close(executor)
-        for node in peers:
-            node.wait_for_acks()  # type: ignore[attr-defined]
         if recorder is not None:
+            if executor is not None and recorder.context.ok():
+                if not without:
+                    # Every writer is in this process and delivers as it publishes: nothing
+                    # is resent, so the drain need not linger while they are matched.
+                    recorder.drain_linger_s = recorder.drain_quiet_s
+                # The other nodes stay in the executor: it may hold callbacks of theirs.
+                recorder.drain(executor)
             recorder.close()
+        for node in nodes:
+            if node is not recorder:
+                node.wait_for_acks()  # type: ignore[attr-defined]
         teardown.exit_after(teardown.TEARDOWN_S, status)
         if executor is not None:
             executor.shutdown()
-        for node in [*peers, *([recorder] if recorder is not None else [])]:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return status

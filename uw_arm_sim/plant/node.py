@@ -24,6 +24,7 @@ from collections import deque
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -460,11 +461,17 @@ def declare_run(node: Node, n: int) -> RunParams:
     return dataclasses.replace(run, **initial)
 
 
+def run_steps(node: PlantNode, executor: Executor) -> None:
+    """Spin ``executor`` (``node`` and any others in it), the plant's tick between
+    callbacks, until the run ends, the context shuts down or a stop is requested."""
+    while node.context.ok() and not node.done and not stop_requested():
+        executor.spin_once(timeout_sec=node.tick())
+
+
 def _spin(node: PlantNode) -> int:
     executor = fast_executor(node.context)
     executor.add_node(node)
-    while node.context.ok() and not node.done and not stop_requested():
-        executor.spin_once(timeout_sec=node.tick())
+    run_steps(node, executor)
     return node.exit_status
 
 
