@@ -116,9 +116,13 @@ def test_robust_bound_equals_the_numpy_reference(name, model):
 
 
 def law_params(model: arm.ArmModel, mode: str) -> nlink.NLinkControllerParams:
+    """Constant and pose-dependent damping (K_D(q) = diag(K_D) + lambda H0(q)), a gain per
+    parameter."""
     n = model.dof
+    n_params = len(linear_params.structure(model).names)
     return nlink.NLinkControllerParams(
         K=tuple(np.linspace(5.0, 10.0, n)), K_D=tuple(np.linspace(20.0, 40.0, n)),
+        damping_rate=60.0, gamma_scale=tuple(np.linspace(0.5, 2.0, n_params)),
         amplitude=tuple(np.linspace(0.3, 0.7, n)), q0=tuple(np.linspace(-0.2, 0.2, n)),
         fluid_speed_bound=0.8, mode=mode)
 
@@ -142,6 +146,7 @@ def test_law_equals_the_numpy_reference(name, model, mode):
     s = states(model, (b,), seed=6)
     pb = dataclasses.replace(p, K=np.asarray(p.K) * rng.uniform(0.5, 1.5, (b, 1)),
                              gamma_drag=rng.uniform(1.0, 50.0, b),
+                             damping_rate=np.array([0.0, 10.0, 60.0, 150.0, 0.0]),
                              fluid_speed_bound=rng.uniform(0.0, 1.0, b),
                              eps=rng.uniform(0.01, 0.2, b))
     theta = rng.uniform(-1.0, 1.0, (b, n_params))

@@ -136,26 +136,32 @@ def lyapunov(t, x, theta_hat, theta, model, st, p):
 
 
 @pytest.mark.parametrize("name", ["vertical_two_link", "three_link"])
-def test_lyapunov_function_falls_in_still_water(name):
+@pytest.mark.parametrize("gains", ["paper", "pose"])
+def test_lyapunov_function_falls_in_still_water(name, gains):
     """With the model's structure exact (constant parameters), still water and no robust term,
-    dV/dt = -s^T K_D s (24): V never rises beyond the integration error, and what it loses
-    equals the integral of s^T K_D s (to 2 %)."""
+    dV/dt = -s^T K_D(q) s (24): V never rises beyond the integration error, and what it loses
+    equals the integral of s^T K_D(q) s (to 2 %). ``pose``: K_D(q) = diag(K_D) + lambda H0(q)
+    and one gain per parameter (seeded), which the argument allows as well."""
     sc = load_arm_scenario(f"config/{name}.yaml", mode="adaptive")
     model = arm.model_from_description(constant(sc.description))
     st = linear_params.structure(model)
     p = sc.controller
+    if gains == "pose":
+        p = dataclasses.replace(p, K_D=tuple(0.2 * np.asarray(p.K_D)), damping_rate=40.0,
+                                gamma_scale=tuple(np.random.default_rng(2).uniform(
+                                    0.3, 3.0, len(st.names))))
     n, dt = model.dof, 2e-4
     x = np.zeros(2 * n)
     theta = linear_params.parameters(x[:n], model, st)
     theta_hat = linear_params.parameters(x[:n], model, st, dry=True)
     still = np.zeros((model.n_points, 3))
     values, dissipated = [], [0.0]
-    k_d = np.asarray(p.K_D)
     for k in range(2500):
         t = k * dt
         values.append(lyapunov(t, x, theta_hat, theta, model, st, p))
         s = nlink.reference(t, x[:n], x[n:], p)[2]
-        dissipated.append(dissipated[-1] + dt * s @ (k_d * s))
+        k_d = np.diag(p.K_D) + p.damping_rate * nlink.nominal_inertia(x[:n], model)
+        dissipated.append(dissipated[-1] + dt * s @ k_d @ s)
         tau, theta_next = nlink.step(theta_hat, t, x[:n], x[n:], dt, model, st, p)
         x, theta_hat = dynamics.step(x, tau, still, dt, model), theta_next
     values = np.array(values)
@@ -163,6 +169,27 @@ def test_lyapunov_function_falls_in_still_water(name):
     loss = values[0] - values[-1]
     assert loss > 0.01 * values[0]
     assert_allclose(loss, dissipated[-2], rtol=0.02)
+
+
+def test_true_model_holds_the_actual_parameters_and_adds_the_robust_term():
+    """true_model: the law on the plant's actual parameters at q (held_estimates), no
+    update; its torque is adaptive_robust's on those estimates."""
+    sc = load_arm_scenario("config/three_link.yaml")
+    model, n = sc.model, sc.description.dof
+    st = linear_params.structure(model)
+    rng = np.random.default_rng(8)
+    q, dq = rng.uniform(-1.0, 1.0, (2, n))
+    dry = linear_params.parameters(q, model, st, dry=True)
+    p = dataclasses.replace(sc.controller, mode="true_model")
+    theta = nlink.held_estimates(dry, q, model, st, p)
+    assert_allclose(theta, linear_params.parameters(q, model, st), rtol=1e-15, atol=0)
+    tau, d_theta = nlink.control(0.3, q, dq, theta, model, st, p)
+    tau_ar, _ = nlink.control(0.3, q, dq, theta, model, st,
+                              dataclasses.replace(p, mode="adaptive_robust"))
+    assert np.all(d_theta == 0.0)
+    assert_allclose(tau, tau_ar, rtol=0, atol=1e-12 * np.max(np.abs(tau_ar)))
+    held = nlink.held_estimates(dry, q, model, st, dataclasses.replace(p, mode="baseline"))
+    assert held is dry
 
 
 def test_shipped_arms_with_adaptation_track_better_than_without():
@@ -181,7 +208,11 @@ def test_shipped_arms_with_adaptation_track_better_than_without():
 def test_controller_params_refuse_bad_values():
     good = dict(K=(1.0, 1.0), K_D=(1.0, 1.0), amplitude=(0.1, 0.1))
     nlink.NLinkControllerParams(**good)
+    nlink.NLinkControllerParams(**{**good, "K_D": (0.0, 0.0), "damping_rate": 5.0})
     for change, word in ((dict(K_D=(1.0,)), "K_D"), (dict(K=(1.0, -1.0)), "K"),
+                         (dict(K_D=(0.0, 1.0)), "positive definite"),
+                         (dict(damping_rate=-1.0), "damping_rate"),
+                         (dict(gamma_scale=(1.0, 0.0)), "gamma_scale"),
                          (dict(mode="fast"), "mode"), (dict(gamma_drag=0.0), "gamma_drag"),
                          (dict(eps=float("nan")), "eps"), (dict(amplitude=(1.0,)), "amplitude"),
                          (dict(fluid_speed_bound=-1.0), "fluid_speed_bound")):

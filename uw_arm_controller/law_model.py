@@ -24,6 +24,10 @@ class PaperLaw:
 
     params: law.ControllerParams
 
+    def held(self, a_hat: Array, q: Array) -> Array:
+        """The estimates the law runs on: a_hat (the paper case has no true_model)."""
+        return a_hat
+
     def step(self, a_hat: Array, t: float, q: Array, dq: Array,
              dt: float) -> tuple[Array, Array]:
         """(tau_k, a^_{k+1})."""
@@ -42,6 +46,11 @@ class NLinkLaw:
     model: ArmModel
     structure: linear_params.Structure
     params: nlink.NLinkControllerParams
+
+    def held(self, a_hat: Array, q: Array) -> Array:
+        """The estimates the law runs on at q: the arm's actual parameters in mode
+        true_model (the controller's arm is the plant's), else a_hat."""
+        return nlink.held_estimates(a_hat, q, self.model, self.structure, self.params)
 
     def step(self, a_hat: Array, t: float, q: Array, dq: Array,
              dt: float) -> tuple[Array, Array]:

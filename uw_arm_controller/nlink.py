@@ -4,6 +4,11 @@ Pure numpy. The regressor Y and the base parameters it is written on come from t
 arm's structure (``uw_arm_sim.model.linear_params``, eq. 22); this module holds the law:
 the gains, the desired trajectory, the reference, the robust bound (28) and the
 update (23).
+
+Two generalizations of the paper's gains, both within Slotine and Li's argument (any
+bounded positive-definite K_D(t), any constant positive-definite Gamma):
+K_D(q) = diag(K_D) + lambda H0(q), with H0 the nominal (dry) arm's inertia, and a
+diagonal Gamma with one gain per parameter (its group's gain times its scale).
 """
 from __future__ import annotations
 
@@ -23,17 +28,23 @@ from uw_arm_sim.model.sea import OceanParams
 
 Array = NDArray[np.float64]
 
-MODES = ("adaptive_robust", "adaptive", "baseline")
+#: ``true_model``: the estimates held at the plant's actual parameters (the caller puts
+#: them in, :func:`held_estimates`), with the robust term: the floor of the others.
+MODES = ("adaptive_robust", "adaptive", "baseline", "true_model")
 
 @dataclass(frozen=True)
 class NLinkControllerParams:
     """Gains and the desired trajectory of the n-link law (one entry per joint)."""
 
     K: tuple[float, ...]  #: diagonal of K, 1/s
-    K_D: tuple[float, ...]  #: diagonal of K_D, N m s/rad
+    K_D: tuple[float, ...]  #: constant diagonal part of K_D(q), N m s/rad
+    #: lambda, 1/s: K_D(q) = diag(K_D) + lambda H0(q), H0 the nominal (dry) arm's inertia
+    damping_rate: float = 0.0
     gamma_inertial: float = 0.5  #: adaptation gain of each base inertial parameter
     gamma_drag: float = 50.0  #: of each drag coefficient
     gamma_friction: float = 1.0  #: of each friction coefficient
+    #: per estimated parameter, the factor on its group's gain; () is 1 for every one
+    gamma_scale: tuple[float, ...] = ()
     eps: float = 0.01  #: boundary layer of the robust term (28), rad/s
     fluid_speed_bound: float = 0.0  #: V_f, m/s: the largest fluid speed at the arm
     mode: str = "adaptive_robust"
@@ -51,10 +62,20 @@ class NLinkControllerParams:
             if np.shape(getattr(self, name))[-1:] != (n,):
                 raise ValueError(f"{name} must have {n} entries (one per joint), "
                                  f"got {getattr(self, name)!r}")
-        for name in ("K", "K_D", "gamma_inertial", "gamma_drag", "gamma_friction", "eps"):
+        for name in ("K", "gamma_inertial", "gamma_drag", "gamma_friction", "gamma_scale",
+                     "eps"):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all((value > 0.0) & np.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("K_D", "damping_rate"):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if not np.all((value >= 0.0) & np.isfinite(value)):
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not np.all((np.min(np.asarray(self.K_D, dtype=np.float64), axis=-1) > 0.0)
+                      | (np.asarray(self.damping_rate, dtype=np.float64) > 0.0)):
+            raise ValueError(f"K_D(q) must be positive definite: K_D > 0 on every joint or "
+                             f"damping_rate > 0, got K_D={self.K_D!r}, "
+                             f"damping_rate={self.damping_rate!r}")
         v_f = np.asarray(self.fluid_speed_bound, dtype=np.float64)
         if not np.all((v_f >= 0.0) & np.isfinite(v_f)):
             raise ValueError(f"fluid_speed_bound must be >= 0, got {self.fluid_speed_bound!r}")
@@ -64,12 +85,41 @@ class NLinkControllerParams:
 
 
 def gains(st: Structure, p: NLinkControllerParams) -> Array:
-    """Gamma's diagonal: one gain per group of parameters."""
+    """Gamma's diagonal: each parameter's group gain times its ``gamma_scale``."""
     n_fric = len(st.names) - st.n_base - st.n_drag
     groups = [np.asarray(g, dtype=np.float64)[..., None] * np.ones(k) for g, k in (
         (p.gamma_inertial, st.n_base), (p.gamma_drag, st.n_drag), (p.gamma_friction, n_fric))]
     batch = np.broadcast_shapes(*(g.shape[:-1] for g in groups))
-    return np.concatenate([np.broadcast_to(g, batch + g.shape[-1:]) for g in groups], axis=-1)
+    out = np.concatenate([np.broadcast_to(g, batch + g.shape[-1:]) for g in groups], axis=-1)
+    if np.shape(p.gamma_scale)[-1:] == (0,):
+        return out
+    check_scale(st, p)
+    return out * np.asarray(p.gamma_scale, dtype=np.float64)
+
+
+def check_scale(st: Structure, p: NLinkControllerParams) -> None:
+    """ValueError unless ``gamma_scale`` is () or one factor per estimated parameter."""
+    if np.shape(p.gamma_scale)[-1:] not in ((0,), (len(st.names),)):
+        raise ValueError(f"gamma_scale must have {len(st.names)} entries (one per estimated "
+                         f"parameter) or none, got {np.shape(p.gamma_scale)[-1]}")
+
+
+def nominal_inertia(q: ArrayLike, model: ArmModel) -> Array:
+    """H0(q): the inertia of the nominal arm, its rigid bodies only (no added mass),
+    (..., n, n), kg m^2; numpy (the compiled law computes it in its kernel)."""
+    dry = dataclasses.replace(model, added_inertia=np.zeros_like(model.added_inertia))
+    return dyn.inertia(q, dry)
+
+
+def held_estimates(theta_hat: ArrayLike, q: ArrayLike, true_model: ArmModel, st: Structure,
+                   p: NLinkControllerParams) -> Array:
+    """The estimates the law runs on at q: theta^, or the true arm's parameters at q
+    (``linear_params.parameters``) where the mode is ``true_model``."""
+    theta_hat = np.asarray(theta_hat, dtype=np.float64)
+    held = np.asarray(p.mode) == "true_model"
+    if not np.any(held):
+        return theta_hat
+    return np.where(held[..., None], linear_params.parameters(q, true_model, st), theta_hat)
 
 
 def desired_trajectory(t: ArrayLike, p: NLinkControllerParams) -> tuple[Array, Array, Array]:
@@ -140,7 +190,8 @@ def reference_robust_bound(q: Array, dq: Array, b_hat: Array, model: ArmModel,
 
 def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike, model: ArmModel,
             st: Structure, p: NLinkControllerParams) -> tuple[Array, Array]:
-    """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28).
+    """tau = Y theta^ - K_D(q) s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28),
+    K_D(q) = diag(K_D) + lambda H0(q).
 
     Compiled (:func:`uw_arm_sim.model.kernels.control`): the equations of
     :func:`reference_control`, one arm at a time.
@@ -155,13 +206,13 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike, mod
         batch: tuple[int, ...] = ()
         vec = [kernels.arg(q).reshape(1, n), kernels.arg(dq).reshape(1, n),
                *one[:4]]
-        sca = [kernels.arg(t).reshape(1), *one[4:7]]
-        theta, gamma = kernels.arg(theta_hat).reshape(1, n_params), one[7]
+        sca = [kernels.arg(t).reshape(1), *one[4:8]]
+        theta, gamma = kernels.arg(theta_hat).reshape(1, n_params), one[8]
         codes = np.full(1, kernels.MODE_CODES[str(p.mode)], dtype=np.int64)
     else:
         q0 = p.q0 if len(p.q0) else np.zeros(n)
         vectors = (q, dq, p.K, p.K_D, p.amplitude, q0)
-        scalars = (t, p.omega, p.eps, p.fluid_speed_bound)
+        scalars = (t, p.omega, p.eps, p.fluid_speed_bound, p.damping_rate)
         gamma_b = gains(st, p)
         mode_codes = np.vectorize(kernels.MODE_CODES.__getitem__, otypes=[np.int64])(
             np.asarray(p.mode))
@@ -178,8 +229,8 @@ def control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike, mod
         theta, gamma = flat(theta_hat, (n_params,)), flat(gamma_b, (n_params,))
         codes = kernels.arg(np.broadcast_to(mode_codes, batch).reshape(-1), np.int64)
     tau, d_theta = np.empty(batch + (n,)), np.empty(batch + (n_params,))
-    kernels.control(sca[0], vec[0], vec[1], theta, vec[2], vec[3], vec[4], vec[5], sca[1],
-                    sca[2], sca[3], gamma, codes, _columns(st),
+    kernels.control(sca[0], vec[0], vec[1], theta, vec[2], vec[3], sca[4], vec[4], vec[5],
+                    sca[1], sca[2], sca[3], gamma, codes, _columns(st),
                     st.n_base, st.n_drag, int(st.fold.shape[1]), kernels.packed(model),
                     tau.reshape(-1, n), d_theta.reshape(-1, n_params))
     return tau, d_theta
@@ -190,19 +241,19 @@ _ONE_ARM: dict[int, tuple[Structure, NLinkControllerParams, tuple[Array, ...] | 
 
 def _one_arm(st: Structure, p: NLinkControllerParams, n: int) -> tuple[Array, ...] | None:
     """The law's parameters as the kernel takes them for one arm, K, K_D, A, q0 (1, n),
-    omega, eps, V_f (1,), Gamma (1, n_params); None if a field holds a batch."""
+    omega, eps, V_f, lambda (1,), Gamma (1, n_params); None if a field holds a batch."""
     key = id(p) ^ (id(st) << 1)
     hit = _ONE_ARM.get(key)
     if hit is not None and hit[0] is st and hit[1] is p:
         return hit[2]
     vectors = (p.K, p.K_D, p.amplitude, p.q0 if len(p.q0) else np.zeros(n))
-    scalars = (p.omega, p.eps, p.fluid_speed_bound, p.gamma_inertial, p.gamma_drag,
-               p.gamma_friction)
+    scalars = (p.omega, p.eps, p.fluid_speed_bound, p.damping_rate, p.gamma_inertial,
+               p.gamma_drag, p.gamma_friction)
     out: tuple[Array, ...] | None = None
     if all(np.ndim(v) == 1 for v in vectors) and all(np.ndim(v) == 0 for v in scalars) \
-            and np.ndim(p.mode) == 0:
+            and np.ndim(p.mode) == 0 and np.ndim(p.gamma_scale) == 1:
         out = (*(np.array(v, dtype=np.float64).reshape(1, n) for v in vectors),
-               *(np.full(1, float(v)) for v in scalars[:3]), gains(st, p).reshape(1, -1))
+               *(np.full(1, float(v)) for v in scalars[:4]), gains(st, p).reshape(1, -1))
     if len(_ONE_ARM) >= 64:
         _ONE_ARM.clear()
     _ONE_ARM[key] = (st, p, out)
@@ -216,21 +267,24 @@ def _columns(st: Structure) -> NDArray[np.int64]:
 def reference_control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: ArrayLike,
                       model: ArmModel, st: Structure,
                       p: NLinkControllerParams) -> tuple[Array, Array]:
-    """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28):
-    numpy, the reference that :func:`control` compiles."""
+    """tau = Y theta^ - K_D(q) s (+ R) and dtheta^/dt = -Gamma Y^T s (eq. 23, 26, 28),
+    K_D(q) = diag(K_D) + lambda H0(q): numpy, the reference that :func:`control` compiles."""
     q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
     theta_hat = np.asarray(theta_hat, dtype=np.float64)
     du_r, ddu_r, s = reference(t, q, dq, p)
     y = reference_regressor(q, dq, du_r, ddu_r, model, st)
-    tau = np.einsum("...ij,...j->...i", y, theta_hat) - np.asarray(p.K_D) * s
+    lam = np.asarray(p.damping_rate, dtype=np.float64)[..., None]
+    damping = np.asarray(p.K_D) * s + lam * np.einsum("...ij,...j->...i",
+                                                      nominal_inertia(q, model), s)
+    tau = np.einsum("...ij,...j->...i", y, theta_hat) - damping
     mode = np.asarray(p.mode)
-    robust = mode == "adaptive_robust"
+    robust = (mode == "adaptive_robust") | (mode == "true_model")
     if np.any(robust):
         b_hat = theta_hat[..., st.n_base:st.n_base + st.n_drag]
         rho = reference_robust_bound(q, dq, b_hat, model, p.fluid_speed_bound)
         norm_s = np.sqrt(np.einsum("...i,...i->...", s, s))
         tau = tau - s * np.where(robust, rho / (norm_s + p.eps), 0.0)[..., None]
-    adapt = (mode != "baseline")[..., None]  # baseline: the estimates held
+    adapt = ((mode == "adaptive_robust") | (mode == "adaptive"))[..., None]  # others hold
     if not np.any(adapt):
         return tau, np.zeros_like(theta_hat)
     return tau, np.where(adapt, -gains(st, p) * np.einsum("...ij,...i->...j", y, s), 0.0)
@@ -243,26 +297,77 @@ def step(theta_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: fl
     return tau, np.asarray(theta_hat, dtype=np.float64) + dt * d_theta
 
 
-#: The sampled loop's budget: the fastest rate (1/s) that the velocity feedback K_D s, the
-#: reference's H^ K de and the robust term's peak gain rho/eps together give any mode of
-#: H*^-1, times dt. The held torque makes a rate r a discrete pole 1 - r dt: unstable past
+#: The sampled loop's budget: dt times the fastest rate (1/s) that the velocity feedback
+#: (K_D(q) s, the reference's H^ K de and the robust term's peak gain rho/eps) gives any
+#: mode of H*^-1. The held torque makes a rate r a discrete pole 1 - r dt: unstable past
 #: 2, oscillating past 1; 0.5 leaves room for H^ != H* and for rho beyond its estimate.
 RATE_BUDGET = 0.5
-#: The derived loop's rates, 1/s (docs/tuning.md): at most LAMBDA_MAX for K_D s per
-#: unit articulated inertia, K for e once s is small (at most a quarter of lambda).
-LAMBDA_MAX, K_DEFAULT = 200.0, 10.0
-#: The adaptation's natural frequency per group, as a fraction of K: the estimates move
-#: slower than the error they learn from.
-OMEGA_ADAPT = 0.5
-#: Each group's share of OMEGA_ADAPT^2. The drag group's is a tenth: Y_drag b^ cancels
-#: the water's damping from the measured motion, so a b^ that overshoots b is negative
-#: damping ~ (b^ - b) |v|, which a 6-link arm's adaptation drove to divergence (measured).
-ADAPT_SHARE = {"gamma_inertial": 1.0, "gamma_drag": 0.1, "gamma_friction": 1.0}
+#: The robust term's share of the budget: its peak gain rho/eps on the lightest mode.
+ROBUST_SHARE = 0.1
+#: K's share of what the robust term leaves (lambda + K fill it): a small K keeps the
+#: reference's H^ K de, which runs on the estimates, from setting a light joint's rate.
+K_SHARE = 0.1
+#: The adaptation's fastest frequency, as a fraction of the damping's fastest rate.
+ADAPT_RATE = 0.25
+#: How far the seeded states around qd reach (rad, and peak speeds of qd) where each
+#: parameter's peak excitation is taken: the loop must stay stable off the trajectory too.
+SPREAD = 0.3
 #: How far the drag estimates may overshoot the described b when sizing eps.
 DRAG_OVERSHOOT = 2.0
-#: Samples per period of the desired trajectory where H*, rho and Y are evaluated.
-TRAJECTORY_SAMPLES = 16
-GAIN_FIELDS = ("K", "K_D", "gamma_inertial", "gamma_drag", "gamma_friction", "eps")
+#: Samples per period of the desired trajectory where H*, rho and Y are evaluated (and
+#: as many seeded states around it, SPREAD).
+TRAJECTORY_SAMPLES = 32
+GAIN_FIELDS = ("K", "K_D", "damping_rate", "gamma_inertial", "gamma_drag", "gamma_friction",
+               "gamma_scale", "eps")
+GROUPS = ("gamma_inertial", "gamma_drag", "gamma_friction")
+
+
+@dataclass(frozen=True)
+class LoopRates:
+    """What the gains give the sampled loop along qd (1/s; :func:`loop_rates`)."""
+
+    damping: float  #: fastest eig(H*^-1 K_D(q)): s's fastest decay
+    damping_slowest: float  #: slowest eig(H*^-1 K_D(q))
+    reference: float  #: fastest eig(H*^-1 H0 K): the reference's H^ K de at the dry start
+    robust: float  #: rho_max / (eps min eig H*): the robust term's peak
+    budget: float  #: dt (damping + reference + robust), against RATE_BUDGET
+
+
+def _samples(model: ArmModel, amplitude: tuple[float, ...], omega: float,
+             q0: tuple[float, ...]) -> tuple[Array, Array, Array]:
+    """qd, dqd, ddqd at TRAJECTORY_SAMPLES points of one period, (S, n) each."""
+    n = model.dof
+    t = np.arange(TRAJECTORY_SAMPLES) * (2.0 * np.pi / omega / TRAJECTORY_SAMPLES)
+    traj = NLinkControllerParams(K=(1.0,) * n, K_D=(1.0,) * n, amplitude=amplitude,
+                                 omega=omega, q0=q0)
+    return desired_trajectory(t, traj)
+
+
+def _fastest(h: Array, gain: ArrayLike) -> float:
+    """The largest eigenvalue of H^-1 gain over the samples, 1/s."""
+    gain = np.broadcast_to(np.asarray(gain, dtype=np.float64), h.shape)
+    return float(np.max(np.linalg.eigvals(np.linalg.solve(h, gain)).real))
+
+
+def _peak_rho(model: ArmModel, qd: Array, dqd: Array, fluid_speed_bound: ArrayLike) -> float:
+    """rho along qd with the drag estimates at DRAG_OVERSHOOT times the described b."""
+    b = np.array([link.drag for link in model.description.links])
+    return float(np.max(robust_bound(qd, dqd, DRAG_OVERSHOOT * np.broadcast_to(b, qd.shape),
+                                     model, fluid_speed_bound)))
+
+
+def loop_rates(model: ArmModel, p: NLinkControllerParams, dt: float) -> LoopRates:
+    """The rates the gains of ``p`` give the sampled loop of step dt (s) along its qd."""
+    qd, dqd, _ = _samples(model, p.amplitude, p.omega, p.q0 or (0.0,) * model.dof)
+    h, h0 = dyn.inertia(qd, model), nominal_inertia(qd, model)
+    k_d = np.diag(np.asarray(p.K_D, dtype=np.float64)) + p.damping_rate * h0
+    eig = np.linalg.eigvals(np.linalg.solve(h, k_d)).real
+    reference = _fastest(h, h0 * np.asarray(p.K, dtype=np.float64))
+    robust = _peak_rho(model, qd, dqd, p.fluid_speed_bound) / (
+        p.eps * float(np.min(np.linalg.eigvalsh(h))))
+    damping = float(np.max(eig))
+    return LoopRates(damping, float(np.min(eig)), reference, robust,
+                     dt * (damping + reference + robust))
 
 
 def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[float, ...],
@@ -270,60 +375,109 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
                   given: dict[str, Any] | None = None) -> dict[str, Any]:
     """Gains for the sampled loop of step dt (s) on the desired trajectory (docs/tuning.md).
 
-    H*, rho and Y are taken at TRAJECTORY_SAMPLES points of one period of qd. A gain in
-    ``given`` is kept; the others are derived:
+    H*, H0, rho and Y are taken at TRAJECTORY_SAMPLES points of one period of qd. A gain
+    in ``given`` is kept; the others are derived, with r the budget RATE_BUDGET / dt:
 
-    - K_D = lambda h: h_i = min 1 / (H*^-1)_ii, the inertia joint i sees with the other
-      joints free (the Jacobi scaling of H*^-1, within a factor n of the best diagonal);
-    - eps = rho_max / (lambda min_i h_i): the robust term's peak gain rho/eps (28) is no
-      faster than K_D on the lightest joint; rho_max is rho along qd with b^ = 2 b;
-    - lambda = min(LAMBDA_MAX, (RATE_BUDGET / dt - K) / mu), mu the largest eigenvalue
-      of H*^-1 (diag h + min h I): the fastest mode of the sampled loop stays in budget;
-    - gamma_g = ADAPT_SHARE_g (OMEGA_ADAPT K)^2 / (3 max eig(H*^-1 Y_g Y_g^T)) per group
-      g (inertial, drag, friction): the adaptation (23) against (26) oscillates at most
-      at OMEGA_ADAPT K (the drag group at a third of that).
+    - eps = rho_max / (ROBUST_SHARE r min eig H*): the robust term's peak gain rho/eps
+      (28) takes a tenth of the budget on the lightest mode; rho_max is rho along qd
+      with b^ = 2 b;
+    - lambda + K = (r - robust - fastest eig(H*^-1 diag K_D)) / mu, mu the largest
+      eigenvalue of H*^-1 H0 (<= 1): K_D(q) = diag(K_D) + lambda H0(q) and the
+      reference's H0 K de share the rest; K = K_SHARE (lambda + K). K_D = 0 and lambda
+      so derived, unless K_D is given: then lambda = 0 (the paper's constant K_D);
+    - Gamma_jj = gamma_g scale_j: scale_j = 1 / max y_j^T H0^-1 y_j, the parameter's
+      peak excitation over qd and seeded states around it (SPREAD), and one gamma_g
+      for the derived groups, such that the fastest eig(H0^-1 Y Gamma Y^T) over those
+      states is (ADAPT_RATE times the damping's fastest rate)^2. If a group's gain is
+      given and gamma_scale is not, gamma_scale is () (the paper's one gain per group).
     """
     given = dict(given or {})
     n = model.dof
-    t = np.arange(TRAJECTORY_SAMPLES) * (2.0 * np.pi / omega / TRAJECTORY_SAMPLES)
-    traj = NLinkControllerParams(K=(1.0,) * n, K_D=(1.0,) * n, amplitude=amplitude,
-                                 omega=omega, q0=q0)
-    qd, dqd, ddqd = desired_trajectory(t, traj)
-    h_all = dyn.inertia(qd, model)  # (S, n, n)
-    h_inv = np.linalg.solve(h_all, np.broadcast_to(np.eye(n), h_all.shape))
-    h = np.min(1.0 / np.diagonal(h_inv, axis1=-2, axis2=-1), axis=0)  # (n,)
-    h_min = float(np.min(h))
-
-    def fastest(gain: Array) -> float:
-        """The largest eigenvalue of H*^-1 gain over the samples, 1/s."""
-        return float(np.max(np.linalg.eigvals(h_inv @ gain).real))
-
-    k = np.asarray(given.get("K", (K_DEFAULT,) * n), dtype=np.float64)
-    mu = fastest(np.diag(h) + h_min * np.eye(n))
-    lam = min(LAMBDA_MAX, (RATE_BUDGET / dt - float(np.max(k))) / mu)
-    if lam <= 0.0:
+    qd, dqd, ddqd = _samples(model, amplitude, omega, q0)
+    h, h0 = dyn.inertia(qd, model), nominal_inertia(qd, model)
+    rate = RATE_BUDGET / dt
+    h_min = float(np.min(np.linalg.eigvalsh(h)))
+    rho = _peak_rho(model, qd, dqd, fluid_speed_bound)
+    eps = float(given.get("eps", max(rho / (ROBUST_SHARE * rate * h_min), 1e-6)))
+    k_d = np.asarray(given.get("K_D", (0.0,) * n), dtype=np.float64)
+    rest = rate - rho / (eps * h_min) - (_fastest(h, np.diag(k_d)) if np.any(k_d) else 0.0)
+    if rest <= 0.0 and not ("K" in given and "K_D" in given):
+        raise ValueError(f"no stable gains: the robust term's peak rho/eps (eps = {eps:g}) "
+                         f"and K_D alone exceed the sampled loop's budget at dt = {dt} s")
+    total = rest / _fastest(h, h0)  # lambda + K
+    k = np.asarray(given.get("K", (K_SHARE * total,) * n), dtype=np.float64)
+    lam = float(given.get("damping_rate", 0.0 if "K_D" in given else total - np.max(k)))
+    if lam < 0.0 or (lam == 0.0 and "K_D" not in given):
         raise ValueError(f"no stable gains: K = {k.tolist()} alone exceeds the sampled "
                          f"loop's budget at dt = {dt} s")
-    if "K" not in given:
-        k = np.minimum(k, lam / 4.0)
-    b = np.array([link.drag for link in model.description.links])
-    rho = float(np.max(robust_bound(qd, dqd, DRAG_OVERSHOOT * np.broadcast_to(b, (len(t), n)),
-                                    model, fluid_speed_bound)))
     out: dict[str, Any] = {"K": tuple(float(v) for v in k),
-                           "K_D": tuple(float(v) for v in lam * h),
-                           "eps": max(rho / (lam * h_min), 1e-6)}
-    y = regressor(qd, dqd, dqd, ddqd, model, st)  # (S, n, p)
-    omega_a = OMEGA_ADAPT * float(np.min(k))
+                           "K_D": tuple(float(v) for v in k_d), "damping_rate": lam,
+                           "eps": eps}
+    # the adaptation: peak excitation per parameter over qd and seeded states around it
+    rng = np.random.default_rng(0)
+    q_s = np.concatenate((qd, qd + SPREAD * rng.normal(size=qd.shape)))
+    dq_s = np.concatenate((dqd, dqd + SPREAD * np.max(np.abs(dqd), axis=0)
+                           * rng.normal(size=qd.shape)))
+    y = regressor(q_s, dq_s, dq_s, np.concatenate((ddqd, ddqd)), model, st)  # (2S, n, p)
+    h0_inv_y = np.linalg.solve(nominal_inertia(q_s, model), y)
+    peak = np.max(np.einsum("sip,sip->sp", y, h0_inv_y), axis=0)
+    live = peak > 1e-20
+    if "gamma_scale" in given or any(name in given for name in GROUPS):
+        scale = np.asarray(given.get("gamma_scale", ()), dtype=np.float64)
+    else:  # a column never excited: its gain is moot, the smallest of the others'
+        scale = np.where(live, 1.0 / np.where(live, peak, 1.0),
+                         1.0 / max(float(np.max(peak)), 1e-300))
+        out["gamma_scale"] = tuple(float(v) for v in scale)
+    n_fric = len(st.names) - st.n_base - st.n_drag
+    group_of = np.repeat(np.arange(3), (st.n_base, st.n_drag, n_fric))
+    derived = np.array([name not in given for name in GROUPS])[group_of]
+    gamma = derived * (scale if scale.size else 1.0)
+    excitation = float(np.max(np.linalg.eigvals(np.einsum(
+        "sip,p,sjp->sij", y, gamma, h0_inv_y)).real))
+    w_a = ADAPT_RATE * _fastest(h, np.diag(k_d) + lam * h0)
+    for name in GROUPS:
+        out[name] = w_a**2 / excitation if excitation > 1e-300 else 1.0
+    out.update({name: value for name, value in given.items() if name in GAIN_FIELDS})
+    return out
+
+
+def parameter_count(desc: ArmDescription) -> int:
+    """How many parameters the law estimates for the arm (its Gamma's size)."""
+    return len(linear_params.structure(arm_model(desc)).names)
+
+
+def format_gains(model: ArmModel, st: Structure, p: NLinkControllerParams, dt: float,
+                 per_parameter: bool = False) -> str:
+    """The gains of ``p`` per joint, the loop budget they use at step dt (s), and Gamma
+    (per group; with ``per_parameter`` each parameter's): what the node logs at start
+    and ``uwarm gains`` prints."""
+    r = loop_rates(model, p, dt)
+    qd, _, _ = _samples(model, p.amplitude, p.omega, p.q0 or (0.0,) * model.dof)
+    h0_diag = np.diagonal(nominal_inertia(qd, model), axis1=-2, axis2=-1)  # (S, n)
+    lam = float(p.damping_rate)
+    lines = [f"n-link law gains at dt = {dt * 1e3:g} ms: dt x the loop's fastest rate "
+             f"{r.budget:.3f} (budget {RATE_BUDGET}): K_D(q) {r.damping:.1f} 1/s (slowest "
+             f"{r.damping_slowest:.1f}), H0 K {r.reference:.1f} 1/s, robust peak rho/eps "
+             f"{r.robust:.1f} 1/s",
+             f"  K_D(q) = diag(K_D) + lambda H0(q), lambda = {lam:g} 1/s; "
+             f"eps = {p.eps:g} rad/s; V_f = {p.fluid_speed_bound:g} m/s; mode {p.mode}",
+             f"  {'joint':>5} {'K (1/s)':>10} {'K_D (N m s/rad)':>16} "
+             f"{'lambda H0_ii along qd (N m s/rad)':>34}"]
+    for i in range(model.dof):
+        lo, hi = lam * float(np.min(h0_diag[:, i])), lam * float(np.max(h0_diag[:, i]))
+        lines.append(f"  {i + 1:>5} {p.K[i]:>10.4g} {p.K_D[i]:>16.4g} "
+                     f"{f'{lo:.4g} .. {hi:.4g}':>34}")
+    gamma = gains(st, p)
     for name, lo, hi in (("gamma_inertial", 0, st.n_base),
                          ("gamma_drag", st.n_base, st.n_base + st.n_drag),
                          ("gamma_friction", st.n_base + st.n_drag, len(st.names))):
-        y_g = y[..., lo:hi]
-        excitation = fastest(np.einsum("...ip,...jp->...ij", y_g, y_g)) if hi > lo else 0.0
-        # A group that the trajectory does not excite (or that is empty): its gain is moot.
-        out[name] = ADAPT_SHARE[name] * omega_a**2 / (3.0 * excitation) \
-            if excitation > 1e-12 else 1.0
-    out.update({name: value for name, value in given.items() if name in GAIN_FIELDS})
-    return out
+        part = gamma[lo:hi]
+        spread = f"; Gamma_jj {np.min(part):.3g} .. {np.max(part):.3g}" if hi > lo else ""
+        lines.append(f"  {name} = {getattr(p, name):.4g} ({hi - lo} parameters{spread})")
+    if per_parameter:
+        lines.append(f"  {'parameter':<16} {'Gamma_jj':>12}")
+        lines += [f"  {name:<16} {g:>12.4g}" for name, g in zip(st.names, gamma, strict=True)]
+    return "\n".join(lines)
 
 
 def nlink_controller(values: dict[str, Any], desc: ArmDescription,
@@ -338,8 +492,8 @@ def nlink_controller(values: dict[str, Any], desc: ArmDescription,
             kwargs[name] = tuple(float(v) for v in value) if isinstance(value, list) else value
     if float(kwargs.get("fluid_speed_bound", 0.0)) <= 0.0:
         kwargs["fluid_speed_bound"] = speed_bound(desc, ocean)
-    for name in ("gamma_inertial", "gamma_drag", "gamma_friction", "eps", "omega",
-                 "fluid_speed_bound"):
+    for name in ("damping_rate", "gamma_inertial", "gamma_drag", "gamma_friction", "eps",
+                 "omega", "fluid_speed_bound"):
         if name in kwargs:
             kwargs[name] = float(kwargs[name])
     if any(name not in kwargs for name in GAIN_FIELDS):
@@ -349,4 +503,7 @@ def nlink_controller(values: dict[str, Any], desc: ArmDescription,
             float(kwargs.get("omega", np.pi)), tuple(kwargs.get("q0", (0.0,) * n)) or
             (0.0,) * n, kwargs["fluid_speed_bound"],
             {name: kwargs[name] for name in GAIN_FIELDS if name in kwargs}))
-    return NLinkControllerParams(**kwargs)
+    out = NLinkControllerParams(**kwargs)
+    if len(out.gamma_scale):
+        check_scale(linear_params.structure(arm_model(desc)), out)
+    return out

@@ -61,6 +61,8 @@ class ControllerNode(Node):
             self.n = model.dof
             self.law = NLinkLaw(model, structure,
                                 declare_nlink(self, self.description, self.dt))
+            self.get_logger().info(nlink.format_gains(model, structure, self.law.params,
+                                                      self.dt))
             self.estimates_label = convert.label(structure.names)
             a_hat0 = linear_params.parameters(np.zeros(self.n), model, structure, dry=True)
         else:
@@ -133,6 +135,7 @@ class ControllerNode(Node):
         t_ns = convert.ns_from_stamp(stamp)
         self.step_clock.set(t_ns)
         t = t_ns / 1e9
+        self.a_hat = self.law.held(self.a_hat, q)
         tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
         self.pub_effort.publish(self.pack_effort.pack(tau))  # what the plant waits for
         qd, dqd = self.law.desired(t)
@@ -231,6 +234,8 @@ def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkCon
     derived = nlink_params(values_from_node(node, list(trajectory)), desc, dt)
     for name in nlink.GAIN_FIELDS:
         value: Any = getattr(derived, name)
+        if name == "gamma_scale" and not value:  # () is 1 per parameter (a ROS array of
+            value = (1.0,) * nlink.parameter_count(desc)  # doubles must not be empty)
         node.declare_parameter(name, [float(v) for v in value] if isinstance(value, tuple)
                                else float(value), ParameterDescriptor(
                                    description=f"NLinkControllerParams.{name}"))

@@ -6,7 +6,7 @@ one RK4 step of the arm. The node graph must reproduce these numbers.
 """
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,18 +62,38 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
     theta = linear_params.parameters(x[..., :n], model, st, dry=True)
     effort = np.zeros(x.shape[:-1] + (n,))
     currents = ocean.CurrentProcess(sc.ocean, x.shape[:-1])
+    truth = _true_parameters(sc, st)
     for k in range(sc.run.steps + 1):
         t = (k * sc.run.dt_ns) / 1e9
         q, dq = x[..., :n], x[..., n:]
         points = dynamics.hydro_points(q, model)
         current = ocean.uniform_current(points, currents.value())
         wave = ocean.wave_velocity(points, t, sc.ocean)
+        theta = truth(q, theta)
         tau, theta_next = nlink.step(theta, t, q, dq, dt, model, st, ctrl)
         yield ArmStep(k, t, x, theta, effort, tau, points, current, wave)
         if k < sc.run.steps:
             x = dynamics.step(x, tau, current + wave, dt, model, arms)
             effort, theta = tau, theta_next
             currents.advance(dt)
+
+
+def _true_parameters(sc: ArmScenario, st: linear_params.Structure
+                     ) -> Callable[[Array, Array], Array]:
+    """theta^ -> the estimates the law runs on at q: the true arm's parameters where the
+    mode is true_model (each copy's own true arm, ``sc.true_arms``), else theta^."""
+    ctrl = sc.controller
+    assert ctrl is not None
+    if not np.any(np.asarray(ctrl.mode) == "true_model"):
+        return lambda q, theta: theta
+    if not sc.true_arms:
+        return lambda q, theta: nlink.held_estimates(theta, q, sc.model, st, ctrl)
+    models = sc.true_models()
+
+    def per_copy(q: Array, theta: Array) -> Array:
+        actual = np.stack([linear_params.parameters(q[i], m, st) for i, m in enumerate(models)])
+        return np.where((np.asarray(ctrl.mode) == "true_model")[..., None], actual, theta)
+    return per_copy
 
 
 def simulate(sc: ArmScenario) -> dict[str, Array]:

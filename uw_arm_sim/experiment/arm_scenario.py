@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from uw_arm_controller.nlink import NLinkControllerParams, nlink_controller
+from uw_arm_controller.nlink import GAIN_FIELDS, NLinkControllerParams, nlink_controller
 from uw_arm_sim.experiment.scenario import stack_params
 from uw_arm_sim.model.arm import ArmDescription, ArmModel
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, arm_model, load_description
@@ -87,8 +87,11 @@ def arm_name_of(path: Path | str) -> str:
     return str(common.get(ARM_PARAMETER, ""))
 
 
-def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScenario:
-    """The :class:`ArmScenario` of a parameters file that names an arm."""
+def load_arm_scenario(path: Path | str, derive_gains: bool = False,
+                      **controller_overrides: Any) -> ArmScenario:
+    """The :class:`ArmScenario` of a parameters file that names an arm; with
+    ``derive_gains``, its controller's gains are left out and derived (the arm on the
+    default gains, nlink.default_gains)."""
     from uw_arm_sim.experiment.scenario import node_sections
 
     name = arm_name_of(path)
@@ -108,4 +111,7 @@ def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScena
             raise ValueError(f"{path}: plant.{key} must have {desc.dof} entries for arm "
                              f"{name_or_arm(desc)}, got {list(getattr(run, key))}")
     ctrl = {**sections.get("controller", {}), **controller_overrides}
-    return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean), name)
+    if derive_gains:
+        ctrl = {k: v for k, v in ctrl.items() if k not in GAIN_FIELDS}
+    return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean, run.dt_ns / 1e9),
+                       name)

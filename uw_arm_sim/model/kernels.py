@@ -278,18 +278,9 @@ def _joint_acceleration(q: Any, dq: Any, tau: Any, u_fluid: Any, pk: Any, added_
     scale = np.empty(n)
     dscale = np.empty((n, n))
     _frames(q, pk, added_inertia, rot, org, screw, inertia, added, scale, dscale)
-    # H* by composite inertias (dynamics._inertia)
-    comp = np.zeros((6, 6))
     h = np.empty((n, n))
+    _composite_inertia(screw, inertia, h)
     ms = np.empty(6)
-    for k in range(n - 1, -1, -1):
-        for r in range(6):
-            for c in range(6):
-                comp[r, c] += inertia[k, r, c]
-        _matvec6(comp, screw[k], ms)
-        for m in range(k + 1):  # H_km = S_m . Mc_k S_k for m <= k
-            h[k, m] = _dot(screw[m], ms)
-            h[m, k] = h[k, m]
     # C* dq (dynamics.coriolis_product with u = dq)
     v = np.empty((n, 6))
     dj = np.empty((n, 6))
@@ -394,6 +385,23 @@ def _joint_acceleration(q: Any, dq: Any, tau: Any, u_fluid: Any, pk: Any, added_
         fric = coulomb[k] * np.tanh(dq[k] / coulomb_velocity) + viscous[k] * dq[k]
         rhs[k] = tau[k] - c_dq[k] + g_star[k] - fric - d[k]
     _solve(h, rhs, ddq)
+
+
+@jit
+def _composite_inertia(screw: Any, inertia: Any, h: Any) -> None:
+    """H by composite inertias (dynamics._inertia): screws (n, 6), world inertias
+    (n, 6, 6), out (n, n)."""
+    n = screw.shape[0]
+    comp = np.zeros((6, 6))
+    ms = np.empty(6)
+    for k in range(n - 1, -1, -1):
+        for r in range(6):
+            for c in range(6):
+                comp[r, c] += inertia[k, r, c]
+        _matvec6(comp, screw[k], ms)
+        for m in range(k + 1):  # H_km = S_m . Mc_k S_k for m <= k
+            h[k, m] = _dot(screw[m], ms)
+            h[m, k] = h[k, m]
 
 
 @jit
@@ -675,17 +683,18 @@ def _rho_one(q: Any, dq: Any, b_hat: Any, v_f: float, pk: Any) -> float:
 # -- eq. 14, 23, 26, 28: the n-link law (uw_arm_controller.nlink.control) ----------------
 
 #: the law's modes, as uw_arm_controller.nlink.MODES
-MODE_CODES = {"adaptive_robust": 0, "adaptive": 1, "baseline": 2}
+MODE_CODES = {"adaptive_robust": 0, "adaptive": 1, "baseline": 2, "true_model": 3}
 
 
 @jit
-def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, amplitude: Any,
-            q0: Any, omega: Any, eps: Any, fluid_speed_bound: Any, gamma: Any, mode: Any,
-            columns: Any, n_base: int, n_drag: int, n_full: int, pk: Any, tau: Any,
+def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, damping_rate: Any,
+            amplitude: Any, q0: Any, omega: Any, eps: Any, fluid_speed_bound: Any, gamma: Any,
+            mode: Any, columns: Any, n_base: int, n_drag: int, n_full: int, pk: Any, tau: Any,
             d_theta: Any) -> None:
-    """tau = Y theta^ - K_D s (+ R) and dtheta^/dt = -Gamma Y^T s of each of B arms
-    (nlink.control): t, omega, eps, fluid_speed_bound, mode (B,: MODE_CODES); q, dq, K,
-    K_D, A, q0, tau (B, n); theta_hat, gamma (Gamma's diagonal), d_theta (B, n_params)."""
+    """tau = Y theta^ - K_D(q) s (+ R) and dtheta^/dt = -Gamma Y^T s of each of B arms
+    (nlink.control), K_D(q) = diag(K_D) + lambda H0(q): t, omega, eps, fluid_speed_bound,
+    lambda, mode (B,: MODE_CODES); q, dq, K, K_D, A, q0, tau (B, n); theta_hat, gamma
+    (Gamma's diagonal), d_theta (B, n_params)."""
     n = q.shape[1]
     n_params = columns.shape[0]
     y_full = np.empty((n, n_full))
@@ -693,6 +702,15 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
     ddu_r = np.empty(n)
     s = np.empty(n)
     b_hat = np.empty(n_drag)
+    rot = np.empty((n, 3, 3))
+    org = np.empty((n, 3))
+    screw = np.empty((n, 6))
+    inertia = np.empty((n, 6, 6))
+    added = np.empty((n, 6, 6))
+    scale = np.empty(n)
+    dscale = np.empty((n, n))
+    no_added = np.zeros((n, 6, 6))
+    h0 = np.empty((n, n))
     for b in range(q.shape[0]):
         # the desired trajectory qd = q0 + A (1 - cos(omega t)) and the reference (14)
         w = omega[b]
@@ -706,12 +724,22 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
             ddu_r[i] = ddqd - k_gain[b, i] * (dq[b, i] - dqd)
             s[i] = dq[b, i] - du_r[i]
         _regressor_one(q[b], dq[b], du_r, ddu_r, pk, y_full)
+        lam = damping_rate[b]
+        if lam != 0.0:  # H0: the rigid bodies alone
+            _frames(q[b], pk, no_added, rot, org, screw, inertia, added, scale, dscale)
+            _composite_inertia(screw, inertia, h0)
         for i in range(n):
             acc = 0.0
             for m in range(n_params):
                 acc += y_full[i, columns[m]] * theta_hat[b, m]
-            tau[b, i] = acc - k_d[b, i] * s[i]
-        if mode[b] == 0:
+            damping = k_d[b, i] * s[i]
+            if lam != 0.0:
+                h0s = 0.0
+                for j in range(n):
+                    h0s += h0[i, j] * s[j]
+                damping = damping + lam * h0s
+            tau[b, i] = acc - damping
+        if mode[b] == 0 or mode[b] == 3:
             for m in range(n_drag):
                 b_hat[m] = theta_hat[b, n_base + m]
             rho = _rho_one(q[b], dq[b], b_hat, fluid_speed_bound[b], pk)
@@ -719,7 +747,7 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
             for i in range(n):
                 tau[b, i] = tau[b, i] - s[i] * gain
         for m in range(n_params):
-            if mode[b] == 2:
+            if mode[b] >= 2:  # baseline, true_model: the estimates held
                 d_theta[b, m] = 0.0
                 continue
             acc = 0.0
@@ -748,8 +776,8 @@ def warm_up() -> float:
     robust_bound(one, one, one, np.zeros(1), pk, np.empty(1))
     hydro_points(one, pk, np.empty((1, 1, 3)))
     columns = np.arange(n_full, dtype=np.int64)
-    control(np.zeros(1), one, one, np.zeros((1, n_full)), one, one, one, one, np.ones(1),
-            np.ones(1), np.zeros(1), np.ones((1, n_full)), np.zeros(1, dtype=np.int64),
+    control(np.zeros(1), one, one, np.zeros((1, n_full)), one, one, np.ones(1), one, one,
+            np.ones(1), np.ones(1), np.zeros(1), np.ones((1, n_full)), np.zeros(1, dtype=np.int64),
             columns, 0, 1, n_full, pk,
             np.empty((1, 1)), np.empty((1, n_full)))
     from uw_arm_sim.model import paper_kernels  # the paper arm's batched step (it imports jit)
