@@ -308,7 +308,8 @@ def setup_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, help="Monte Carlo draws per grid point")
     parser.add_argument("--seed", type=int, help="Monte Carlo seed")
     parser.add_argument("--modes", nargs="+", metavar="MODE",
-                        help="controller modes side by side (adaptive_robust baseline)")
+                        help="controller modes side by side (adaptive_robust baseline; also adaptive, "
+                        "and true_model on a described arm)")
     parser.add_argument("--steps", type=int, help="steps per run (default: the scenario's)")
     parser.add_argument("--scenario", help="base scenario name or YAML (paper_case)")
     parser.add_argument("--batch-size", type=int, help="runs stepped in one call (256)")
@@ -319,6 +320,34 @@ def setup_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="dask workers (%(default)s)")
     parser.add_argument("--out", default="sweep", help="directory for table and plots")
     parser.add_argument("--no-plots", action="store_true", help="write the table only")
+
+
+def cmd_gains(args: argparse.Namespace) -> int:
+    from uw_arm_controller import nlink
+    from uw_arm_sim.experiment import arm_loop
+    from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
+    from uw_arm_sim.experiment.scenario import load_scenario, scenario_path
+
+    path = scenario_path(args.scenario)
+    if not arm_name_of(path):
+        ctrl = load_scenario(path).controller
+        print(f"the paper case's law (MODEL.md 5), its gains as given: K = {list(ctrl.K)} "
+              f"1/s, K_D = {list(ctrl.K_D)} N m s/rad, Gamma = {list(ctrl.Gamma)}, "
+              f"eps = {ctrl.eps:g} rad/s, V_f = {ctrl.fluid_speed_bound:g} m/s")
+        return 0
+    sc = load_arm_scenario(path)
+    assert sc.controller is not None
+    print(f"scenario {path.stem}, arm {sc.description.name!r} ({sc.description.dof} joints)")
+    print(nlink.format_gains(sc.model, arm_loop.structure(sc), sc.controller,
+                             sc.run.dt_ns / 1e9, per_parameter=args.per_parameter))
+    return 0
+
+
+def setup_gains(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", metavar="SCENARIO",
+                        help="shipped scenario name (config/<name>.yaml) or a YAML path")
+    parser.add_argument("--per-parameter", action="store_true",
+                        help="also list Gamma's gain of every estimated parameter")
 
 
 Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
@@ -333,6 +362,8 @@ VERBS: dict[str, Verb] = {
     "echo": ("print a topic's messages, like ros2 topic echo", setup_echo, cmd_echo),
     "play": ("replay a bag with its timing, like ros2 bag play", setup_play, cmd_play),
     "repair": ("make a bag cut off by a kill readable again", setup_repair, cmd_repair),
+    "gains": ("the controller's gains for a scenario, per joint, and the loop budget they "
+              "use (no graph started)", setup_gains, cmd_gains),
 }
 
 

@@ -25,7 +25,7 @@ A spec is flags or a small YAML file (flags win), e.g.::
       drag_scale: [0.5, 2.0]
     samples: 16                  # draws per grid point
     seed: 0
-    modes: [adaptive_robust, baseline]
+    modes: [adaptive_robust, baseline]   # or adaptive; true_model on a described arm
     steps: 3000
 
 or ``uwarm sweep --grid K=5,10,20 --range current_speed=0:1 --samples 16``. The
@@ -138,7 +138,8 @@ def arm_scenario_for(point: Mapping[str, float], mode: str, base: ArmScenario,
                      steps: int | None = None) -> ArmScenario:
     """A described arm's scenario with the point's parameters set, as :func:`scenario_for`.
 
-    K and K_D set every joint's gain; Gamma_scale multiplies gamma_inertial,
+    K and K_D set every joint's gain (K_D the constant diagonal of K_D(q), beside
+    damping_rate's lambda H0(q)); Gamma_scale multiplies gamma_inertial,
     gamma_drag and gamma_friction; added_mass_scale and drag_scale multiply every
     link's true added mass and inertia, and drag b. The law's regressor and its start
     theta^(0) (the dry arm) depend on the geometry alone, so the controller keeps
@@ -201,8 +202,8 @@ class SweepSpec:
             if not low <= high:
                 raise ValueError(f"range {name}: low {low} > high {high}")
         for mode in self.modes:
-            if mode not in law.MODES:
-                raise ValueError(f"mode {mode!r}: not one of {law.MODES}")
+            if mode not in nlink.MODES:
+                raise ValueError(f"mode {mode!r}: not one of {nlink.MODES}")
         if not self.modes:
             raise ValueError("no controller modes")
         if self.samples < 1 or self.batch_size < 1:
@@ -283,6 +284,11 @@ def base_scenario(name_or_path: str) -> Scenario | ArmScenario:
 def batches(spec: SweepSpec, base: Scenario | ArmScenario | None = None) -> list[Batch]:
     """The sweep cut into batches; run id = point index * len(modes) + mode index."""
     base = base_scenario(spec.scenario) if base is None else base
+    paper_only = sorted(set(spec.modes) - set(law.MODES))
+    if paper_only and not isinstance(base, ArmScenario):
+        raise ValueError(f"mode {paper_only[0]!r} runs on a described arm's law only (the "
+                         f"paper case's law has {', '.join(law.MODES)}); sweep an arm "
+                         f"scenario, e.g. --scenario paper_arm")
     points = spec.points()
     out = []
     for m, mode in enumerate(spec.modes):
@@ -581,7 +587,8 @@ def plot(rows: Sequence[Mapping[str, Any]], spec: SweepSpec, out: Path) -> list[
 
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    colors = dict(zip(law.MODES, ("tab:blue", "tab:green", "tab:red"), strict=True))
+    colors = dict(zip(nlink.MODES, ("tab:blue", "tab:green", "tab:red", "tab:gray"),
+                      strict=True))
     for name in spec.names:
         fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
         for mode in spec.modes:
