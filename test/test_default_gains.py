@@ -22,6 +22,7 @@ from uw_arm_sim.model.arm_files import arm_model, load_description
 from uw_arm_sim.model.config import CONFIG_DIRS, RunParams
 from uw_arm_sim.model.random_arms import ARMS, random_arm
 from uw_arm_sim.model.sea import OceanParams
+from uw_arm_sim.plant.supervision import SupervisionParams
 
 #: The issue's acceptance (issue 23.2): adaptive_robust over baseline over the default 3 s
 #: run, at most this on the shipped default-gain arms and the random arms' median, and
@@ -63,9 +64,9 @@ def test_derived_gains_scale_with_the_step_and_keep_what_is_given():
     fine = nlink.nlink_controller({}, desc, OceanParams(), 0.0005)
     coarse = nlink.nlink_controller({}, desc, OceanParams(), 0.01)
     assert coarse.damping_rate < fine.damping_rate and max(coarse.K) < max(fine.K)
-    given = nlink.nlink_controller({"K_D": [1.0, 2.0, 3.0, 4.0], "eps": 5000.0}, desc,
+    given = nlink.nlink_controller({"K_D": [1.0, 1.0, 0.2, 0.02], "eps": 5000.0}, desc,
                                    OceanParams())
-    assert given.K_D == (1.0, 2.0, 3.0, 4.0) and given.eps == 5000.0
+    assert given.K_D == (1.0, 1.0, 0.2, 0.02) and given.eps == 5000.0
     assert given.damping_rate == 0.0  # a given K_D is the paper's constant K_D
     groups = nlink.nlink_controller({"gamma_drag": 3.0}, desc, OceanParams())
     assert groups.gamma_drag == 3.0 and groups.gamma_scale == ()  # one gain per group
@@ -99,7 +100,7 @@ def modes_of(desc: arm.ArmDescription, seconds: float = 3.0,
     zeros = (0.0,) * desc.dof
     ctrl = ctrl or nlink.nlink_controller({}, desc, OceanParams())
     sc = ArmScenario(desc, OceanParams(), RunParams(initial_q=zeros, initial_dq=zeros), ctrl)
-    return track(sc, (seconds,))
+    return track(sc, (seconds,), SupervisionParams().max_joint_speed)
 
 
 def ratio(r, i: int = 0) -> float:

@@ -93,15 +93,15 @@ def gains(st: Structure, p: NLinkControllerParams) -> Array:
     out = np.concatenate([np.broadcast_to(g, batch + g.shape[-1:]) for g in groups], axis=-1)
     if np.shape(p.gamma_scale)[-1:] == (0,):
         return out
-    check_scale(st, p)
+    check_scale(st, p.gamma_scale)
     return out * np.asarray(p.gamma_scale, dtype=np.float64)
 
 
-def check_scale(st: Structure, p: NLinkControllerParams) -> None:
+def check_scale(st: Structure, gamma_scale: ArrayLike) -> None:
     """ValueError unless ``gamma_scale`` is () or one factor per estimated parameter."""
-    if np.shape(p.gamma_scale)[-1:] not in ((0,), (len(st.names),)):
+    if np.shape(gamma_scale)[-1:] not in ((0,), (len(st.names),)):
         raise ValueError(f"gamma_scale must have {len(st.names)} entries (one per estimated "
-                         f"parameter) or none, got {np.shape(p.gamma_scale)[-1]}")
+                         f"parameter) or none, got {np.shape(gamma_scale)[-1]}")
 
 
 def nominal_inertia(q: ArrayLike, model: ArmModel) -> Array:
@@ -309,8 +309,9 @@ ROBUST_SHARE = 0.1
 K_SHARE = 0.1
 #: The adaptation's fastest frequency, as a fraction of the damping's fastest rate.
 ADAPT_RATE = 0.25
-#: How far the seeded states around qd reach (rad, and peak speeds of qd) where each
-#: parameter's peak excitation is taken: the loop must stay stable off the trajectory too.
+#: How far the seeded states around qd reach (rad, and peak speeds and accelerations of
+#: qd) where each parameter's peak excitation is taken: the loop must stay stable off the
+#: trajectory too.
 SPREAD = 0.3
 #: How far the drag estimates may overshoot the described b when sizing eps.
 DRAG_OVERSHOOT = 2.0
@@ -418,12 +419,15 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
     q_s = np.concatenate((qd, qd + SPREAD * rng.normal(size=qd.shape)))
     dq_s = np.concatenate((dqd, dqd + SPREAD * np.max(np.abs(dqd), axis=0)
                            * rng.normal(size=qd.shape)))
-    y = regressor(q_s, dq_s, dq_s, np.concatenate((ddqd, ddqd)), model, st)  # (2S, n, p)
+    ddq_s = np.concatenate((ddqd, ddqd + SPREAD * np.max(np.abs(ddqd), axis=0)
+                            * rng.normal(size=qd.shape)))
+    y = regressor(q_s, dq_s, dq_s, ddq_s, model, st)  # (2S, n, p)
     h0_inv_y = np.linalg.solve(nominal_inertia(q_s, model), y)
     peak = np.max(np.einsum("sip,sip->sp", y, h0_inv_y), axis=0)
     live = peak > 1e-20
     if "gamma_scale" in given or any(name in given for name in GROUPS):
         scale = np.asarray(given.get("gamma_scale", ()), dtype=np.float64)
+        check_scale(st, scale)
     else:  # a column never excited: its gain is moot, the smallest of the others'
         scale = np.where(live, 1.0 / np.where(live, peak, 1.0),
                          1.0 / max(float(np.max(peak)), 1e-300))
@@ -505,5 +509,5 @@ def nlink_controller(values: dict[str, Any], desc: ArmDescription,
             {name: kwargs[name] for name in GAIN_FIELDS if name in kwargs}))
     out = NLinkControllerParams(**kwargs)
     if len(out.gamma_scale):
-        check_scale(linear_params.structure(arm_model(desc)), out)
+        check_scale(linear_params.structure(arm_model(desc)), out.gamma_scale)
     return out

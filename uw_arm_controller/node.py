@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -220,9 +221,10 @@ def nlink_params(values: dict[str, Any], desc: ArmDescription,
 def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkControllerParams:
     """Declare the fields of NLinkControllerParams (vectors of one entry per joint).
 
-    The trajectory and mode first; then the gains, whose defaults are derived for that
-    trajectory, the arm and the step dt (nlink.default_gains), so a scenario that gives
-    no gains gets the same as the one-process reference (arm_scenario.load_arm_scenario).
+    The trajectory and mode first; then the gains, typed but without a default, so that
+    those the parameters give are known: the others are derived for them, the arm, the
+    trajectory and the step dt (nlink.default_gains) and set, so a scenario gets the
+    same gains as the one-process reference (arm_scenario.load_arm_scenario).
     """
     n = desc.dof
     trajectory: dict[str, Any] = {"mode": "adaptive_robust", "amplitude": [0.5] * n,
@@ -231,15 +233,32 @@ def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkCon
     for name, default in trajectory.items():
         node.declare_parameter(name, default, ParameterDescriptor(
             description=f"NLinkControllerParams.{name}"))
-    derived = nlink_params(values_from_node(node, list(trajectory)), desc, dt)
+    given: dict[str, Any] = {}
     for name in nlink.GAIN_FIELDS:
+        vector = name in _VECTOR_GAINS
+        declared = node.declare_parameter(
+            name, Parameter.Type.DOUBLE_ARRAY if vector else Parameter.Type.DOUBLE,
+            ParameterDescriptor(description=f"NLinkControllerParams.{name}"))
+        if declared.type_ != Parameter.Type.NOT_SET:
+            given[name] = declared.value
+    derived = nlink_params({**values_from_node(node, list(trajectory)), **given}, desc, dt)
+    unset = []
+    for name in nlink.GAIN_FIELDS:
+        if name in given:
+            continue
         value: Any = getattr(derived, name)
         if name == "gamma_scale" and not value:  # () is 1 per parameter (a ROS array of
             value = (1.0,) * nlink.parameter_count(desc)  # doubles must not be empty)
-        node.declare_parameter(name, [float(v) for v in value] if isinstance(value, tuple)
-                               else float(value), ParameterDescriptor(
-                                   description=f"NLinkControllerParams.{name}"))
+        unset.append(Parameter(name, value=[float(v) for v in value]
+                               if isinstance(value, tuple) else float(value)))
+    for result in node.set_parameters(unset):
+        if not result.successful:
+            raise ValueError(f"the derived gains were refused: {result.reason}")
     return nlink_params(values_from_node(node, dataclass_names(nlink.NLinkControllerParams)), desc)
+
+
+#: the gain fields that are vectors (one entry per joint, or per estimated parameter)
+_VECTOR_GAINS = ("K", "K_D", "gamma_scale")
 
 
 def main(args=None) -> int:

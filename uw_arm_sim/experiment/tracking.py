@@ -11,7 +11,7 @@ Pure numpy. One arm scenario, its modes (nlink.MODES) stepped side by side as co
 - the largest |theta^_j| of the run over the largest |theta_j| (bounded estimates).
 
 A copy diverged at the first step whose state is not finite or whose joint speed
-passes ``max_speed``; its figures are then NaN.
+passes ``max_speed``; its figures for the end times from that step on are then NaN.
 """
 from __future__ import annotations
 
@@ -26,7 +26,6 @@ from uw_arm_controller import nlink
 from uw_arm_sim.experiment import arm_loop
 from uw_arm_sim.experiment.arm_scenario import ArmScenario
 from uw_arm_sim.model import dynamics, linear_params
-from uw_arm_sim.plant.supervision import SupervisionParams
 
 Array = NDArray[np.float64]
 
@@ -44,9 +43,10 @@ class Tracking:
     diverged: tuple[int | None, ...]  #: the step each mode diverged at, None if it did not
 
 
-def track(sc: ArmScenario, ends: Sequence[float], modes: Sequence[str] = nlink.MODES,
-          max_speed: float = SupervisionParams().max_joint_speed) -> Tracking:
-    """Run the scenario up to max(ends) under each mode (its gains as given)."""
+def track(sc: ArmScenario, ends: Sequence[float], max_speed: float,
+          modes: Sequence[str] = nlink.MODES) -> Tracking:
+    """Run the scenario up to max(ends) under each mode (its gains as given); max_speed
+    (rad/s) as the plant's ``max_joint_speed``."""
     assert sc.controller is not None
     dt = sc.run.dt_ns / 1e9
     steps = int(round(max(ends) / dt))
@@ -85,12 +85,12 @@ def track(sc: ArmScenario, ends: Sequence[float], modes: Sequence[str] = nlink.M
             ok = np.all(np.isfinite(s.x), axis=-1) & (np.max(np.abs(dq), axis=-1) <= max_speed)
             for i in np.flatnonzero(~ok):
                 diverged[i] = s.k if diverged[i] is None else diverged[i]
-    bad = np.array([d is not None for d in diverged])
-    nan = np.where(bad, np.nan, 1.0)
+    last = np.array([steps + 1 if d is None else d for d in diverged])
+    nan = np.where(end_steps[:, None] >= last, np.nan, 1.0)  # windows the divergence reached
     return Tracking(tuple(modes), tuple(float(e) for e in ends),
                     nan * np.sqrt(sum_sq / (end_steps + 1)[:, None]), nan * np.sqrt(max_sq),
                     nan * np.sqrt(pred / np.maximum(nominal, 1e-300)),
-                    nan * largest / max(largest_true, 1e-300), tuple(diverged))
+                    nan[-1] * largest / max(largest_true, 1e-300), tuple(diverged))
 
 
 def _actual(sc: ArmScenario, q: Array, st: linear_params.Structure) -> Array:
