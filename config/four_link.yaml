@@ -1,6 +1,6 @@
 # the four-link arm of issue 12 (config/arms/four_link.yaml) under the paper case's sea,
 # tracked by the n-link adaptive-robust law (uw_arm_controller/nlink.py) on the default
-# gains: no K, K_D, gamma_* or eps is given, so the controller derives them from the arm,
+# gains: none is given (K, K_D, damping_rate, gamma_*, eps), so the controller derives them from the arm,
 # the step and the robust bound (nlink.default_gains; docs/tuning.md).
 /**:
   ros__parameters:
@@ -22,5 +22,5 @@ plant:
 controller:
   ros__parameters:
     dt: 0.001
-    mode: adaptive_robust               # or adaptive, or baseline (a^ held at the dry model)
+    mode: adaptive_robust               # or adaptive, baseline (a^ held at the dry model), true_model (at the arm's actual parameters)
     fluid_speed_bound: 1.2796589651589803  # V_f = |u_c| + the waves' speed at the arm's reach

@@ -22,7 +22,7 @@ plant:
 controller:
   ros__parameters:
     dt: 0.001
-    mode: adaptive_robust        # or baseline (estimates held at the dry model, no robust term)
+    mode: adaptive_robust        # or baseline (estimates held at the dry model, no robust term), adaptive, true_model
     K: [10.0, 10.0]
     K_D: [50.0, 50.0]
     gamma_inertial: 0.5

@@ -20,7 +20,7 @@ plant:
 controller:
   ros__parameters:
     dt: 0.001
-    mode: adaptive_robust               # or adaptive, or baseline (a^ held at the dry model)
+    mode: adaptive_robust               # or adaptive, baseline (a^ held at the dry model), true_model (at the arm's actual parameters)
     # A light arm: lower gains (K_D dt / H must stay well under 1 at dt = 1 ms), and a
     # wider boundary layer, since its drag bound rho is some 8 N m near the surface.
     K: [10.0, 10.0, 10.0]        # 1/s

@@ -20,7 +20,7 @@ plant:
 controller:
   ros__parameters:
     dt: 0.001
-    mode: adaptive_robust               # or adaptive, or baseline (a^ held at the dry model)
+    mode: adaptive_robust               # or adaptive, baseline (a^ held at the dry model), true_model (at the arm's actual parameters)
     K: [10.0, 10.0]              # 1/s
     K_D: [50.0, 50.0]            # N m s/rad
     gamma_inertial: 0.5          # adaptation gain of each base inertial parameter
