@@ -64,6 +64,19 @@ def test_adaptive_robust_tracks_better_than_baseline(
     assert rms["adaptive_robust"] < 5e-3
 
 
+def test_the_paper_table_does_not_move(paper_runs: dict[str, tuple[Scenario, Run]]) -> None:
+    """The paper case's table (README, MODEL.md's numbers): RMS / max Cartesian error of
+    adaptive_robust 4.022 / 9.452 mm and of the baseline 6.589 / 13.536 mm, as printed (to
+    half a micrometre): the n-link law's new gains do not reach the paper case's law."""
+    table = {"adaptive_robust": (4.022, 9.452), "baseline": (6.589, 13.536)}
+    for mode, (rms, peak) in table.items():
+        sc, out = paper_runs[mode]
+        err = paper_arm.end_effector(out["q"], sc.arm) - paper_arm.end_effector(out["qd"], sc.arm)
+        norm = np.linalg.norm(err, axis=-1)
+        assert_allclose(1e3 * np.sqrt(np.mean(norm**2)), rms, rtol=0, atol=5e-4, err_msg=mode)
+        assert_allclose(1e3 * norm.max(), peak, rtol=0, atol=5e-4, err_msg=mode)
+
+
 def test_estimates_start_at_a_hat0(paper_runs: dict[str, tuple[Scenario, Run]]) -> None:
     """a^ at k = 0 is a^(0); the baseline holds it for the whole run, the adaptive law does not."""
     for sc, out in paper_runs.values():

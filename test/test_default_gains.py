@@ -167,3 +167,22 @@ def test_forty_random_arms_run_3_s_on_default_gains_and_learn():
     assert np.median(ratios) <= RATIO
     assert np.all(ratios <= 1.0), [d.name for (d, _), v in zip(rows, ratios, strict=True)
                                    if v > 1.0]
+
+
+def test_uwarm_gains_prints_them_per_joint_without_a_graph(capsys):
+    from uw_arm_sim import cli
+
+    assert cli.main(["gains", "four_link", "--per-parameter"]) == 0
+    out = capsys.readouterr().out
+    p = load_arm_scenario(CONFIG_DIRS[0] / "four_link.yaml").controller
+    assert f"lambda = {p.damping_rate:g} 1/s" in out and "budget 0.5" in out
+    joints = [line.split() for line in out.splitlines() if line.split()[:1] in (
+        ["1"], ["2"], ["3"], ["4"])]
+    assert [row[0] for row in joints] == ["1", "2", "3", "4"]
+    assert [float(row[1]) for row in joints] == pytest.approx(p.K, rel=1e-3)
+    st = linear_params.structure(arm_model(load_description("four_link")))
+    assert all(name in out for name in st.names)
+    assert cli.main(["gains", "no_such_scenario"]) == 1
+    assert "no scenario 'no_such_scenario'" in capsys.readouterr().err
+    assert cli.main(["gains", "paper_case"]) == 0
+    assert "K_D = [50.0, 50.0]" in capsys.readouterr().out

@@ -131,3 +131,21 @@ def test_the_paper_scenario_loader_refuses_an_arm_scenario() -> None:
     """Read as the paper case, an arm's file would run the wrong arm: refused, by name."""
     with pytest.raises(ValueError, match="arm_description 'three_link'"):
         load_scenario(CONFIG / "three_link.yaml")
+
+
+def test_a_true_model_sweep_holds_each_runs_own_true_arm() -> None:
+    """mode true_model over the true drag: each run's estimates are its own true arm's
+    actual parameters (not the scenario's), and the paper case refuses the mode."""
+    base = load_arm_scenario(CONFIG / "vertical_two_link.yaml")
+    spec = sweep.SweepSpec(grid={"drag_scale": (0.5, 2.0)}, steps=50, modes=("true_model",),
+                           scenario=str(CONFIG / "vertical_two_link.yaml"))
+    rows = sweep.run_sweep(spec)
+    names = sweep.estimate_names(base)
+    for row in rows:
+        assert row["finite"]
+        assert_allclose([row[f"a_hat_{n}"] for n in names],
+                        [row[f"actual_{n}"] for n in names], rtol=1e-12, atol=1e-15)
+    drag = [row["a_hat_link2.b"] for row in rows]  # 0.5 and 2 times the described b
+    assert_allclose(drag[1], 4.0 * drag[0], rtol=1e-12)
+    with pytest.raises(ValueError, match="true_model.*described arm"):
+        sweep.batches(sweep.SweepSpec(grid={"K": (5.0,)}, modes=("true_model",)))
