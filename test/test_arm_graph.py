@@ -159,9 +159,12 @@ def test_arm_scenarios_give_node_and_reference_the_same_law(context, name):
         assert expected is not None
         if not expected.q0:  # () and zeros give the same trajectory
             expected = dataclasses.replace(expected, q0=(0.0,) * sc.description.dof)
+        p_count = len(arm_loop.structure(sc).names)
         if not expected.gamma_scale:  # () and ones give the same Gamma
-            expected = dataclasses.replace(expected, gamma_scale=(1.0,) * len(
-                arm_loop.structure(sc).names))
+            expected = dataclasses.replace(expected, gamma_scale=(1.0,) * p_count)
+        if not expected.theta_min:  # () and infinite bounds: none
+            expected = dataclasses.replace(expected, theta_min=(-np.inf,) * p_count,
+                                           theta_max=(np.inf,) * p_count)
         assert node.params == expected
         assert node.description == sc.description
         assert_array_equal(node.a_hat, linear_params.parameters(

@@ -12,6 +12,7 @@ from uw_arm_controller import nlink
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
 from uw_arm_sim.model import arm, dynamics, linear_params
 from uw_arm_sim.model.arm_files import load_description
+from uw_arm_sim.model.sea import OceanParams
 
 SHIPPED = ("paper", "vertical_two_link", "three_link")
 
@@ -205,6 +206,37 @@ def test_shipped_arms_with_adaptation_track_better_than_without():
     assert errors["adaptive_robust"] < 0.8 * errors["baseline"]
 
 
+def test_the_update_is_projected_on_the_box_of_the_estimates():
+    """theta^_{k+1} = clip(theta^_k + dt dtheta^/dt, theta_min, theta_max): within the box
+    the plain update, outside it the nearest bound; () is no box."""
+    sc = load_arm_scenario("config/vertical_two_link.yaml", mode="adaptive")
+    model, st, p = sc.model, linear_params.structure(sc.model), sc.controller
+    rng = np.random.default_rng(9)
+    q, dq = rng.uniform(-1.0, 1.0, (2, 2))
+    theta = linear_params.parameters(q, model, st, dry=True)
+    _, free = nlink.step(theta, 0.4, q, dq, 0.05, model, st, p)
+    moved = free != theta
+    assert np.any(moved)
+    half = 0.5 * np.abs(free - theta)
+    boxed = dataclasses.replace(p, theta_min=tuple(theta - half), theta_max=tuple(theta + half))
+    _, clipped = nlink.step(theta, 0.4, q, dq, 0.05, model, st, boxed)
+    assert_allclose(clipped[moved], (theta + np.sign(free - theta) * half)[moved], rtol=1e-15)
+    wide = dataclasses.replace(p, theta_min=tuple(theta - 1e3), theta_max=tuple(theta + 1e3))
+    assert_allclose(nlink.step(theta, 0.4, q, dq, 0.05, model, st, wide)[1], free, rtol=1e-15)
+
+
+def test_the_derived_box_holds_the_nominal_and_the_described_arm():
+    desc = load_description("four_link")
+    p = nlink.nlink_controller({}, desc, OceanParams())
+    model = arm.model_from_description(desc)
+    st = linear_params.structure(model)
+    lo, hi = np.array(p.theta_min), np.array(p.theta_max)
+    for theta in (linear_params.parameters(np.zeros(4), model, st, dry=True),
+                  linear_params.parameters(np.zeros(4), model, st)):
+        assert np.all((lo <= theta) & (theta <= hi))
+    assert nlink.nlink_controller({"gamma_drag": 1.0}, desc, OceanParams()).theta_min == ()
+
+
 def test_controller_params_refuse_bad_values():
     good = dict(K=(1.0, 1.0), K_D=(1.0, 1.0), amplitude=(0.1, 0.1))
     nlink.NLinkControllerParams(**good)
@@ -213,6 +245,8 @@ def test_controller_params_refuse_bad_values():
                          (dict(K_D=(0.0, 1.0)), "positive definite"),
                          (dict(damping_rate=-1.0), "damping_rate"),
                          (dict(gamma_scale=(1.0, 0.0)), "gamma_scale"),
+                         (dict(theta_min=(1.0,), theta_max=(0.0,)), "theta_min"),
+                         (dict(theta_min=(1.0,)), "theta_min"),
                          (dict(mode="fast"), "mode"), (dict(gamma_drag=0.0), "gamma_drag"),
                          (dict(eps=float("nan")), "eps"), (dict(amplitude=(1.0,)), "amplitude"),
                          (dict(fluid_speed_bound=-1.0), "fluid_speed_bound")):

@@ -45,6 +45,9 @@ class NLinkControllerParams:
     gamma_friction: float = 1.0  #: of each friction coefficient
     #: per estimated parameter, the factor on its group's gain; () is 1 for every one
     gamma_scale: tuple[float, ...] = ()
+    #: per estimated parameter, the box the update is projected on; () is unbounded
+    theta_min: tuple[float, ...] = ()
+    theta_max: tuple[float, ...] = ()
     eps: float = 0.01  #: boundary layer of the robust term (28), rad/s
     fluid_speed_bound: float = 0.0  #: V_f, m/s: the largest fluid speed at the arm
     mode: str = "adaptive_robust"
@@ -82,6 +85,13 @@ class NLinkControllerParams:
         for name in ("amplitude", "omega", "q0"):
             if not np.all(np.isfinite(np.asarray(getattr(self, name), dtype=np.float64))):
                 raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+        lo = np.asarray(self.theta_min, dtype=np.float64)
+        hi = np.asarray(self.theta_max, dtype=np.float64)
+        if lo.shape != hi.shape or np.any(np.isnan(lo)) or np.any(np.isnan(hi)) \
+                or np.any(lo > hi):
+            raise ValueError(f"theta_min and theta_max must be as long as each other, with "
+                             f"theta_min <= theta_max, got {self.theta_min!r}, "
+                             f"{self.theta_max!r}")
 
 
 def gains(st: Structure, p: NLinkControllerParams) -> Array:
@@ -97,10 +107,11 @@ def gains(st: Structure, p: NLinkControllerParams) -> Array:
     return out * np.asarray(p.gamma_scale, dtype=np.float64)
 
 
-def check_scale(st: Structure, gamma_scale: ArrayLike) -> None:
-    """ValueError unless ``gamma_scale`` is () or one factor per estimated parameter."""
+def check_scale(st: Structure, gamma_scale: ArrayLike, name: str = "gamma_scale") -> None:
+    """ValueError unless ``gamma_scale`` (or the field ``name``) is () or one entry per
+    estimated parameter."""
     if np.shape(gamma_scale)[-1:] not in ((0,), (len(st.names),)):
-        raise ValueError(f"gamma_scale must have {len(st.names)} entries (one per estimated "
+        raise ValueError(f"{name} must have {len(st.names)} entries (one per estimated "
                          f"parameter) or none, got {np.shape(gamma_scale)[-1]}")
 
 
@@ -292,9 +303,14 @@ def reference_control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: Arra
 
 def step(theta_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: float,
          model: ArmModel, st: Structure, p: NLinkControllerParams) -> tuple[Array, Array]:
-    """(tau_k, theta^_{k+1}): the command at step k and the forward-Euler update."""
+    """(tau_k, theta^_{k+1}): the command at step k and the forward-Euler update, projected
+    on the box [theta_min, theta_max] where one is given (Gamma diagonal: the projection
+    does not raise the V of (17))."""
     tau, d_theta = control(t, q, dq, theta_hat, model, st, p)
-    return tau, np.asarray(theta_hat, dtype=np.float64) + dt * d_theta
+    theta_next = np.asarray(theta_hat, dtype=np.float64) + dt * d_theta
+    if np.shape(p.theta_min)[-1:] == (0,):
+        return tau, theta_next
+    return tau, np.clip(theta_next, p.theta_min, p.theta_max)
 
 
 #: The sampled loop's budget: dt times the fastest rate (1/s) that the velocity feedback
@@ -313,13 +329,15 @@ ADAPT_RATE = 0.25
 #: qd) where each parameter's peak excitation is taken: the loop must stay stable off the
 #: trajectory too.
 SPREAD = 0.3
-#: How far the drag estimates may overshoot the described b when sizing eps.
+#: How far the drag estimates may overshoot the described b when sizing eps; and how far
+#: beyond the described arm's parameters (in units of their difference from the nominal
+#: ones) the box of the estimates reaches.
 DRAG_OVERSHOOT = 2.0
 #: Samples per period of the desired trajectory where H*, rho and Y are evaluated (and
 #: as many seeded states around it, SPREAD).
 TRAJECTORY_SAMPLES = 32
 GAIN_FIELDS = ("K", "K_D", "damping_rate", "gamma_inertial", "gamma_drag", "gamma_friction",
-               "gamma_scale", "eps")
+               "gamma_scale", "theta_min", "theta_max", "eps")
 GROUPS = ("gamma_inertial", "gamma_drag", "gamma_friction")
 
 
@@ -357,6 +375,18 @@ def _peak_rho(model: ArmModel, qd: Array, dqd: Array, fluid_speed_bound: ArrayLi
                                      model, fluid_speed_bound)))
 
 
+def _estimate_box(model: ArmModel, st: Structure, q: Array
+                  ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(theta_min, theta_max): the nominal and the described arm's parameters (at the
+    states q) and DRAG_OVERSHOOT times their largest difference beyond both."""
+    nominal = linear_params.parameters(q[0], model, st, dry=True)
+    actual = linear_params.parameters(q, model, st)  # (S, p): cos-scaled terms vary
+    reach = DRAG_OVERSHOOT * np.max(np.abs(actual - nominal), axis=0)
+    lo = np.minimum(nominal, np.min(actual, axis=0)) - reach
+    hi = np.maximum(nominal, np.max(actual, axis=0)) + reach
+    return tuple(float(v) for v in lo), tuple(float(v) for v in hi)
+
+
 def loop_rates(model: ArmModel, p: NLinkControllerParams, dt: float) -> LoopRates:
     """The rates the gains of ``p`` give the sampled loop of step dt (s) along its qd."""
     qd, dqd, _ = _samples(model, p.amplitude, p.omega, p.q0 or (0.0,) * model.dof)
@@ -390,7 +420,10 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
       peak excitation over qd and seeded states around it (SPREAD), and one gamma_g
       for the derived groups, such that the fastest eig(H0^-1 Y Gamma Y^T) over those
       states is (ADAPT_RATE times the damping's fastest rate)^2. If a group's gain is
-      given and gamma_scale is not, gamma_scale is () (the paper's one gain per group).
+      given and gamma_scale is not, gamma_scale is () (the paper's one gain per group);
+    - with a derived gamma_scale, the box [theta_min, theta_max] of the estimates: the
+      nominal and the described arm's parameters, and DRAG_OVERSHOOT times their
+      difference beyond both (:func:`_estimate_box`); otherwise none (()).
     """
     given = dict(given or {})
     n = model.dof
@@ -432,6 +465,8 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
         scale = np.where(live, 1.0 / np.where(live, peak, 1.0),
                          1.0 / max(float(np.max(peak)), 1e-300))
         out["gamma_scale"] = tuple(float(v) for v in scale)
+        if "theta_min" not in given and "theta_max" not in given:
+            out["theta_min"], out["theta_max"] = _estimate_box(model, st, q_s)
     n_fric = len(st.names) - st.n_base - st.n_drag
     group_of = np.repeat(np.arange(3), (st.n_base, st.n_drag, n_fric))
     derived = np.array([name not in given for name in GROUPS])[group_of]
@@ -478,9 +513,15 @@ def format_gains(model: ArmModel, st: Structure, p: NLinkControllerParams, dt: f
         part = gamma[lo:hi]
         spread = f"; Gamma_jj {np.min(part):.3g} .. {np.max(part):.3g}" if hi > lo else ""
         lines.append(f"  {name} = {getattr(p, name):.4g} ({hi - lo} parameters{spread})")
+    bounded = len(p.theta_min) > 0 and bool(np.any(np.isfinite(p.theta_min)))
+    lines.append("  estimates projected on [theta_min, theta_max]" if bounded
+                 else "  estimates unbounded (no theta_min, theta_max)")
     if per_parameter:
-        lines.append(f"  {'parameter':<16} {'Gamma_jj':>12}")
-        lines += [f"  {name:<16} {g:>12.4g}" for name, g in zip(st.names, gamma, strict=True)]
+        lo = p.theta_min if bounded else (-np.inf,) * len(st.names)
+        hi = p.theta_max if bounded else (np.inf,) * len(st.names)
+        lines.append(f"  {'parameter':<16} {'Gamma_jj':>12} {'theta_min':>12} {'theta_max':>12}")
+        lines += [f"  {name:<16} {g:>12.4g} {a:>12.4g} {b:>12.4g}"
+                  for name, g, a, b in zip(st.names, gamma, lo, hi, strict=True)]
     return "\n".join(lines)
 
 
@@ -508,6 +549,8 @@ def nlink_controller(values: dict[str, Any], desc: ArmDescription,
             (0.0,) * n, kwargs["fluid_speed_bound"],
             {name: kwargs[name] for name in GAIN_FIELDS if name in kwargs}))
     out = NLinkControllerParams(**kwargs)
-    if len(out.gamma_scale):
-        check_scale(linear_params.structure(arm_model(desc)), out.gamma_scale)
+    if len(out.gamma_scale) or len(out.theta_min):
+        st = linear_params.structure(arm_model(desc))
+        for name in ("gamma_scale", "theta_min"):
+            check_scale(st, getattr(out, name), name)
     return out

@@ -247,8 +247,8 @@ def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkCon
         if name in given:
             continue
         value: Any = getattr(derived, name)
-        if name == "gamma_scale" and not value:  # () is 1 per parameter (a ROS array of
-            value = (1.0,) * nlink.parameter_count(desc)  # doubles must not be empty)
+        if name in _EMPTY_IS and not value:  # a ROS array of doubles must not be empty
+            value = (_EMPTY_IS[name],) * nlink.parameter_count(desc)
         unset.append(Parameter(name, value=[float(v) for v in value]
                                if isinstance(value, tuple) else float(value)))
     for result in node.set_parameters(unset):
@@ -258,7 +258,9 @@ def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkCon
 
 
 #: the gain fields that are vectors (one entry per joint, or per estimated parameter)
-_VECTOR_GAINS = ("K", "K_D", "gamma_scale")
+_VECTOR_GAINS = ("K", "K_D", "gamma_scale", "theta_min", "theta_max")
+#: what () means, per parameter, for the fields that may be empty
+_EMPTY_IS = {"gamma_scale": 1.0, "theta_min": -np.inf, "theta_max": np.inf}
 
 
 def main(args=None) -> int:
