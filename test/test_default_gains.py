@@ -109,8 +109,8 @@ def ratio(r, i: int = 0) -> float:
 
 
 def test_the_issues_four_link_arm_tracks_and_learns_and_the_old_gains_diverged():
-    """Issue 23.1, 23.2 on four_link: adaptive_robust within 10 mm RMS (measured 1.0),
-    at most RATIO of the baseline's (measured 0.65), true_model the floor of all."""
+    """Issue 23.1, 23.2 on four_link: adaptive_robust within 10 mm RMS (measured 1.12),
+    at most RATIO of the baseline's (measured 0.75), true_model the floor of all."""
     r = modes_of(load_description("four_link"))
     assert r.diverged == (None,) * 4, r.diverged
     rms = dict(zip(r.modes, r.rms[0], strict=True))

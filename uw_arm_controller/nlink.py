@@ -517,11 +517,11 @@ def format_gains(model: ArmModel, st: Structure, p: NLinkControllerParams, dt: f
     lines.append("  estimates projected on [theta_min, theta_max]" if bounded
                  else "  estimates unbounded (no theta_min, theta_max)")
     if per_parameter:
-        lo = p.theta_min if bounded else (-np.inf,) * len(st.names)
-        hi = p.theta_max if bounded else (np.inf,) * len(st.names)
+        box_lo = p.theta_min if bounded else (-np.inf,) * len(st.names)
+        box_hi = p.theta_max if bounded else (np.inf,) * len(st.names)
         lines.append(f"  {'parameter':<16} {'Gamma_jj':>12} {'theta_min':>12} {'theta_max':>12}")
         lines += [f"  {name:<16} {g:>12.4g} {a:>12.4g} {b:>12.4g}"
-                  for name, g, a, b in zip(st.names, gamma, lo, hi, strict=True)]
+                  for name, g, a, b in zip(st.names, gamma, box_lo, box_hi, strict=True)]
     return "\n".join(lines)
 
 
