@@ -12,7 +12,9 @@
 #
 # The scenario is checked first (python -m uw_arm_sim.experiment.preflight): an
 # unknown name, a bad parameter or arm file is one line and exit status 2, before
-# any node starts.
+# any node starts. UWARM_MODES="adaptive_robust baseline true_model" runs those modes
+# instead of the two (adaptive and, for a described arm, true_model: the same law on
+# the arm's actual parameters, the floor).
 #
 # A re-run never costs a good bag: each run records into bags/<scenario>.new/<mode>
 # and only a run that completed replaces bags/<scenario>/<mode> (the old one is kept
@@ -61,9 +63,9 @@ cd "$(dirname "$0")"
 source scripts/setup_venv.sh
 
 scenario_arg=${1:-paper_case}
-params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg") || exit 2
+read -r -a modes <<< "${UWARM_MODES:-adaptive_robust baseline}"
+params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg" "${modes[@]}") || exit 2
 scenario=$(basename "$params" .yaml)
-modes=(adaptive_robust baseline)
 
 # Prefer the real ros2cli when it is there and finds this package.
 if command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix uw_arm >/dev/null 2>&1; then
