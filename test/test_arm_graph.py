@@ -53,12 +53,14 @@ def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]
 @pytest.mark.integration
 @pytest.mark.parametrize(("name", "mode"), [("three_link", "adaptive_robust"),
                                             ("vertical_two_link", "adaptive_robust"),
-                                            ("vertical_two_link", "baseline")])
+                                            ("vertical_two_link", "baseline"),
+                                            ("four_link", "adaptive_robust"),  # derived
+                                            ("paper_arm", "true_model")])  # cos-scaled
 def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     bag = tmp_path / mode
     run_graph(bag, mode, ros_env, STEPS, params=CONFIG / f"{name}.yaml", timeout=180.0)
     ref = reference(name, mode)
-    desc = load_description(name)
+    desc = load_description(arm_name_of(CONFIG / f"{name}.yaml"))
 
     counts = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}
     assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
