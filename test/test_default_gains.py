@@ -137,14 +137,15 @@ def test_the_shipped_four_link_scenario_is_the_default_gains():
 
 @pytest.mark.parametrize("seed", [0, 6, 13])
 def test_seeded_random_arms_learn_on_default_gains(seed):
-    """Three of the 40 arms (6, 4 and 2 links; lumped, strip): no mode diverges, the
-    adaptation beats the baseline by RATIO (measured 0.43, 0.67, 0.xx), true_model is the
-    floor, and the estimates stay within 100 times the true parameters' size."""
+    """Three of the 40 arms (6, 4 and 6 links; horizontal lumped twice, vertical strip): no
+    mode diverges, the adaptation beats the baseline by RATIO (measured 0.50, 0.77, 0.72),
+    true_model is the floor, and the estimates (in their box) stay within 10 times the
+    true parameters' size (measured 0.9, 2.3, 0.9)."""
     r = modes_of(random_arm(seed))
     assert r.diverged == (None,) * 4, r.diverged
     assert ratio(r) <= RATIO
     assert r.rms[0, r.modes.index("true_model")] < r.rms[0, r.modes.index("adaptive_robust")]
-    assert np.all(r.estimate_size[:2] < 100.0), r.estimate_size
+    assert np.all(r.estimate_size[:2] < 10.0), r.estimate_size
 
 
 @pytest.mark.slow
