@@ -308,8 +308,8 @@ def setup_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, help="Monte Carlo draws per grid point")
     parser.add_argument("--seed", type=int, help="Monte Carlo seed")
     parser.add_argument("--modes", nargs="+", metavar="MODE",
-                        help="controller modes side by side (adaptive_robust baseline; also adaptive, "
-                        "and true_model on a described arm)")
+                        help="controller modes side by side (adaptive_robust baseline; also "
+                        "adaptive, and true_model on a described arm)")
     parser.add_argument("--steps", type=int, help="steps per run (default: the scenario's)")
     parser.add_argument("--scenario", help="base scenario name or YAML (paper_case)")
     parser.add_argument("--batch-size", type=int, help="runs stepped in one call (256)")
