@@ -63,6 +63,12 @@ source scripts/setup_venv.sh
 scenario_arg=${1:-paper_case}
 params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg") || exit 2
 scenario=$(basename "$params" .yaml)
+# numba compiles the kernels the scenario's nodes call (cached: ~0.5 s after the first
+# time), so that no node's first step waits for the compiler while its peers time out
+python -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_of; \
+from uw_arm_sim.model import kernels, paper_kernels; \
+kernels.warm_up() if arm_name_of(sys.argv[1]) else paper_kernels.warm_up()" "$params" \
+    || { echo "[run] compiling the kernels failed" >&2; exit 1; }
 modes=(adaptive_robust baseline)
 
 # Prefer the real ros2cli when it is there and finds this package.
@@ -222,17 +228,25 @@ figures="figures/$scenario"
 if [ "$failed" -eq 0 ]; then out="$figures.new"; else out="$figures.failed"; fi
 rm -rf "$out"
 plot_rc=0
+# plot's lines name the files it wrote in $out; said once they are where they stay
 uwarm plot "${plot_bags[@]}" --label "${modes[@]}" "${stopped[@]}" --out "$out" \
-    || plot_rc=$?
+    > "$logs/plot.out" || plot_rc=$?
 if [ "$plot_rc" -ne 0 ]; then
+    cat "$logs/plot.out"
     echo "[run] uwarm plot failed (exit status $plot_rc); $(previous_note "$figures")" >&2
     exit 1
 fi
 if [ "$failed" -eq 0 ]; then
-    if [ -e "$figures" ]; then keep "$figures" "$figures.previous"; fi
+    kept=""
+    if [ -e "$figures" ]; then
+        keep "$figures" "$figures.previous"
+        kept=" (the previous ones kept as $figures.previous/)"
+    fi
     keep "$out" "$figures"
-    echo "[run] figures in $figures/" >&2
+    sed "s|$out/|$figures/|g" "$logs/plot.out"
+    echo "[run] figures in $figures/$kept" >&2
 else
+    cat "$logs/plot.out"
     echo "[run] FAILED: a run stopped early (above); its figures are in $out/;" \
         "$(previous_note "$figures")" >&2
 fi

@@ -1,9 +1,28 @@
 #!/usr/bin/env bash
-# Set up .venv (scripts/setup_venv.sh), lint (ruff), type-check the pure core (mypy),
-# then run the tests: ./test.sh [pytest args...]
-# ruff and mypy failures do not stop the tests from running, but make the exit non-zero.
+# ./test.sh [--quick] [pytest args...]
+#
+# Sets up .venv (scripts/setup_venv.sh), lints (ruff), type-checks the pure core (mypy),
+# compiles the numba kernels once (cached after the first run), then runs the tests.
+#
+#   ./test.sh            every test, process tests too, two at a time (pytest-xdist)
+#   ./test.sh --quick    every test that starts no process, the slow ones left out:
+#                        the pure core and the in-process node tests (-m "not process
+#                        and not slow"), for the loop after each change
+#
+# Each test has a deadline (pytest-timeout, pyproject.toml): a test that hangs fails
+# with every thread's stack printed, and the run goes on. ruff and mypy failures do
+# not stop the tests from running, but make the exit non-zero.
 set -euo pipefail
 cd "$(dirname "$0")"
+
+selection=()
+workers=(-n 2)
+if [ "${1:-}" = "--quick" ]; then
+    shift
+    selection=(-m "not process and not slow")
+    workers=()  # one process: two workers would cost more in start-up than they save
+fi
+
 source scripts/setup_venv.sh
 
 failed=()
@@ -30,8 +49,13 @@ else
     echo "[test] mypy: none of the [tool.mypy] files exist yet, skipped" >&2
 fi
 
-echo "[test] pytest -q${*:+ $*} (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)" >&2
-"$VENV/bin/python" -m pytest -q "$@" || failed+=("pytest (exit $?)")
+"$VENV/bin/python" -c "from uw_arm_sim.model import kernels; \
+print(f'[test] kernels compiled or loaded in {kernels.warm_up():.1f} s')" >&2 \
+    || failed+=("kernels warm-up")
+
+echo "[test] pytest -q ${workers[*]} ${selection[*]}${*:+ $*} (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)" >&2
+"$VENV/bin/python" -m pytest -q "${workers[@]}" "${selection[@]}" "$@" \
+    || failed+=("pytest (exit $?)")
 
 if [ "${#failed[@]}" -gt 0 ]; then
     echo "[test] FAILED: ${failed[*]}" >&2

@@ -33,7 +33,7 @@ Prints:
    kind (math / messages / publish / executor).
 
 The configurations run in alternation. Run it on an otherwise idle machine: on a shared
-one, figures vary run to run by up to a factor of two (the README's table).
+one, figures vary run to run by up to a factor of two (docs/performance.md).
 """
 from __future__ import annotations
 
@@ -527,12 +527,12 @@ def main() -> int:
         pinned = {"UWARM_CPUS_PLANT": "0", "UWARM_CPUS_OCEAN": "0",
                   "UWARM_CPUS_CONTROLLER": "1", "UWARM_CPUS_RECORDER": "1",
                   "UWARM_NICE_RECORDER": "19"}
-        # The recorder as it was before it took in turns: woken for every message.
+        # The recorder woken for every message (take_period_s 0) instead of taking in turns.
         each = ("take_period_s:=0.0",)
         # Fast DDS's defaults instead of the nodes' profile (uw_arm_sim.graph.middleware).
         defaults = {middleware.SWITCH: "off"}
         # UDPv4 alone, no shared memory: Fast DDS takes the variable under SUBNET discovery
-        # (under LOCALHOST rmw_fastrtps sets the transports itself). README, Faults.
+        # (under LOCALHOST rmw_fastrtps sets the transports itself). docs/faults.md.
         udp = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
         configs = [("with recorder", True, {}, None, ()),
                    ("on Fast DDS's defaults", True, defaults, None, ()),

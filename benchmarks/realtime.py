@@ -273,7 +273,7 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--recorder-per-message", action="store_true",
                         help="also run the real-time options with the recorder taking each "
-                        "message as it comes (take_period_s 0, as before it took in turns)")
+                        "message as it comes (take_period_s 0) instead of in turns")
     parser.add_argument("--middleware-other", action="store_true",
                         help="also run the real-time options with the plant's Fast DDS "
                         "threads left SCHED_OTHER (no UWARM_FIFO_MIDDLEWARE_PLANT)")

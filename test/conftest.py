@@ -1,33 +1,38 @@
-"""Shared fixtures: every test gets a ROS domain of its own.
+"""Shared fixtures and the suite's two rules.
 
-A node left over from one test would keep publishing to the next one on the same
-domain (and the latched topics, /robot_description and /plant/arm_description,
-would hand it their message). test.sh gives the run a domain; each test here takes
-the next one in a block of its own.
+1. Every test gets a ROS domain of its own. A node left over from one test would keep
+   publishing to the next one on the same domain (and the latched topics,
+   /robot_description and /plant/arm_description, would hand it their message).
+   test.sh gives the run a domain; each test here takes the next one in a block of its
+   own, one block per pytest-xdist worker.
+2. A test that starts a process is marked ``process`` (``pytestmark =
+   pytest.mark.process`` in its module, or on the test). An unmarked test that starts
+   one fails, naming the command, so ``./test.sh --quick`` (``-m "not process and not
+   slow"``) really starts none.
+
+rclpy is imported by the fixtures that need it, not here: a run of pure tests loads
+no ROS.
 """
 from __future__ import annotations
 
+import multiprocessing.util
 import os
 import subprocess
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
-import rclpy
-from graph_harness import Processes
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter_client import AsyncParameterClient
-from rosgraph_msgs.msg import Clock
 
-from uw_arm_sim.graph import convert, topics
-from uw_arm_sim.graph.qos import peer_qos
-
-# Fast DDS maps domains 0..232 to ports; the run's ROS_DOMAIN_ID picks a block of 16.
-_BASE = 100 + (int(os.environ.get("ROS_DOMAIN_ID", "0")) % 8) * 16
+# Fast DDS maps domains 0..232 to ports; blocks of 16 from 100 give 8 blocks. A run takes
+# the block of its ROS_DOMAIN_ID, each xdist worker the next one.
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+_BASE = 100 + ((int(os.environ.get("ROS_DOMAIN_ID", "0")) + _WORKER) % 8) * 16
 # A SIGKILLed participant stays matched until its lease ends (Fast DDS: 20 s), so a
 # domain that had processes is handed out again only this long after its test ended.
 LEASE_S = 25.0
+#: programs a pure test may start: matplotlib asks fontconfig for the fonts once
+HELPER_PROGRAMS = {"fc-list", "fc-match"}
 
 
 class DomainPool:
@@ -56,6 +61,38 @@ class DomainPool:
 DOMAINS = DomainPool(_BASE)
 
 
+def _program(args: Any) -> str:
+    first = args if isinstance(args, str | bytes | os.PathLike) else next(iter(args), "")
+    return os.path.basename(os.fsdecode(first).split()[0]) if first else ""
+
+
+@pytest.fixture(autouse=True)
+def _processes_are_marked(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch):
+    """Fail a test that starts a process without the ``process`` mark (rule 2)."""
+    if request.node.get_closest_marker("process") is not None:
+        yield
+        return
+    started: list[str] = []
+    execute_child = subprocess.Popen._execute_child  # type: ignore[attr-defined]
+
+    def guarded(self: subprocess.Popen, args: Any, *rest: Any, **kw: Any) -> Any:
+        if _program(args) not in HELPER_PROGRAMS:
+            started.append(repr(args))
+        return execute_child(self, args, *rest, **kw)
+
+    def spawn(path: Any, args: Any, passfds: Any) -> int:
+        started.append(repr(args))
+        return spawnv_passfds(path, args, passfds)
+
+    spawnv_passfds = multiprocessing.util.spawnv_passfds
+    monkeypatch.setattr(subprocess.Popen, "_execute_child", guarded)
+    monkeypatch.setattr(multiprocessing.util, "spawnv_passfds", spawn)
+    yield
+    if started:
+        pytest.fail(f"{request.node.nodeid} started a process but is not marked 'process' "
+                    f"(pytest.mark.process): {started[0]}", pytrace=False)
+
+
 @pytest.fixture
 def domain_id():
     """A domain no other test is using, nor used in the last LEASE_S."""
@@ -75,6 +112,8 @@ def ros_env(domain_id: int) -> dict[str, str]:
 @pytest.fixture
 def context(domain_id: int):
     """A private rclpy context on the test's domain."""
+    import rclpy
+
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     yield ctx
@@ -92,6 +131,8 @@ def launch(ros_env: dict[str, str]):
     ``launch("plant", "-p", "plant:steps:=10")`` runs ``lib/uw_arm/plant --ros-args
     --params-file config/paper_case.yaml -p plant:steps:=10``.
     """
+    from graph_harness import Processes
+
     processes = Processes(ros_env)
 
     def start(executable: str, *ros_args: str, params: Path | None = PAPER_PARAMS,
@@ -107,8 +148,16 @@ def launch(ros_env: dict[str, str]):
 class Probe:
     """An in-process node on the test's domain: watches /clock, sets parameters."""
 
-    def __init__(self, context) -> None:
+    def __init__(self, context: Any) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rosgraph_msgs.msg import Clock
+
+        from uw_arm_sim.graph import convert, topics
+        from uw_arm_sim.graph.qos import peer_qos
+
         self.node = Node("probe", context=context)
+        self.ns_from_stamp = convert.ns_from_stamp
         self.latest_ns = -1
         # Depth 1: the latest time at once, even when matched after the run began
         # (a deep-history reader that matches late first catches up on the history).
@@ -116,16 +165,18 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
 
-    def on_clock(self, msg) -> None:
-        self.latest_ns = convert.ns_from_stamp(msg.clock)
+    def on_clock(self, msg: Any) -> None:
+        self.latest_ns = self.ns_from_stamp(msg.clock)
 
-    def spin_until(self, condition, deadline_s: float = 60.0) -> None:
+    def spin_until(self, condition: Any, deadline_s: float = 60.0) -> None:
         deadline = time.monotonic() + deadline_s
         while not condition():
             assert time.monotonic() < deadline, "condition not met before the deadline"
             self.executor.spin_once(timeout_sec=0.02)
 
-    def set_parameters(self, node_name: str, params: list):
+    def set_parameters(self, node_name: str, params: list) -> Any:
+        from rclpy.parameter_client import AsyncParameterClient
+
         client = AsyncParameterClient(self.node, node_name)
         self.spin_until(lambda: client.services_are_ready(), 20.0)
         future = client.set_parameters(params)
@@ -134,7 +185,7 @@ class Probe:
 
 
 @pytest.fixture
-def probe(context):
+def probe(context: Any):
     """A :class:`Probe` on the test's domain."""
     p = Probe(context)
     yield p

@@ -318,6 +318,8 @@ def assert_bag_is_reference(bag: Path, ref: dict[str, np.ndarray], steps: int | 
     """The bag holds steps 0..steps of every graph topic (all N+1 if None) equal to ``ref``."""
     run = bagio.bag_arrays(bag)
     n = len(ref["t"]) if steps is None else steps + 1
+    # t is an integer ns over 1e9 on both sides (the stamp; (k dt_ns) / 1e9): one division
+    # of the same integer, exact on any machine.
     assert_array_equal(run["t"][:n], ref["t"][:n])
     for key, ref_key in REFERENCE_KEYS.items():
         assert len(run[key]) >= n, f"{key}: {len(run[key])} rows, expected {n}"

@@ -50,7 +50,7 @@ def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]
                                                                              steps=steps)))
 
 
-@pytest.mark.integration
+@pytest.mark.process
 @pytest.mark.parametrize(("name", "mode"), [("three_link", "adaptive_robust"),
                                             ("vertical_two_link", "adaptive_robust"),
                                             ("vertical_two_link", "baseline")])
@@ -68,7 +68,7 @@ def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
 
     run = bagio.bag_arrays(bag)
     assert str(run["robot_description"]) == urdf.description_urdf(desc)  # the arm, as URDF
-    assert_array_equal(run["t"], ref["t"])
+    assert_array_equal(run["t"], ref["t"])  # ns / 1e9 of the same integers: exact
     for key, ref_key in REFERENCE_KEYS.items():
         assert run[key].shape == ref[ref_key].shape, key
         assert_allclose(run[key], ref[ref_key], rtol=0, atol=1e-12, err_msg=key)
@@ -102,7 +102,7 @@ def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
                                                                    abs=1e-4)
 
 
-@pytest.mark.integration
+@pytest.mark.process
 def test_bad_arm_description_stops_the_plant_naming_the_file_and_the_field(tmp_path, launch):
     data = yaml.safe_load((CONFIG / "arms" / "vertical_two_link.yaml").read_text())
     data["links"][1]["mass"] = -5.0
@@ -121,7 +121,7 @@ def test_bad_arm_description_stops_the_plant_naming_the_file_and_the_field(tmp_p
     assert "no arm 'no_such_arm'" in err and "three_link" in err, err
 
 
-@pytest.mark.integration
+@pytest.mark.process
 def test_a_controller_for_another_arm_does_not_command_the_plant(launch):
     params = CONFIG / "three_link.yaml"
     ocean = launch("ocean", params=params)
@@ -159,6 +159,9 @@ def test_arm_scenarios_give_node_and_reference_the_same_law(context, name):
         assert expected is not None
         if not expected.q0:  # () and zeros give the same trajectory
             expected = dataclasses.replace(expected, q0=(0.0,) * sc.description.dof)
+        # Exact: node and scenario both run nlink_controller on the file's numbers (V_f
+        # among them) and a^(0) through linear_params.parameters: the same calls on the
+        # same inputs in this process; a value taken from elsewhere would differ.
         assert node.params == expected
         assert node.description == sc.description
         assert_array_equal(node.a_hat, linear_params.parameters(
@@ -281,6 +284,7 @@ def test_n_link_gains_change_live_and_bad_ones_are_refused(context):
     try:
         # no gains given: the law's defaults, derived for the arm and the step
         derived = nlink.nlink_controller({}, load_description("three_link"), OceanParams())
+        # Exact: the node derives them by the same call on the same arm, ocean and step
         assert node.params.K_D == derived.K_D and node.params.eps == derived.eps
         (ok,) = node.set_parameters([Parameter("K_D", value=[20.0, 10.0, 3.0])])
         assert ok.successful and node.params.K_D == (20.0, 10.0, 3.0)

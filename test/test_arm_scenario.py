@@ -21,12 +21,16 @@ def test_shipped_arm_scenarios_load_and_state_their_fluid_speed_bound(name):
     assert arm_name_of(path) == sc.arm_name
     assert len(sc.run.initial_q) == sc.description.dof
     assert len(sc.controller.K) == sc.description.dof
-    # the file states V_f; it must be the one its ocean and arm give
+    # The file states V_f; it must be the one its ocean and arm give. Derived again here
+    # against the file's decimal: the waves' cosh/sinh (numpy's SIMD loops or libm) and
+    # the reach's norms (a BLAS dot) round apart by an ulp from one machine to another.
     assert sc.controller.fluid_speed_bound == pytest.approx(
-        speed_bound(sc.description, sc.ocean), rel=1e-15)
+        speed_bound(sc.description, sc.ocean), rel=1e-14)
 
 
 def test_paper_arm_file_is_the_paper_description():
+    # Exact: the file holds the repr of each value paper_description gives, its volumes
+    # pi r r L included (three IEEE multiplications, correctly rounded on any machine).
     assert load_description("paper") == arm.paper_description()
 
 
@@ -47,8 +51,10 @@ def test_paper_arm_bound_is_the_paper_cases():
     from uw_arm_controller.law import ControllerParams
     from uw_ocean_env.ocean import OceanParams
 
+    # The same sea at z = -5 (the description's hydro points through the compiled
+    # kinematics; the paper's base height): a few ulp allowed for the two paths to z.
     assert speed_bound(load_description("paper"), OceanParams()) == pytest.approx(
-        ControllerParams().fluid_speed_bound, rel=1e-15)
+        ControllerParams().fluid_speed_bound, rel=1e-14)
 
 
 def write(tmp_path, data, name="arm.yaml"):

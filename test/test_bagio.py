@@ -171,6 +171,7 @@ def test_bag_messages_deserialize_with_rclpy(run_bag):
     assert_array_equal(msg.position, run["q"][0])
 
 
+@pytest.mark.process
 def test_pymcap_cli_doctor_finds_no_errors_or_warnings(run_bag):
     bag, _ = run_bag
     exe = Path(sys.executable).parent / "pymcap-cli"
@@ -268,6 +269,7 @@ while True:
 """
 
 
+@pytest.mark.process
 def test_sigkilled_writer_loses_at_most_the_flush_period(tmp_path):
     period = 0.2
     env = dict(

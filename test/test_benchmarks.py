@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.process
+
 REPO = Path(__file__).resolve().parent.parent
 BENCHMARKS = sorted((REPO / "benchmarks").glob("*.py"))
 PACKAGES = ("uw_arm_sim", "uw_arm_controller", "uw_ocean_env")

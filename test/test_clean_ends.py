@@ -13,7 +13,7 @@ from graph_harness import PARAMS, STEPS, Graph, Processes, ros2
 
 from uw_arm_sim.bag import bagio
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 NEEDS_ROS2 = pytest.mark.skipif(ros2() is None,
                                 reason="no ros2 executable (ros2cli is not installed)")

@@ -23,7 +23,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 UWARM = [sys.executable, "-m", "uw_arm_sim.cli"]
 DT_NS = 20_000_000  # 20 ms steps: a 1 s bag of 51 steps

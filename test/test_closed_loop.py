@@ -37,6 +37,8 @@ def _cartesian_rms_error(sc: Scenario, out: Run) -> float:
 
 def test_yaml_paper_case_equals_dataclass_defaults() -> None:
     """config/paper_case.yaml is exactly Scenario(): the defaults are the paper case."""
+    # Exact: the file's numbers are the defaults' decimals, and the values it leaves out
+    # (a^(0), V_f) are the defaults themselves; nothing is computed twice.
     assert load_scenario(PAPER_CASE) == Scenario()
     assert load_scenario(PAPER_CASE, mode="baseline") == dataclasses.replace(
         Scenario(), controller=law.ControllerParams(mode="baseline"))
@@ -90,12 +92,16 @@ def test_recorded_quantities_are_consistent(paper_runs: dict[str, tuple[Scenario
     wave = ocean.wave_velocity(out["points"], t, sc.ocean)
     assert_allclose(out["wave"], wave, rtol=0, atol=1e-15)
     assert_allclose(out["current"], ocean.current_velocity(out["points"], t, sc.ocean),
-                    rtol=0, atol=0)
+                    rtol=0, atol=0)  # the steady u_c copied to every point: exact
     assert np.max(np.abs(out["wave"])) > 0.05  # the waves do reach the arm (u_wa = 0.107)
     qd, dqd, _ = law.desired_trajectory(t)
     assert_allclose(out["qd"], qd, rtol=0, atol=1e-15)
     assert_allclose(out["dqd"], dqd, rtol=0, atol=1e-15)
-    assert_allclose(out["actual"], paper_arm.actual_parameters(out["q"], sc.arm), rtol=0, atol=0)
+    # One state per step there, the whole run at once here: the same elementwise code, but
+    # numpy does not promise that its CPU-dispatched cos rounds a lone value as it does a
+    # strided column's (measured here: equal); 1e-14 relative is a few ulp of a1..b2.
+    assert_allclose(out["actual"], paper_arm.actual_parameters(out["q"], sc.arm), rtol=1e-14,
+                    atol=1e-15)
 
 
 def test_simulate_follows_the_step_order_of_model_section_6() -> None:
@@ -139,5 +145,6 @@ def test_default_initial_state_is_rest_at_zero() -> None:
     sc = dataclasses.replace(Scenario(), run=RunParams(steps=20))
     default, explicit = closed_loop.simulate(sc), closed_loop.simulate(sc, np.zeros(4))
     assert_allclose(default["q"][0], 0.0, rtol=0, atol=0)
+    # Exact: both start from the same zeros of the same shape and take the same path
     for key in ("q", "dq", "tau", "a_hat"):
         assert_allclose(default[key], explicit[key], rtol=0, atol=0, err_msg=key)

@@ -27,7 +27,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.bag.recorder import SHORT_SLACK
 from uw_arm_sim.graph import topics
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 STEPS = 300
 

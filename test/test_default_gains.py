@@ -147,6 +147,8 @@ def test_the_issues_four_link_arm_is_stable_on_default_gains_and_was_not_on_the_
 
 def test_the_shipped_four_link_scenario_is_the_default_gains():
     sc = load_arm_scenario(CONFIG_DIRS[0] / "four_link.yaml")
+    # Exact: the file states no gain, so both sides are default_gains of the same arm, step
+    # and V_f (the file's, passed on), the same calls on the same inputs in this process.
     assert sc.controller == nlink.nlink_controller(
         {"fluid_speed_bound": sc.controller.fluid_speed_bound}, sc.description, sc.ocean)
     st = linear_params.structure(sc.model)

@@ -8,7 +8,7 @@ from graph_harness import STEPS, Graph, assert_bag_is_reference, reference, topi
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 @pytest.fixture
 def second_domain_id():

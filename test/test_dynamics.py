@@ -375,6 +375,8 @@ def test_vertical_flow_changes_only_the_3d_model() -> None:
     flat[..., 2] = 0.0
     lifted = flat.copy()
     lifted[..., 2] = rng.uniform(0.2, 1.0, (200, 2)) * rng.choice([-1.0, 1.0], (200, 2))
+    # Exact: paper_arm.drag never reads u_z (its normals have no z part), so both calls
+    # make the same operations on the same numbers.
     assert_allclose(paper_arm.drag(q, dq, lifted, params), paper_arm.drag(q, dq, flat, params),
                     rtol=0, atol=0)
     d_flat, d_lifted = dynamics.drag(q, dq, flat, model), dynamics.drag(q, dq, lifted, model)
@@ -710,6 +712,8 @@ def test_paper_bound_is_model_md() -> None:
 def test_description_round_trips(desc: arm.ArmDescription) -> None:
     """description_from_dict(description_to_dict(d)) == d, also through YAML."""
     data = arm.description_to_dict(desc)
+    # Exact: the floats are copied through, and YAML writes each as its repr, which
+    # reads back to the same double.
     assert arm.description_from_dict(data) == desc
     assert arm.description_from_dict(yaml.safe_load(yaml.safe_dump(data))) == desc
     assert arm.description_to_dict(arm.description_from_dict(data)) == data

@@ -32,7 +32,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 BIN = Path(sys.prefix) / "bin"
 # Long enough that the kill lands mid-run however late the test's /clock reader is matched

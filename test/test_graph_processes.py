@@ -22,7 +22,7 @@ from uw_arm_sim.experiment.scenario import load_scenario
 from uw_arm_sim.graph import topics
 from uw_arm_sim.model import paper_arm, urdf
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 STEPS = 300
 
@@ -52,7 +52,7 @@ def test_process_graph_equals_the_one_process_reference(tmp_path, ros_env, refer
     run, ref = bagio.bag_arrays(bag), reference[mode]
     assert str(run["robot_description"]) == urdf.description_urdf(
         urdf.paper_description_of(paper_arm.ArmParams()))
-    assert_array_equal(run["t"], ref["t"])
+    assert_array_equal(run["t"], ref["t"])  # ns / 1e9 of the same integers: exact
     for key, ref_key in (("q", "q"), ("dq", "dq"), ("effort", "effort"), ("commands", "tau"),
                          ("estimates", "a_hat"), ("actual", "actual"), ("qd", "qd"),
                          ("dqd", "dqd"), ("hydro_points", "points"), ("current", "current"),
@@ -86,5 +86,8 @@ def test_same_run_twice_gives_the_same_numbers(tmp_path, ros_env):
     run_graph(second, "adaptive_robust", ros_env, steps=100)
     a, b = bagio.bag_arrays(first), bagio.bag_arrays(second)
     assert a.keys() == b.keys()
+    # Bits held equal on any machine: the same executables on this machine make the same
+    # operations in the same order on the same inputs (lockstep: no message arrives at
+    # another step), so a run is deterministic whatever BLAS kernel or libm it loads.
     for key in a:
         assert_array_equal(a[key], b[key], err_msg=key)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -20,6 +21,14 @@ from uw_arm_sim.experiment.scenario import scenario_path
 from uw_arm_sim.model import arm, dynamics, kernels, linear_params
 
 TOL = 1e-12  #: relative to the largest entry compared
+#: why the paper plant's one-arm step cannot run as plain Python
+NO_PYTHON_FMA = ("paper_kernels' one-arm solve calls LLVM's fma through a numba intrinsic, "
+                 "which has no pure-Python body")
+
+
+def needs_jit(why: str) -> pytest.MarkDecorator:
+    """Skip under NUMBA_DISABLE_JIT=1 (the kernels run as plain Python), saying why."""
+    return pytest.mark.skipif(numba.config.DISABLE_JIT, reason=f"NUMBA_DISABLE_JIT=1: {why}")
 
 
 def random_arm(seed: int, n: int, strip: bool) -> arm.ArmDescription:
@@ -159,6 +168,7 @@ def test_a_model_is_packed_once_and_a_new_model_anew():
     assert kernels.packed(other) is not kernels.packed(model)
 
 
+@needs_jit("it counts the compiled versions of numba's dispatchers; " + NO_PYTHON_FMA)
 def test_one_compiled_version_serves_every_call():
     """Read-only, broadcast and strided inputs (a message's buffer, a held torque) are
     passed as the kernels' one type: no call compiles a second version."""

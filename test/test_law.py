@@ -152,7 +152,9 @@ def test_robust_term_magnitude_and_direction() -> None:
     assert_allclose(np.linalg.norm(r, axis=-1), rho * norm_s / (norm_s + PAPER.eps), rtol=1e-12)
     cosine = np.sum(r * s, -1) / (np.linalg.norm(r, axis=-1) * norm_s)
     assert_allclose(cosine, -1.0, rtol=1e-12)
-    assert_allclose(da_r, da_a, rtol=0, atol=0)  # the robust term does not touch adaptation
+    # Exact: the robust term does not touch adaptation; da^/dt is the same code on the
+    # same inputs in both modes.
+    assert_allclose(da_r, da_a, rtol=0, atol=0)
 
 
 def test_robust_gain_uses_clipped_drag_estimates() -> None:
@@ -200,7 +202,7 @@ def test_step_is_forward_euler(mode: str) -> None:
     p = law.ControllerParams(mode=mode)
     tau, da = law.control(0.7, q, dq, a_hat, p)
     tau_k, a_next = law.step(a_hat, 0.7, q, dq, 1e-3, p)
-    assert_allclose(tau_k, tau, rtol=0, atol=0)
+    assert_allclose(tau_k, tau, rtol=0, atol=0)  # law.step returns control's tau itself
     assert_allclose(a_next, a_hat + 1e-3 * da, rtol=0, atol=1e-15)
 
 

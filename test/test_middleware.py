@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from graph_harness import Graph, thread_stats
 
 from uw_arm_sim.graph import middleware
@@ -75,6 +76,7 @@ def test_replaced_shm_ports_names_a_port_mapped_from_a_removed_file_made_again(t
     assert middleware.replaced_shm_ports() == []
 
 
+@pytest.mark.process
 def test_every_node_of_the_graph_loads_the_profile_and_says_so(tmp_path, ros_env):
     env = {k: v for k, v in ros_env.items() if k not in middleware.PROFILE_VARIABLES}
     with Graph(tmp_path / "bag", "adaptive_robust", env, steps=20) as graph:
@@ -106,6 +108,7 @@ def writer_figures(env: dict[str, str], profile: bool) -> tuple[float, list[floa
             out.stderr + echo_err)
 
 
+@pytest.mark.process
 def test_fast_dds_takes_the_profile_its_event_thread_wakes_less_and_it_heartbeats_at_0_1_s(
         ros_env):
     default, default_acks, _ = writer_figures(ros_env, profile=False)

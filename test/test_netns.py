@@ -42,7 +42,7 @@ from graph_harness import Graph, assert_bag_is_reference, reference, topic_count
 
 from uw_arm_sim.graph import middleware, topics
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 STEPS = 300
 #: namespace of each node (the recorder records on the plant's host)

@@ -11,6 +11,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from test_kernels import NO_PYTHON_FMA, needs_jit
 
 from uw_arm_controller.node import ControllerNode
 from uw_arm_sim.experiment.closed_loop import simulate
@@ -21,6 +22,8 @@ from uw_arm_sim.model import paper_arm
 from uw_arm_sim.model.config import RunParams
 from uw_arm_sim.plant.node import PlantNode
 from uw_ocean_env.node import OceanNode
+
+pytestmark = needs_jit(f"the paper plant steps one arm by paper_kernels.step: {NO_PYTHON_FMA}")
 
 STEPS = 60
 
@@ -70,6 +73,10 @@ def test_graph_in_one_process_equals_reference(context, monkeypatch, mode):
     ref = simulate(Scenario(run=RunParams(steps=STEPS), controller=controller.params))
     joints = seen[topics.JOINT_STATES]
     assert len(joints) == STEPS + 1
+    # Bits held equal on any machine: in this one process the nodes and the reference call
+    # the same functions (the plant's compiled step, the ocean's and the law's numpy code for
+    # one arm) on the same float64 inputs in the same order, and the messages carry float64
+    # unchanged; nothing on either side is a different BLAS/LAPACK or libm path.
     assert_array_equal(np.array([m.position for m in joints]), ref["q"])
     assert_array_equal(np.array([m.velocity for m in joints]), ref["dq"])
     assert_array_equal(np.array([m.effort for m in joints]), ref["effort"])

@@ -95,7 +95,9 @@ def test_same_seed_same_sequence_other_seed_other() -> None:
     assert_array_equal(first, again)
     assert_array_equal(first[0], MEAN)  # state 0 is the mean
     assert np.all(np.any(first[1:] != other[1:], axis=-1))
-    # The value after k advances is current_next over the seed's normal draws, in order.
+    # The value after k advances is current_next over the seed's normal draws, in order:
+    # the same call on the same float64 inputs and shapes as advance makes, so the same
+    # bits on any machine (as below, where the process is checked against current_next).
     rng = np.random.default_rng(5)
     u = MEAN
     for k in range(1, 51):
@@ -117,6 +119,9 @@ def test_steady_current_is_the_mean_bit_for_bit(changes: dict[str, float]) -> No
     for _ in range(20):
         assert_array_equal(proc.advance(0.001), MEAN)
     assert_array_equal(ocean.current_next(np.array([3.0, 2.0, 1.0]), np.ones(3), 0.01, p), MEAN)
+    # Bits held equal on any machine: the steady current reads none of the fields p
+    # changes, so V_f and the closed loop below make the paper case's operations in its
+    # order on the same inputs; a steady current computed any other way would show here.
     assert ocean.fluid_speed_bound(p, -5.0) == ocean.fluid_speed_bound(ocean.OceanParams(), -5.0)
 
     paper = Scenario()
@@ -153,6 +158,7 @@ def test_batched_parameters_step_each_arm_its_own_way() -> None:
     assert values.shape == (30, 2, 3)
     assert_array_equal(values[:, 0], np.broadcast_to(MEAN, (30, 3)))
     assert np.all(values[:, 1] != MEAN)
+    # |u_c| = sqrt(0.25) and the clip 1.0 are exact; the waves' term is the same call
     assert_array_equal(ocean.fluid_speed_bound(p, -5.0),
                        np.array([0.5, 1.0]) + ocean.wave_speed_amplitude(p, -5.0))
     # A batch from the initial state alone (shape (3,)) draws an independent path per arm.
@@ -281,7 +287,7 @@ def test_ocean_node_live_change_keeps_the_current(context) -> None:
 STEPS = 200
 
 
-@pytest.mark.integration
+@pytest.mark.process
 def test_process_graph_with_gauss_markov_current_equals_the_reference(tmp_path, launch):
     """The four executables on config/gauss_markov_current.yaml equal closed_loop to 1e-12."""
     bag = tmp_path / "gm"
@@ -302,7 +308,7 @@ def test_process_graph_with_gauss_markov_current_equals_the_reference(tmp_path, 
     # The current varies (not the mean), uniformly over the arm's points.
     assert np.all(ref["current"][1:] != MEAN)
     assert_array_equal(ref["current"][:, 0], ref["current"][:, 1])
-    assert_array_equal(run["t"], ref["t"])
+    assert_array_equal(run["t"], ref["t"])  # ns / 1e9 of the same integers: exact
     for key, ref_key in (("current", "current"), ("wave", "wave"), ("q", "q"), ("dq", "dq"),
                          ("commands", "tau"), ("estimates", "a_hat"),
                          ("hydro_points", "points")):

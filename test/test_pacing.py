@@ -14,6 +14,7 @@ from rclpy.parameter import Parameter
 from uw_arm_controller.node import ControllerNode
 from uw_arm_sim.experiment.closed_loop import simulate
 from uw_arm_sim.experiment.scenario import Scenario
+from uw_arm_sim.model import paper_arm
 from uw_arm_sim.model.config import RunParams
 from uw_arm_sim.plant import node as plant_node
 from uw_arm_sim.plant.pacing import Pacer
@@ -108,5 +109,11 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
     assert taken == [1] * (steps - 1)
     assert plant.pacer.missed == 50
     assert plant.pacer.summary()["late"] == 1
+    # Bits held equal: the reference steps the arm by the plant's own compiled step (not
+    # numpy's, whose 2x2 solve rounds as the loaded LAPACK kernel does: test_paper_one_arm),
+    # so both sides make the same IEEE operations in the same order on the same inputs, and
+    # any command applied at another step than the lockstep run's changes the bits.
+    monkeypatch.setattr(paper_arm, "step",
+                        lambda x, tau, u, dt, arm: plant.model.step(x, tau, u, dt))
     ref = simulate(Scenario(run=RunParams(steps=steps), controller=controller.params))
     assert_array_equal(plant.x, np.concatenate((ref["q"][-1], ref["dq"][-1])))

@@ -14,6 +14,7 @@ import dataclasses
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from test_kernels import NO_PYTHON_FMA, needs_jit
 
 from uw_arm_controller import law
 from uw_arm_sim.experiment import closed_loop
@@ -108,6 +109,7 @@ def test_a_batch_steps_compiled_and_one_arm_in_numpy(monkeypatch: pytest.MonkeyP
     assert len(list(closed_loop.steps(sc, np.zeros((3, 4))))) == 6 and len(calls) == 6
 
 
+@needs_jit("Python's math.cos(inf) raises ValueError where the compiled kernel gives NaN")
 def test_a_diverged_arm_gives_nan_in_both_paths_not_an_error() -> None:
     """A non-finite state propagates as inf/NaN (IEEE), as numpy does, arm by arm."""
     x0 = np.zeros((3, 4))
@@ -118,6 +120,7 @@ def test_a_diverged_arm_gives_nan_in_both_paths_not_an_error() -> None:
     assert_allclose(last[0].x, last[1].x, rtol=1e-12, atol=1e-13, equal_nan=True)
 
 
+@needs_jit("it counts the compiled versions of numba's dispatchers; " + NO_PYTHON_FMA)
 def test_warm_up_compiles_the_version_closed_loop_calls() -> None:
     """kernels.warm_up (run by scripts/setup_venv.sh) leaves nothing to compile for a run."""
     paper_kernels.warm_up()

@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_kernels import NO_PYTHON_FMA, needs_jit
 
 from uw_arm_sim.experiment import closed_loop
 from uw_arm_sim.experiment.scenario import Scenario
 from uw_arm_sim.model import paper_arm, paper_kernels
 from uw_arm_sim.model.config import RunParams
 from uw_arm_sim.plant.model import PaperPlant
+
+pytestmark = needs_jit(NO_PYTHON_FMA)
 
 FLOATS = ("m1", "m2", "I1", "I2", "r1", "r2", "L1", "L2", "Lc1", "Lc2", "m_ad1", "m_ad2",
           "I_ad1", "I_ad2", "b1", "b2")
@@ -81,6 +84,7 @@ def test_a_batch_and_a_diverged_state() -> None:
     """A batch of states or of arms steps in numpy; a non-finite state gives NaN, no error."""
     plant = PaperPlant(paper_arm.PAPER_ARM)
     x, tau, u = np.zeros((3, 4)), np.ones((3, 2)), np.zeros((3, 2, 3))
+    # Exact: a batch goes to paper_arm.step itself, the same call on the same arrays
     assert np.array_equal(plant.step(x, tau, u, 1e-3),
                           paper_arm.step(x, tau, u, 1e-3, plant.arm))
     batch = PaperPlant(paper_arm.ArmParams(m1=np.array([8.0, 9.0])))

@@ -18,7 +18,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
 from uw_arm_sim.plant.node import EXIT_DIVERGED, EXIT_DONE, EXIT_PEER_LOST
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 BRAKE_GAIN = 20.0  # SupervisionParams' default
 KILL_AT_NS = 300_000_000  # sim time at which the peer dies

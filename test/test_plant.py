@@ -38,7 +38,7 @@ def test_inertia_symmetric_positive_definite(arm: paper_arm.ArmParams) -> None:
     rng = np.random.default_rng(10)
     q, _ = _random_state(rng, 500)
     h = paper_arm.inertia(q, arm)
-    assert_allclose(h, np.swapaxes(h, -1, -2), rtol=0, atol=0)
+    assert_allclose(h, np.swapaxes(h, -1, -2), rtol=0, atol=0)  # h12 computed once, put twice
     # Measured smallest eigenvalue: 0.113 kg m^2; require a clear margin above zero.
     assert np.min(np.linalg.eigvalsh(h)) > 1e-3
 

@@ -131,6 +131,7 @@ except KeyboardInterrupt:
 """
 
 
+@pytest.mark.process
 def test_a_node_whose_shutdown_hangs_is_ended_with_its_stacks(tmp_path):
     """SIGINT starts the grace period; past it, every thread's stack and exit 1."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}

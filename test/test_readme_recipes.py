@@ -1,6 +1,6 @@
-"""The README's multi-command recipes work as written and give what it says they give.
+"""The documented multi-command recipes work as written and give what they say they give.
 
-Each ``<!-- recipe: NAME -->`` code block of README.md is run, exactly as written, by
+Each ``<!-- recipe: NAME -->`` code block of docs/tools.md is run, exactly as written, by
 bash in a directory laid out as the repository (``.venv`` and ``config`` linked, a
 ``bags/paper_case`` of two full 3,001-step runs made through the node graph), with
 ``uwarm`` on PATH as ``source scripts/setup_venv.sh`` puts it; then its claimed result
@@ -21,21 +21,21 @@ from graph_harness import REPO, Processes, run_graph, topic_counts
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
-README = REPO / "README.md"
+RECIPES = REPO / "docs" / "tools.md"
 STEPS = 3000
 RECIPE_S = 180.0  # a recipe's deadline; each takes 5-40 s here
 
 
 def recipes() -> dict[str, str]:
-    """name -> the shell text of each marked recipe of the README."""
-    found = re.findall(r"<!-- recipe: ([\w-]+) -->\n```sh\n(.*?)```", README.read_text(),
+    """name -> the shell text of each marked recipe of docs/tools.md."""
+    found = re.findall(r"<!-- recipe: ([\w-]+) -->\n```sh\n(.*?)```", RECIPES.read_text(),
                        flags=re.S)
     return dict(found)
 
 
-def test_the_readme_marks_its_recipes():
+def test_the_docs_mark_their_recipes():
     assert sorted(recipes()) == ["play-into-echo", "record", "resimulation", "sweep"]
 
 

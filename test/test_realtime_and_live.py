@@ -12,7 +12,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.plant.node import EXIT_DONE
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 BRAKE_GAIN = 20.0
 
@@ -45,7 +45,9 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     assert len(run["t"]) == 601
     commands = run["commands"]
     # Every applied torque is one the controller sent (held, ros2_control style),
-    # the zero of the start, or the brake once the commands went stale.
+    # the zero of the start, or the brake once the commands went stale. Compared exactly:
+    # applied torques are the sent float64s copied through, and the brake is the plant's
+    # one multiplication -brake_gain dq of the dq it published, correctly rounded anywhere.
     sent = {tuple(c) for c in commands}
     brake = -BRAKE_GAIN * run["dq"][:-1]
     applied = run["effort"][1:]

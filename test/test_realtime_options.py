@@ -13,6 +13,8 @@ import pytest
 
 from uw_arm_sim.graph import realtime
 
+pytestmark = pytest.mark.process
+
 CHILD = ("import json, os, sys; from uw_arm_sim.graph import realtime; "
          "done = realtime.apply('plant', log=lambda s: None, env=json.loads(sys.argv[1])); "
          "done['policy'] = os.sched_getscheduler(0); done['affinity'] = "

@@ -471,6 +471,7 @@ def recorder_command(how: str, bag_path: Path) -> list[str]:
      ("node-long-turns", signal.SIGINT)],
     ids=["node-SIGINT", "node-SIGTERM", "uwarm-record-SIGINT", "node-SIGINT-long-turns"],
 )
+@pytest.mark.process
 def test_recorder_main_drains_and_closes_on_signal(context, ros_env, tmp_path, how, signum):
     bag_path = tmp_path / "bag"
     pythonpath = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])

@@ -88,6 +88,7 @@ def clock_steps(bag: Path) -> np.ndarray:
     return np.array([t for t, _ in bagio.read_bag(bag)[topics.CLOCK]]) // DT_NS
 
 
+@pytest.mark.process
 def test_killed_bag_is_refused_then_repaired_losing_at_most_a_flush_period(tmp_path):
     steps = 1000
     bag = killed_bag(tmp_path / "run", steps)
@@ -130,6 +131,7 @@ def test_rebuilt_metadata_equals_what_the_writer_writes_on_close(tmp_path):
         "topic_metadata"]["type_description_hash"].startswith("RIHS01_")
 
 
+@pytest.mark.process
 def test_repaired_metadata_matches_a_closed_bag_of_the_same_messages(tmp_path):
     """Field for field what rosbags' writer writes for the messages that came back."""
     bag = killed_bag(tmp_path / "cut", 400)
@@ -149,6 +151,7 @@ def test_repaired_metadata_matches_a_closed_bag_of_the_same_messages(tmp_path):
     assert got["relative_file_paths"] == ["cut.mcap"]
 
 
+@pytest.mark.process
 def test_file_cut_inside_a_chunk_keeps_the_chunks_before_it(tmp_path):
     whole = closed_bag(tmp_path / "whole", 1000)
     data = (whole / "whole.mcap").read_bytes()
@@ -173,6 +176,7 @@ def test_whole_bag_is_left_alone(tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in bag.iterdir()} == before
 
 
+@pytest.mark.process
 def test_keep_original_and_the_bag_can_still_be_overwritten(tmp_path):
     bag = killed_bag(tmp_path / "run", 200)
     original = (bag / "run.mcap").read_bytes()
@@ -185,6 +189,7 @@ def test_keep_original_and_the_bag_can_still_be_overwritten(tmp_path):
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run.mcap"]
 
 
+@pytest.mark.process
 def test_cli_repair_then_info(tmp_path, capsys):
     bag = killed_bag(tmp_path / "run", 300)
     assert cli.main(["repair", str(bag)]) == 0

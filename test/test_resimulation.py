@@ -28,7 +28,7 @@ from uw_arm_sim.bag.player import Player
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 STEPS = 300
 INPUTS = [topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY]
@@ -94,6 +94,10 @@ class Resim:
         self.executor.shutdown()
 
     def assert_bit_equal(self) -> None:
+        """Bits held equal on any machine: the recording and the re-simulation are the same
+        plant executable on this machine stepping by the same compiled kernel from the same
+        float64 inputs (the bag's, copied through CDR unchanged), one step after another with
+        no threads or reductions whose order could vary."""
         joints, recorded = self.joints, self.recorded
         assert len(joints) == self.steps + 1
         assert [convert.ns_from_stamp(m.header.stamp) for m in joints] == \

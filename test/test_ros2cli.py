@@ -25,7 +25,7 @@ from graph_harness import PARAMS, REPO, Processes, signal_group
 from uw_arm_sim.graph import topics
 
 pytestmark = [
-    pytest.mark.integration,
+    pytest.mark.process,
     pytest.mark.skipif(shutil.which("ros2") is None,
                        reason="no ros2 executable on PATH (ros2cli is not installed)"),
 ]

@@ -41,7 +41,7 @@ from mcap.stream_reader import StreamReader
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 REPO = Path(__file__).resolve().parent.parent
 PYMCAP = Path(sys.prefix) / "bin" / "pymcap-cli"
@@ -262,7 +262,11 @@ def test_a_completed_rerun_replaces_the_bags_and_figures_and_keeps_the_old(tmp_p
         assert f"kept as {out.bag('previous').relative_to(REPO)}" in text
         assert (out.figures() / "fig3_tracking_error.png").is_file()
         assert (out.figures("previous") / "old.png").read_bytes() == b"old"
+        figures = out.figures().relative_to(REPO)
+        assert f"kept as {out.figures('previous').relative_to(REPO)}/" in text
+        assert f"{figures}/fig3_tracking_error.png" in text  # where it stays, not .new
         assert not out.bag("new").exists() and not out.figures("new").exists()
+        assert f"{out.figures('new').relative_to(REPO)}/" not in text
         assert "adaptive_robust    201" in text, text
     finally:
         kill_leftovers(run, token)

@@ -20,7 +20,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment import arm_loop
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 REPO = Path(__file__).resolve().parent.parent
 STEPS = 120

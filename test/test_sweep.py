@@ -35,6 +35,8 @@ def test_paper_values_give_the_paper_case() -> None:
     paper = {"K": 10.0, "K_D": 50.0, "Gamma_scale": 1.0, "current_speed": 0.5,
              "current_direction": 0.0, "wave_amplitude": 0.5, "wave_length": 10.0,
              "added_mass_scale": 1.0, "drag_scale": 1.0}
+    # Exact: the scales are 1.0 and the current (0.5 cos 0, 0.5 sin 0, 0) is exact; V_f is
+    # fluid_speed_bound of the same numbers as the default's, the same numpy operations.
     assert sweep.scenario_for(paper, "adaptive_robust") == Scenario()
     assert sweep.scenario_for({"K": 10.0}, "baseline").controller == law.ControllerParams(
         mode="baseline")
@@ -56,7 +58,7 @@ def test_scenario_for_sets_each_parameter() -> None:
     assert_allclose((sc.arm.b1, sc.arm.b2), (3.51, 1.02), rtol=1e-15)
     assert sc.controller.mode == "adaptive" and sc.run.steps == 5
     # The controller's estimates start from the dry nominal model whatever the true arm.
-    assert sc.controller.a_hat0 == law.ControllerParams().a_hat0
+    assert sc.controller.a_hat0 == law.ControllerParams().a_hat0  # kept, not recomputed
     from uw_ocean_env import ocean
     assert_allclose(sc.controller.fluid_speed_bound,
                     0.8 + ocean.wave_speed_amplitude(sc.ocean, -5.0), rtol=1e-15)
@@ -106,12 +108,16 @@ def test_batch_size_does_not_change_the_numbers() -> None:
         assert_allclose(a["a_hat_b1"], b["a_hat_b1"], rtol=0, atol=1e-12)
 
 
+@pytest.mark.process
 def test_local_and_dask_schedulers_write_the_same_table(tmp_path: Path) -> None:
     """The same sweep through the local scheduler and a dask LocalCluster: identical CSV."""
     local = sweep.run_sweep(SMALL, scheduler="local")
     dask_rows = sweep.run_sweep(SMALL, scheduler="dask", workers=2)
     a = sweep.write_csv(local, SMALL, tmp_path / "local.csv").read_bytes()
     b = sweep.write_csv(dask_rows, SMALL, tmp_path / "dask.csv").read_bytes()
+    # Bits held equal on any machine: both schedulers run the same batches (sweep.batches)
+    # through the same compiled batch loop on this machine, which calls no BLAS, so a
+    # worker's process or thread count changes no operation or its order.
     assert a == b
     # repr floats: the table round-trips the numbers exactly.
     table = list(csv.DictReader(io.StringIO(a.decode())))

@@ -30,8 +30,11 @@ def test_a_sweep_at_the_scenarios_own_sea_is_the_scenarios_run() -> None:
     assert len(names) == 16
     for row, mode in zip(rows, spec.modes, strict=True):
         sc = sweep.arm_scenario_for({"current_speed": 0.5}, mode, base, steps=300)
-        assert sc.ocean == base.ocean and sc.controller.fluid_speed_bound == \
-            base.controller.fluid_speed_bound
+        assert sc.ocean == base.ocean  # 0.5 (cos 0, sin 0, 0): exact on any machine
+        # V_f derived again from the sea against the scenario file's decimal of it: the
+        # waves' cosh/sinh round apart by an ulp from one libm or CPU to another.
+        assert_allclose(sc.controller.fluid_speed_bound, base.controller.fluid_speed_bound,
+                        rtol=1e-14)
         out = arm_loop.simulate(sc)
         sq = np.sum((out["ee"] - out["ee_d"]) ** 2, axis=-1)
         assert row["mode"] == mode and row["finite"]
@@ -93,15 +96,21 @@ def test_arm_scenario_for_changes_the_true_arm_and_the_gains_not_the_laws_model(
     sc = sweep.arm_scenario_for(point, "adaptive", base, steps=10)
     assert sc.controller.K == (7.0,) * 3 and sc.controller.K_D == (30.0,) * 3
     assert sc.controller.mode == "adaptive" and sc.run.steps == 10
+    # The scales below are compared exactly: each is the one IEEE multiplication the code
+    # makes too, correctly rounded on any machine.
     assert sc.controller.gamma_drag == 2.0 * base.controller.gamma_drag
     assert sc.ocean.current == pytest.approx((0.0, 1.0, 0.0), abs=1e-15)
-    assert sc.controller.fluid_speed_bound == speed_bound(sc.description, sc.ocean)
+    assert_allclose(sc.controller.fluid_speed_bound, speed_bound(sc.description, sc.ocean),
+                    rtol=1e-14)
     assert sc.controller.fluid_speed_bound > base.controller.fluid_speed_bound
     for new, old in zip(sc.description.links, base.description.links, strict=True):
         assert new.added_mass == tuple(1.5 * v for v in old.added_mass)
         assert new.added_inertia == tuple(1.5 * v for v in old.added_inertia)
         assert new.drag == 0.5 * old.drag and new.mass == old.mass
-    # The law sees the geometry: the same base parameters and the same dry start.
+    # The law sees the geometry: the same base parameters and the same dry start. Exact:
+    # the regressor's structure and the dry parameters read only the geometry and the rigid
+    # links, bit for bit the same in both models, through the same operations (the same
+    # QR, the same fold); one that read the added mass or the drag would differ.
     st_new, st_old = linear_params.structure(sc.model), linear_params.structure(base.model)
     assert st_new.names == st_old.names
     assert_array_equal(st_new.fold, st_old.fold)

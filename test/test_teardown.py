@@ -9,8 +9,9 @@ import pytest
 
 from uw_arm_sim.graph import teardown
 
-pytestmark = pytest.mark.skipif(teardown._libc_with_timers() is None,
-                                reason="needs timer_create with SIGEV_THREAD (glibc)")
+pytestmark = [pytest.mark.process,
+              pytest.mark.skipif(teardown._libc_with_timers() is None,
+                                 reason="needs timer_create with SIGEV_THREAD (glibc)")]
 
 HUNG = """
 import ctypes

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from test_damaged_bags import write_bag
 
-pytestmark = pytest.mark.integration
+pytestmark = pytest.mark.process
 
 UWARM = [str(Path(sys.prefix) / "bin" / "uwarm")]
 

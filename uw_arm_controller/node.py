@@ -202,7 +202,7 @@ def nlink_params(values: dict[str, Any], desc: ArmDescription,
     """The n-link law's parameters from ROS parameter values.
 
     fluid_speed_bound <= 0 derives V_f from the arm and the default ocean
-    (arm_scenario.speed_bound); a scenario in another sea sets it (the shipped ones do).
+    (arm_files.speed_bound); a scenario in another sea sets it (the shipped ones do).
     Gains not among the values are derived for the step dt (nlink.default_gains).
     """
     plain = {k: list(v) if not isinstance(v, str | int | float) else v

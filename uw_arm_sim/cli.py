@@ -1,8 +1,8 @@
-"""``uwarm``: the project's command line (bag info, the paper's figures, recording).
+"""``uwarm``: the project's command line (bags, the paper's figures, the live graph, sweeps).
 
 One ``cmd_<verb>`` function per verb and one line in :data:`VERBS` to add one.
-Only ``record`` needs rclpy, and imports it when it runs, so the analysis
-verbs work without a ROS installation.
+The verbs on the live graph (``record``, ``topics``, ``echo``, ``play``) need rclpy and
+import it when they run, so ``info``, ``plot``, ``repair`` and ``sweep`` work without it.
 """
 
 from __future__ import annotations

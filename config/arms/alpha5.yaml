@@ -1,5 +1,5 @@
 # The alpha5 arm: its URDF (alpha5.urdf: the chain, the inertials, joint friction) and what a
-# URDF does not hold, keyed by URDF link name (README "Your own arm: from URDF"). Base 2 m
+# URDF does not hold, keyed by URDF link name (docs/arm_files.md, "From URDF"). Base 2 m
 # down, the arm reaching along +x. Per link, cylinders of radius 0.02 m in sea water:
 # added mass rho pi r^2 L across the link, volume pi r^2 L, drag b = rho C_d r L with
 # C_d = 1.2 (b = 1/2 rho C_d (2 r) L).

@@ -338,7 +338,7 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
     their layout's label gives; ``hydro_points``, ``current``, ``wave`` (N+1, P, 3);
     ``clock`` (s); ``arm_description``, a 0-d string array, the YAML text of
     /plant/arm_description (present for a described arm only:
-    ``uw_arm_sim.plant.model.description_from_yaml`` reads it); ``robot_description``,
+    ``uw_arm_sim.model.arm_files.description_from_yaml`` reads it); ``robot_description``,
     a 0-d string array, the URDF of /robot_description.
     A run cut short may leave topics with different lengths.
 

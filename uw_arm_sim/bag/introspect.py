@@ -5,8 +5,8 @@ looks at the live graph. Discovery has no end signal, so both wait on conditions
 with a deadline: ``topics`` for ``--spin-time`` and then until what discovery finds has
 not changed for ``SETTLE_S``, ``echo`` until the topic has a publisher. The echo reader
 adapts to the publishers as ros2 does: reliable if all offer reliable, transient
-local if all offer it (so it matches the graph's reliable, transient-local
-publishers and gets their history), over the ``sensor_data`` profile.
+local if all offer it (so it gets a latched topic's message however late it starts;
+the per-step topics are volatile), over the ``sensor_data`` profile.
 """
 
 from __future__ import annotations

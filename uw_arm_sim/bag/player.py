@@ -1,9 +1,10 @@
 """The player node: what ``ros2 bag play`` does for the graph's bags (``uwarm play``).
 
 It republishes a bag's CDR messages as they are (no deserialization), each topic
-with the QoS its recording offered (metadata.yaml: reliable, transient local,
-depth 10000 for the graph), on the recorded timing (uw_arm_sim.bag.playback). With
-``clock`` it also publishes /clock, so nodes on sim time follow the replay.
+with the QoS its recording offered (metadata.yaml: reliable, volatile, depth 10000 for
+the per-step topics; transient local, depth 1 for the latched ones), on the recorded
+timing (uw_arm_sim.bag.playback). With ``clock`` it also publishes /clock, so nodes on
+sim time follow the replay.
 """
 
 from __future__ import annotations
@@ -215,7 +216,7 @@ def main(
             ):
                 log.warning(f"some readers did not acknowledge within {ack_timeout_ms} ms")
             log.info(f"played {count} messages")
-            if keep_alive:  # late readers still get the transient-local history
+            if keep_alive:  # late readers still get the latched topics (transient local)
                 log.info("keeping the publishers alive until Ctrl-C")
                 while context.ok():
                     time.sleep(0.1)

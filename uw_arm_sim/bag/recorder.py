@@ -228,7 +228,7 @@ class Recorder(Node):
                 "recorder still maps its removed file: a port whose listener has not taken for "
                 "over a second (stopped or starved) is made again by the next process that "
                 "finds it not ok, and what writers that moved to the new file send from now "
-                "on may never reach the bag (README, Faults)")
+                "on may never reach the bag (docs/faults.md)")
 
     def on_parameters_set(self, params: list[Parameter]) -> None:
         """The drain's times, live (ranges checked by rclpy); the rest is read-only."""
@@ -431,7 +431,7 @@ class Recorder(Node):
                 self.get_logger().warning(
                     "the likely cause: the shared-memory port "
                     + ", ".join(self.replaced_ports) + " made again under this recorder "
-                    "(README, Faults)")
+                    "(docs/faults.md)")
         if self.lost:
             self.get_logger().warning(
                 "messages the middleware reported lost, never recorded: "

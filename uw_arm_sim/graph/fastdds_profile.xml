@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
   The Fast DDS profile the graph's nodes load unless the user gives their own
-  (uw_arm_sim/graph/middleware.py says when; the README's Performance section says why).
+  (uw_arm_sim/graph/middleware.py says when; docs/performance.md measures what it saves).
 
   Two settings, on every writer of the process.
 

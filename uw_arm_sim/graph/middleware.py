@@ -8,7 +8,7 @@ sets and why), unless the user has named a file of their own there (or in Fast D
 Fast DDS's defaults. Other middlewares ignore the variable.
 
 :func:`replaced_shm_ports` finds a shared-memory port that Fast DDS 2.14 made again
-under a process that still listens on the old one (README, Faults).
+under a process that still listens on the old one (docs/faults.md).
 """
 from __future__ import annotations
 

@@ -37,7 +37,7 @@ GRAPH_TOPICS: dict[str, str] = {
     DESIRED_JOINT_STATES: "sensor_msgs/msg/JointState",
 }
 
-#: Topics with one message per run, not per step: transient local, depth 1.
+#: Topics with one message per run, not per step: transient local, depth 1 (latched).
 LATCHED_TOPICS: dict[str, str] = {
     ARM_DESCRIPTION: "std_msgs/msg/String",
     ROBOT_DESCRIPTION: "std_msgs/msg/String",
@@ -62,8 +62,7 @@ def joint_names(n: int) -> tuple[str, ...]:
     """The joints of an n-joint arm, base first: joint1 .. jointn (the paper case's for 2)."""
     return tuple(f"joint{i + 1}" for i in range(n))
 
-#: History depth of every graph topic. Reliable + transient-local + a depth
-#: longer than a paper-case run means a late-matching reader (the recorder)
-#: still gets every message, and a slow reader never has unacked samples
-#: overwritten within a run of this many steps.
+#: History depth of every per-step graph topic (reliable, volatile: uw_arm_sim.graph.qos):
+#: a slow reader's margin, not a history. A reliable keep-last writer drops its oldest
+#: unacknowledged sample only when this many wait, longer than a paper-case run.
 QOS_DEPTH = 10000

@@ -1,6 +1,6 @@
 """A serial undersea arm as data: the description, and the arrays built from it.
 
-Pure numpy (a description comes from a plain mapping; ``uw_arm_sim.arm_files`` reads
+Pure numpy (a description comes from a plain mapping; ``uw_arm_sim.model.arm_files`` reads
 YAML). Each link carries its joint (revolute, any axis, placed in the parent link's
 frame), its rigid body, its added mass and inertia (eq. 5), its displaced volume
 (buoyancy, eq. 4), its drag coefficient (eq. 11) and its joint's friction (eq. 8).

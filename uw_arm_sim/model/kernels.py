@@ -730,9 +730,8 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, ampl
 
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel as the wrappers call them, on a
-    one-link arm, and paper_kernels' on one paper arm; seconds taken.
-    ``scripts/setup_venv.sh`` runs it after an install, so a node's first step (and a
-    sweep's) does not wait for the compiler."""
+    one-link arm, and paper_kernels' on one paper arm; seconds taken. test.sh runs it
+    before the tests, so that no test (nor two processes at once) waits for the compiler."""
     import time
 
     from uw_arm_sim.model.arm import ArmDescription, Link, model_from_description

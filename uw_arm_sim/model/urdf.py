@@ -7,7 +7,7 @@ it what a URDF holds: the chain, each joint's placement and axis, each link's in
 (fixed joints merged into their parent by the parser), joint damping and friction. What
 a URDF does not hold (added mass and inertia, volume, centre of buoyancy, drag, where
 the link's segment ends, the base's place in the sea) comes from the hydrodynamics
-mapping, keyed by link name (README "Your own arm: from URDF").
+mapping, keyed by link name (docs/arm_files.md, "From URDF").
 
 A written URDF has a root link ``world`` (z up, the surface at z = 0), a fixed joint
 ``base`` to ``base_link`` at the description's base pose, joints ``joint1..jointn`` (the

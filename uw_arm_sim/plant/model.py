@@ -9,7 +9,7 @@ one of them without knowing which arm it runs:
   depends on the BLAS numpy loads.
 - :class:`DescribedPlant`: ``uw_arm_sim.model.dynamics`` for an ``ArmDescription`` (any n,
   lumped or strip hydro points); the true parameters are those the n-link law
-  estimates (``uw_arm_controller.nlink.parameters``), named by its structure.
+  estimates (``uw_arm_sim.model.linear_params.parameters``), named by its structure.
 
 The same calls, in the same order, as the one-process references
 (``uw_arm_sim.experiment.closed_loop`` and ``uw_arm_sim.experiment.arm_loop``), so the
@@ -36,7 +36,8 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class PaperPlant:
-    """The paper case's plant (uw_arm_sim.model.paper_arm), as the plant node has always run it."""
+    """The paper case's plant (uw_arm_sim.model.paper_arm): one arm stepped by
+    paper_kernels.step, a batch by paper_arm.step."""
 
     arm: paper_arm.ArmParams
     dof: int = 2
