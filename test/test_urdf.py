@@ -56,8 +56,8 @@ def described_arms() -> list[tuple[str, arm.ArmDescription]]:
 def test_published_urdf_has_the_projects_kinematics_and_dry_dynamics(name, desc):
     text = urdf.description_urdf(desc)
     model = pin.buildModelFromXML(text)
-    assert [model.names[j] for j in range(1, model.njoints)] == \
-        [f"joint{i + 1}" for i in range(desc.dof)]  # the names of /joint_states
+    assert tuple(model.names[j] for j in range(1, model.njoints)) == \
+        desc.joint_names  # the names of /joint_states
     model.gravity = pin.Motion(np.array(desc.gravity), np.zeros(3))
     data = model.createData()
     ours = arm.model_from_description(dry(desc))
@@ -88,10 +88,11 @@ def test_published_urdf_has_the_projects_kinematics_and_dry_dynamics(name, desc)
 def hydro_of(desc: arm.ArmDescription) -> dict:
     """The hydrodynamics mapping that, with the description's URDF, is the description."""
     d = arm.description_to_dict(desc)
-    urdf_fields = ("name", "mass", "centroid", "inertia", "origin", "rpy", "axis")
     names = urdf.urdf_link_names(desc)
-    links = {name: {k: v for k, v in link.items() if k not in urdf_fields}
-             for name, link in zip(names, d.pop("links"), strict=True)}
+    # the segment too: a URDF's own would run to the next joint
+    links = {name: {**{k: v for k, v in link.items() if k not in urdf.URDF_FIELDS},
+                    "segment": list(given.segment)}
+             for name, link, given in zip(names, d.pop("links"), desc.links, strict=True)}
     return {**{k: v for k, v in d.items() if k in urdf.ARM_FIELDS}, "base": [0.0, 0.0, 0.0],
             "base_rpy": [0.0, 0.0, 0.0], "name": desc.name, "links": links}
 
@@ -260,7 +261,7 @@ def test_plant_publishes_its_arm_as_urdf_latched_for_a_late_reader(context, arm_
             executor.spin_once(timeout_sec=0.05)
         desc = arm_files.load_description(arm_name) if arm_name else \
             urdf.paper_description_of(paper_arm.ArmParams())
-        assert got[0] == urdf.description_urdf(desc)
+        assert got[0] == urdf.robot_description(desc)
         model = pin.buildModelFromXML(got[0])
         assert tuple(model.names[1:]) == tuple(plant.joint_names)
     finally:

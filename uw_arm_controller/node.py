@@ -68,8 +68,9 @@ class ControllerNode(Node):
             self.law = PaperLaw(declare_dataclass(self, law.ControllerParams))
             self.estimates_label = convert.ESTIMATES_LABEL
             a_hat0 = np.asarray(self.law.params.a_hat0, dtype=np.float64)
-        self.joint_names = topics.joint_names(self.n)
-        self.effort_label = convert.effort_label(self.n)
+        self.joint_names = self.description.joint_names if self.description is not None \
+            else topics.JOINT_NAMES
+        self.effort_label = convert.effort_label(self.n, self.joint_names)
         self.min_subscriptions = declare_min_subscriptions(self)
         # Gains and mode may change on the running graph, from the next step on.
         if self.description is None:

@@ -297,14 +297,18 @@ def read_intact(report: integrity.BagReport) -> dict[str, list[tuple[int, Any]]]
     return out
 
 
-def _joint_columns(msg: Any, field: str, n: int) -> np.ndarray:
-    # Order by name, so a publisher listing joints in another order still fits.
+def _joint_columns(msg: Any, field: str, n: int,
+                   expected: list[str] | None = None) -> np.ndarray:
+    # Order by name, so a publisher listing joints in another order still fits; the
+    # names are the run's own (its first JointState's), joint1..jointn without any.
     values = np.asarray(getattr(msg, field), dtype=np.float64)
-    expected = list(topics.joint_names(n))
+    expected = expected or list(topics.joint_names(n))
     if values.size != n:
         return np.full(n, np.nan)
     names = list(msg.name)
     if names and names != expected:
+        if sorted(names) != sorted(expected):
+            return np.full(n, np.nan)
         values = values[[names.index(j) for j in expected]]
     return values
 
@@ -330,7 +334,8 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
 
     Keys (each present when its topic is in the bag): ``t`` (s, /joint_states
     stamps), ``q``, ``dq``, ``effort`` (N+1, n); ``qd``, ``dqd`` (N+1, n) and
-    ``t_desired``; ``commands`` (N+1, n) from /arm/effort_commands; the controller's
+    ``t_desired``; ``joint_names`` (n,), the joints as the run's JointStates name them
+    (their columns in that order); ``commands`` (N+1, n) from /arm/effort_commands; the controller's
     rows (``qd``, ``dqd``, ``t_desired``, ``commands``, ``estimates``) are its answers
     in order, row n answering the state at ``t_desired[n]`` (every step in lockstep);
     ``estimates``, ``actual`` (N+1, 5) in topics.ESTIMATE_LABELS order (the paper
@@ -355,21 +360,24 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
         out["missing_steps"] = np.array(report.missing_steps(), dtype=np.int64).reshape(-1, 2)
         out["damage"] = np.array(report.describe() if report.damaged else
                                  f"{report.bag} was repaired; it lost:\n{report.repair_note}")
-    n = _joint_count(msgs.get(topics.JOINT_STATES) or msgs.get(topics.DESIRED_JOINT_STATES)
-                     or [])
+    first_states = msgs.get(topics.JOINT_STATES) or msgs.get(topics.DESIRED_JOINT_STATES) or []
+    n = _joint_count(first_states)
+    joints = list(first_states[0].name) if first_states and len(first_states[0].name) else None
+    if joints is not None:
+        out["joint_names"] = np.array(joints)
 
     def states(topic: str, t_key: str, pos_key: str, vel_key: str) -> None:
         items = msgs.get(topic)
         if items is None:
             return
         out[t_key] = np.array([convert.ns_from_stamp(m.header.stamp) for m in items]) / 1e9
-        out[pos_key] = _stack([_joint_columns(m, "position", n) for m in items], topic)
-        out[vel_key] = _stack([_joint_columns(m, "velocity", n) for m in items], topic)
+        out[pos_key] = _stack([_joint_columns(m, "position", n, joints) for m in items], topic)
+        out[vel_key] = _stack([_joint_columns(m, "velocity", n, joints) for m in items], topic)
 
     states(topics.JOINT_STATES, "t", "q", "dq")
     if topics.JOINT_STATES in msgs:
         out["effort"] = _stack(
-            [_joint_columns(m, "effort", n) for m in msgs[topics.JOINT_STATES]],
+            [_joint_columns(m, "effort", n, joints) for m in msgs[topics.JOINT_STATES]],
             topics.JOINT_STATES)
     states(topics.DESIRED_JOINT_STATES, "t_desired", "qd", "dqd")
     if topics.CLOCK in msgs:

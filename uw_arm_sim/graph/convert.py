@@ -42,9 +42,10 @@ def label(names: Any) -> str:
     return ",".join(names)
 
 
-def effort_label(n: int) -> str:
-    """Label of /arm/effort_commands for an n-joint arm (EFFORT_LABEL for 2)."""
-    return label(topics.joint_names(n))
+def effort_label(n: int, names: tuple[str, ...] | None = None) -> str:
+    """Label of /arm/effort_commands for an n-joint arm: its joints' ``names``, by
+    default joint1..jointn (EFFORT_LABEL for 2)."""
+    return label(names if names is not None else topics.joint_names(n))
 
 
 def vector_label(msg: Any) -> str:

@@ -5,9 +5,12 @@ YAML). Each link carries its joint (revolute, any axis, placed in the parent lin
 frame), its rigid body, its added mass and inertia (eq. 5), its displaced volume
 (buoyancy, eq. 4), its drag coefficient (eq. 11) and its joint's friction (eq. 8).
 
-Link frame i: origin on joint i's axis; the link's geometry runs along its +x axis
-from 0 to ``length`` (drag, strip theory and the end effector use that segment).
-Frame i = frame i-1 * origin_i * rpy_i * Rot(axis_i, q_i); frame 0 is the base.
+Link frame i: origin on joint i's axis; the link's geometry is the segment from 0 to
+``length`` along its unit ``segment`` direction (+x unless said; drag, strip theory and
+the end effector use that segment). Frame i = frame i-1 * origin_i * rpy_i *
+Rot(axis_i, q_i); frame 0 is the base. The model's arrays are in each link's *segment
+frame*, the link frame turned by a constant rotation that takes +x onto ``segment``
+(the identity for a +x link, so such an arm's numbers are those of the link frame).
 
 :class:`ArmModel` holds the constant arrays that the dynamics use (Pinocchio's
 model/data split: the model is built once, the state is passed in).
@@ -34,7 +37,7 @@ class Link:
     """One link and the joint that turns it; SI units, link axes unless said."""
 
     name: str = "link"
-    length: float = 0.5  #: m, the segment [0, length] along +x
+    length: float = 0.5  #: m, the segment [0, length] along ``segment``
     radius: float = 0.05  #: m
     mass: float = 1.0  #: kg
     centroid: Vec3 = (0.25, 0.0, 0.0)  #: centre of mass, m
@@ -54,10 +57,19 @@ class Link:
     #: 0: none. j: added mass and inertia times cos q_j, drag times |cos q_j|
     #: (the paper case's configuration-dependent link 2, MODEL.md 4).
     scale_joint: int = 0
+    #: the link's segment direction in its frame (unit): the geometry, drag and tip lie on it
+    segment: Vec3 = (1.0, 0.0, 0.0)
+    joint: str = ""  #: the joint's name (/joint_states); "": joint<i> for the i-th link
+    #: rad, (lower, upper) of the joint's position; None: unlimited (continuous)
+    position_limits: tuple[float, float] | None = None
+    velocity_limit: float | None = None  #: rad/s, |dq| the joint is rated for; None: none
+    effort_limit: float | None = None  #: N m, |tau| the joint can apply; None: unlimited
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
             raise ValueError(f"link name must be a string, got {self.name!r}")
+        if not isinstance(self.joint, str):
+            raise ValueError(f"link {self.name!r}: joint must be a name, got {self.joint!r}")
         for name in ("length", "mass"):
             _check(self, name, positive=True)
         for name in ("radius", "volume", "drag", "coulomb", "viscous"):
@@ -77,6 +89,18 @@ class Link:
             raise ValueError(f"link {self.name!r}: axis must be a unit vector, got {self.axis!r}")
         if any(v < 0.0 for v in self.added_mass + self.added_inertia):
             raise ValueError(f"link {self.name!r}: added mass and inertia must be >= 0")
+        _check_vector(self, "segment", 3)
+        if not math.isclose(float(np.linalg.norm(self.segment)), 1.0, rel_tol=1e-9):
+            raise ValueError(f"link {self.name!r}: segment must be a unit vector, "
+                             f"got {self.segment!r}")
+        if self.position_limits is not None:
+            _check_vector(self, "position_limits", 2)
+            if not self.position_limits[0] < self.position_limits[1]:
+                raise ValueError(f"link {self.name!r}: position_limits must be [lower, upper] "
+                                 f"with lower < upper, got {list(self.position_limits)}")
+        for name in ("velocity_limit", "effort_limit"):
+            if getattr(self, name) is not None:
+                _check(self, name, positive=True)
 
 
 @dataclass(frozen=True)
@@ -92,10 +116,15 @@ class ArmDescription:
     hydro_model: str = "lumped"  #: "lumped" at one point per link, or "strip"
     strip_points: int = 5  #: Gauss-Legendre points per link in the strip model
     coulomb_velocity: float = 0.05  #: rad/s: sgn(dq) of (8) is tanh(dq / this)
+    joint_stops: bool = False  #: the joints' position_limits stop the plant's joints
+    #: the URDF the arm was read from, as given ("": an arm file): the plant publishes it
+    source_urdf: str = ""
 
     def __post_init__(self) -> None:
         if not self.links:
             raise ValueError("an arm needs at least one link")
+        if not isinstance(self.joint_stops, bool):
+            raise ValueError(f"joint_stops must be true or false, got {self.joint_stops!r}")
         if self.hydro_model not in HYDRO_MODELS:
             raise ValueError(f"hydro_model must be one of {HYDRO_MODELS}, "
                              f"got {self.hydro_model!r}")
@@ -110,10 +139,23 @@ class ArmDescription:
             if not (_is_integer(link.scale_joint) and 0 <= link.scale_joint <= len(self.links)):
                 raise ValueError(f"link {i + 1} ({link.name!r}): scale_joint must be 0 or a "
                                  f"joint 1..{len(self.links)}, got {link.scale_joint}")
+        names = self.joint_names
+        for name in names:
+            if not name or any(c.isspace() or c in ",<>&\"'" for c in name):
+                raise ValueError(f"joint name {name!r}: a joint needs a name without spaces, "
+                                 f"commas or XML's special characters")
+        repeated = sorted({name for name in names if names.count(name) > 1})
+        if repeated:
+            raise ValueError(f"joint names {repeated} are given to more than one joint")
 
     @property
     def dof(self) -> int:
         return len(self.links)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The joints' names, base first (/joint_states): ``joint`` or joint1..jointn."""
+        return tuple(link.joint or f"joint{i + 1}" for i, link in enumerate(self.links))
 
 
 def _check(obj: Any, name: str, positive: bool) -> None:
@@ -145,6 +187,15 @@ def _check_vector(obj: Any, name: str, size: int) -> None:
 # -- a description from a mapping (YAML, ROS parameters) ----------------------------------
 
 
+#: Fields that are a number or None (the others with a None default are vectors).
+_OPTIONAL_NUMBERS = ("velocity_limit", "effort_limit")
+
+#: Fields an arm file may leave out, and its YAML leaves out at their defaults (an arm
+#: written before they were read back to the same text).
+_OMITTED_AT_DEFAULT = ("segment", "joint", "position_limits", "velocity_limit",
+                       "effort_limit", "joint_stops", "source_urdf")
+
+
 def _coerce(cls: type, values: Mapping[str, Any], where: str) -> dict[str, Any]:
     known = {f.name: f for f in fields(cls)}
     unknown = set(values) - set(known)
@@ -153,15 +204,23 @@ def _coerce(cls: type, values: Mapping[str, Any], where: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, value in values.items():
         default = getattr(cls(), name)
-        optional = name in ("buoyancy_centre", "drag_point")
-        if optional or isinstance(default, tuple):
-            if value is None and optional:
-                out[name] = None
-                continue
+        optional = default is None
+        if value is None and optional:
+            out[name] = None
+            continue
+        if name in _OPTIONAL_NUMBERS:
+            if not _is_number(value):
+                raise ValueError(f"{where}: {name} must be a number, got {value!r}")
+            out[name] = float(value)
+        elif optional or isinstance(default, tuple):
             if not isinstance(value, Sequence) or isinstance(value, str) \
                     or not all(_is_number(v) for v in value):
                 raise ValueError(f"{where}: {name} must be a list of numbers, got {value!r}")
             out[name] = tuple(float(v) for v in value)
+        elif isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ValueError(f"{where}: {name} must be true or false, got {value!r}")
+            out[name] = value
         elif isinstance(default, str):
             if not isinstance(value, str):
                 raise ValueError(f"{where}: {name} must be a string, got {value!r}")
@@ -206,10 +265,12 @@ def description_to_dict(desc: ArmDescription) -> dict[str, Any]:
         if _is_integer(value):
             return int(value)
         return float(value) if isinstance(value, float) else value
+    def kept(obj: Any, f: Any) -> bool:
+        return f.name not in _OMITTED_AT_DEFAULT or getattr(obj, f.name) != f.default
     out: dict[str, Any] = {f.name: plain(getattr(desc, f.name)) for f in fields(desc)
-                           if f.name != "links"}
-    out["links"] = [{f.name: plain(getattr(link, f.name)) for f in fields(link)}
-                    for link in desc.links]
+                           if f.name != "links" and kept(desc, f)}
+    out["links"] = [{f.name: plain(getattr(link, f.name)) for f in fields(link)
+                     if kept(link, f)} for link in desc.links]
     return out
 
 
@@ -268,7 +329,8 @@ def gauss_legendre(n: int, length: float) -> tuple[Array, Array]:
 
 @dataclass(frozen=True)
 class ArmModel:
-    """The arrays the dynamics need, built once from a description (n links, P_i points)."""
+    """The arrays the dynamics need, built once from a description (n links, P_i points);
+    "link axes" below are the link's segment frame (:func:`segment_rotation`)."""
 
     description: ArmDescription
     dof: int
@@ -292,57 +354,107 @@ class ArmModel:
     coulomb: Array  #: (n,)
     viscous: Array  #: (n,)
     coulomb_velocity: float
-    tip: Array  #: end effector in the last link's axes, (3,)
+    tip: Array  #: end effector in the last link's segment frame, (3,)
     link_of_point: Array = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: S_i: each link's segment frame in its link frame (link frame = frame S_i^T), (n, 3, 3)
+    segment_rotation: Array = field(default_factory=lambda: np.zeros((0, 3, 3)))
 
     @property
     def n_points(self) -> int:
         return int(sum(len(p) for p in self.drag_points))
 
 
+def segment_rotation(segment: Sequence[float]) -> Array | None:
+    """S with S e_x = ``segment`` (unit): the segment frame in the link frame; None for
+    +x itself (the segment frame is the link frame). The smallest rotation taking e_x
+    onto the segment (Rodrigues about e_x x segment); for a segment with a negative x,
+    a half turn about z first, then the smallest rotation from -e_x (well conditioned)."""
+    if tuple(segment) == (1.0, 0.0, 0.0):
+        return None
+    d = np.asarray(segment, dtype=np.float64)
+    # R = I + [k]x + [k]x^2 / (1 + e . d) takes the unit e onto d, k = e x d
+    if d[0] >= 0.0:
+        kx = skew(np.array([0.0, -d[2], d[1]]))
+        return np.eye(3) + kx + (kx @ kx) / (1.0 + d[0])
+    kx = skew(np.array([0.0, d[2], -d[1]]))  # e = -e_x
+    return (np.eye(3) + kx + (kx @ kx) / (1.0 - d[0])) @ np.diag([-1.0, -1.0, 1.0])
+
+
+def _vector_in(rotation: Array | None, v: Any) -> Array:
+    """A link-frame vector in the segment frame, S^T v (v itself for no rotation)."""
+    v = np.asarray(v, dtype=np.float64)
+    return v if rotation is None else rotation.T @ v
+
+
+def _inertia_in(rotation: Array | None, m: Array) -> Array:
+    """A 6x6 inertia about the link origin from link axes to segment-frame axes."""
+    if rotation is None:
+        return m
+    b = np.zeros((6, 6))
+    b[:3, :3] = b[3:, 3:] = rotation
+    return b.T @ m @ b
+
+
 def model_from_description(desc: ArmDescription) -> ArmModel:
-    """Build the :class:`ArmModel` of a description (strip theory if it says so)."""
+    """Build the :class:`ArmModel` of a description (strip theory if it says so), its
+    arrays in each link's segment frame (:func:`segment_rotation`)."""
     n = desc.dof
+    rotations = [segment_rotation(link.segment) for link in desc.links]
     rigid, added, points, weights, units = [], [], [], [], []
-    for link in desc.links:
+    for link, seg in zip(desc.links, rotations, strict=True):
         centroid = np.asarray(link.centroid, dtype=np.float64)
-        rigid.append(spatial_at(centroid, inertia_matrix(link.inertia),
-                                link.mass * np.eye(3)))
+        rigid.append(_inertia_in(seg, spatial_at(centroid, inertia_matrix(link.inertia),
+                                                 link.mass * np.eye(3))))
         lumped_added = spatial_at(centroid, np.diag(link.added_inertia),
                                   np.diag(link.added_mass))
         if desc.hydro_model == "strip":
             s, w = gauss_legendre(desc.strip_points, link.length)
+            # the Gauss points on the segment, in the segment frame (along its x)
             strip = np.stack([s, np.zeros_like(s), np.zeros_like(s)], axis=-1)
+            along = strip if seg is None else s[:, None] * np.asarray(link.segment)
             # Added mass along the link: the declared translational added mass, spread
             # uniformly over the length, at each Gauss point; the declared added inertia
             # is what the strips leave out (e.g. the axial part).
             density = np.diag(link.added_mass) / link.length
             a = spatial_at(centroid, np.diag(link.added_inertia), np.zeros((3, 3)))
-            for s_g, w_g in zip(strip, w, strict=True):
+            for s_g, w_g in zip(along, w, strict=True):
                 a = a + w_g * spatial_at(s_g, np.zeros((3, 3)), density)
-            added.append(a)
+            added.append(_inertia_in(seg, a))
             points.append(strip)
             units.append(w / link.length)
             weights.append(link.drag * units[-1])
         else:
-            added.append(lumped_added)
+            added.append(_inertia_in(seg, lumped_added))
             point = link.drag_point if link.drag_point is not None else link.centroid
-            points.append(np.asarray([point], dtype=np.float64))
+            points.append(np.asarray([point], dtype=np.float64) if seg is None
+                          else _vector_in(seg, point)[None])
             units.append(np.ones(1))
             weights.append(np.array([link.drag]))
     mass = np.array([link.mass for link in desc.links])
-    centroid = np.array([link.centroid for link in desc.links], dtype=np.float64)
+    centroid = np.array([_vector_in(seg, link.centroid)
+                         for link, seg in zip(desc.links, rotations, strict=True)])
     buoyancy = desc.fluid_density * np.array([link.volume for link in desc.links])
-    b_centre = np.array([link.buoyancy_centre if link.buoyancy_centre is not None
-                         else link.centroid for link in desc.links], dtype=np.float64)
+    b_centre = np.array([_vector_in(seg, link.buoyancy_centre
+                                    if link.buoyancy_centre is not None else link.centroid)
+                         for link, seg in zip(desc.links, rotations, strict=True)])
     weight = np.concatenate(((mass - buoyancy)[:, None],
                              mass[:, None] * centroid - buoyancy[:, None] * b_centre), axis=1)
     link_of_point = np.concatenate([np.full(len(p), i) for i, p in enumerate(points)])
+    # frame i' = frame i S_i: the joint's rotation S_{i-1}^T R(rpy_i) S_i, its origin
+    # S_{i-1}^T origin_i and its axis S_i^T axis_i (Rot(a, q) S = S Rot(S^T a, q))
+    parents = [None, *rotations[:-1]]
+    joint_rotation = []
+    for link, seg, parent in zip(desc.links, rotations, parents, strict=True):
+        r = rotation_rpy(link.rpy)
+        r = r if parent is None else parent.T @ r
+        joint_rotation.append(r if seg is None else r @ seg)
     return ArmModel(
         description=desc, dof=n,
-        joint_rotation=np.array([rotation_rpy(link.rpy) for link in desc.links]),
-        joint_origin=np.array([link.origin for link in desc.links], dtype=np.float64),
-        axis=np.array([link.axis for link in desc.links], dtype=np.float64),
+        joint_rotation=np.array(joint_rotation),
+        joint_origin=np.array([_vector_in(parent, link.origin)
+                               for link, parent in zip(desc.links, parents, strict=True)]),
+        axis=np.array([_vector_in(seg, link.axis)
+                       for link, seg in zip(desc.links, rotations, strict=True)]),
         base_rotation=rotation_rpy(desc.base_rpy),
         base=np.asarray(desc.base, dtype=np.float64),
         rigid_inertia=np.array(rigid), added_inertia=np.array(added),
@@ -356,6 +468,7 @@ def model_from_description(desc: ArmDescription) -> ArmModel:
         coulomb_velocity=desc.coulomb_velocity,
         tip=np.array([desc.links[-1].length, 0.0, 0.0]),
         link_of_point=link_of_point,
+        segment_rotation=np.array([np.eye(3) if seg is None else seg for seg in rotations]),
     )
 
 

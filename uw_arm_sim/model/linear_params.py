@@ -68,10 +68,16 @@ class Structure:
 
 
 def full_names(model: ArmModel) -> list[str]:
-    """Names of the full parameter vector's entries."""
-    names = [f"link{i + 1}.{n}" for i in range(model.dof) for n in _INERTIA_NAMES + _WEIGHT_NAMES]
-    names += [f"link{i + 1}.b" for i in range(model.dof)]
-    names += [f"joint{j + 1}.{n}" for j in _friction_joints(model) for n in ("fc", "fv")]
+    """Names of the full parameter vector's entries: ``<link>.<entry>`` and
+    ``<joint>.<fc|fv>``, the links by their URDF names for an arm read from a URDF
+    (link1..linkn for an arm file, as its tables always had), the joints by their names."""
+    desc = model.description
+    links = [link.name for link in desc.links] if desc.source_urdf else \
+        [f"link{i + 1}" for i in range(model.dof)]
+    names = [f"{link}.{n}" for link in links for n in _INERTIA_NAMES + _WEIGHT_NAMES]
+    names += [f"{link}.b" for link in links]
+    joints = desc.joint_names
+    names += [f"{joints[j]}.{n}" for j in _friction_joints(model) for n in ("fc", "fv")]
     return names
 
 

@@ -10,10 +10,13 @@ the link's segment ends, the base's place in the sea) comes from the hydrodynami
 mapping, keyed by link name (README "Your own arm: from URDF").
 
 A written URDF has a root link ``world`` (z up, the surface at z = 0), a fixed joint
-``base`` to ``base_link`` at the description's base pose, joints ``joint1..jointn`` (the
-names of /joint_states) of type ``continuous``, each link named as in the description,
-and a fixed ``tip`` link at the end effector. Link frames are the description's: frame
-i = frame i-1 * origin_i * rpy_i * Rot(axis_i, q_i), URDF's own convention.
+``base`` to ``base_link`` at the description's base pose, the description's joints (the
+names of /joint_states; ``revolute`` with their position limits, else ``continuous``),
+each link named as in the description, and a fixed ``tip`` link at the end effector.
+Link frames are the description's: frame i = frame i-1 * origin_i * rpy_i *
+Rot(axis_i, q_i), URDF's own convention. An arm read from a URDF is published as that
+URDF, unchanged, with what the plant adds (the world and the tip) after it, apart and
+named ``uw_arm_*`` (:func:`robot_description`).
 """
 from __future__ import annotations
 
@@ -43,7 +46,13 @@ _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 
 #: Arm-level fields a hydrodynamics file may set (those of ArmDescription but name, links).
 ARM_FIELDS = ("base", "base_rpy", "gravity", "fluid_density", "hydro_model", "strip_points",
-              "coulomb_velocity")
+              "coulomb_velocity", "joint_stops")
+#: Link fields that come from the URDF, refused in a hydrodynamics file.
+URDF_FIELDS = ("name", "mass", "centroid", "inertia", "origin", "rpy", "axis", "joint",
+               "position_limits", "velocity_limit", "effort_limit")
+#: What the plant adds to an arm's own URDF (:func:`robot_description`).
+ADDED_WORLD, ADDED_BASE_JOINT = "world", "uw_arm_base"
+ADDED_TIP, ADDED_TIP_JOINT = "uw_arm_tip", "uw_arm_tip_joint"
 
 
 def _numbers(values: Any) -> str:
@@ -66,15 +75,63 @@ def urdf_link_names(desc: ArmDescription) -> tuple[str, ...]:
     return tuple(out)
 
 
-def description_urdf(desc: ArmDescription, joint_names: tuple[str, ...] | None = None) -> str:
+def _limit(joint: ET.Element, link: Link) -> None:
+    """The joint's <limit>: URDF wants effort and velocity in it (0: none given)."""
+    if link.position_limits is None and link.velocity_limit is None \
+            and link.effort_limit is None:
+        return
+    values = {"effort": repr(float(link.effort_limit or 0.0)),
+              "velocity": repr(float(link.velocity_limit or 0.0))}
+    if link.position_limits is not None:
+        values = {"lower": repr(float(link.position_limits[0])),
+                  "upper": repr(float(link.position_limits[1])), **values}
+    ET.SubElement(joint, "limit", values)
+
+
+def robot_description(desc: ArmDescription) -> str:
+    """What the plant publishes on /robot_description: an arm read from a URDF as that
+    URDF, its text unchanged, then what the plant adds, apart, in a comment-headed block:
+    the ``world`` link with the fixed joint ``uw_arm_base`` to the URDF's root link at
+    the base pose (none for a root named ``world``) and the ``uw_arm_tip`` link at the
+    end of the last segment. Any other arm: :func:`description_urdf`."""
+    if not desc.source_urdf:
+        return description_urdf(desc)
+    import pinocchio as pin
+
+    model = pin.buildModelFromXML(desc.source_urdf)
+    root = model.frames[1].name
+    last = desc.links[-1]
+    taken = {f.name for f in model.frames} | {model.names[j] for j in range(model.njoints)}
+    added = {ADDED_TIP, ADDED_TIP_JOINT} | ({ADDED_WORLD, ADDED_BASE_JOINT}
+                                           if root != ROOT_LINK else set())
+    clash = sorted(added & taken)
+    if clash:
+        raise ValueError(f"the URDF names {clash}, which the plant adds to it")
+    tip = tuple(last.length * v for v in last.segment)
+    lines = ["  <!-- added by the uw_arm plant, not in the arm's URDF: the world (z up, the "
+             "surface at z = 0) and the end of the last link's segment -->"]
+    if root != ROOT_LINK:
+        lines += [f'  <link name="{ADDED_WORLD}"/>',
+                  f'  <joint name="{ADDED_BASE_JOINT}" type="fixed">',
+                  f'    <parent link="{ADDED_WORLD}"/>', f'    <child link="{root}"/>',
+                  f'    <origin xyz="{_numbers(desc.base)}" rpy="{_numbers(desc.base_rpy)}"/>',
+                  "  </joint>"]
+    lines += [f'  <link name="{ADDED_TIP}"/>',
+              f'  <joint name="{ADDED_TIP_JOINT}" type="fixed">',
+              f'    <parent link="{last.name}"/>', f'    <child link="{ADDED_TIP}"/>',
+              f'    <origin xyz="{_numbers(tip)}" rpy="0.0 0.0 0.0"/>', "  </joint>"]
+    text = desc.source_urdf
+    end = text.rindex("</robot>")
+    return text[:end] + "\n".join(lines) + "\n" + text[end:]
+
+
+def description_urdf(desc: ArmDescription) -> str:
     """The URDF of the arm: its rigid bodies, joints and a cylinder along each link.
 
-    Only what a URDF means is in it: the dry rigid arm (the water's terms are the
-    description's). ``joint_names`` default to joint1..jointn, those of /joint_states.
+    Only what a URDF means is in it: the dry rigid arm and its joints' limits (the
+    water's terms are the description's); the joints named as on /joint_states.
     """
-    names = joint_names or tuple(f"joint{i + 1}" for i in range(desc.dof))
-    if len(names) != desc.dof:
-        raise ValueError(f"{len(names)} joint names for an arm of {desc.dof} joints")
+    names = desc.joint_names
     robot = ET.Element("robot", name=desc.name)
     ET.SubElement(robot, "link", name=ROOT_LINK)
     base = ET.SubElement(robot, "joint", name="base", type="fixed")
@@ -84,11 +141,13 @@ def description_urdf(desc: ArmDescription, joint_names: tuple[str, ...] | None =
     ET.SubElement(robot, "link", name=BASE_LINK)
     parent = BASE_LINK
     for link, name, joint_name in zip(desc.links, urdf_link_names(desc), names, strict=True):
-        joint = ET.SubElement(robot, "joint", name=joint_name, type="continuous")
+        joint = ET.SubElement(robot, "joint", name=joint_name, type="continuous"
+                              if link.position_limits is None else "revolute")
         ET.SubElement(joint, "parent", link=parent)
         ET.SubElement(joint, "child", link=name)
         ET.SubElement(joint, "origin", xyz=_numbers(link.origin), rpy=_numbers(link.rpy))
         ET.SubElement(joint, "axis", xyz=_numbers(link.axis))
+        _limit(joint, link)
         if link.coulomb or link.viscous:
             ET.SubElement(joint, "dynamics", damping=repr(float(link.viscous)),
                           friction=repr(float(link.coulomb)))
@@ -101,11 +160,14 @@ def description_urdf(desc: ArmDescription, joint_names: tuple[str, ...] | None =
             key: repr(float(i3[r, c])) for key, (r, c) in (
                 ("ixx", (0, 0)), ("iyy", (1, 1)), ("izz", (2, 2)), ("ixy", (0, 1)),
                 ("ixz", (0, 2)), ("iyz", (1, 2)))})
-        if link.radius > 0.0:  # the segment [0, length] along +x, for RViz
+        if link.radius > 0.0:  # the segment [0, length], for RViz
+            # a URDF cylinder runs along its z: turned onto the segment
+            d = np.asarray(link.segment)
+            rpy = (0.0, math.acos(max(-1.0, min(1.0, float(d[2])))), math.atan2(d[1], d[0]))
             for kind in ("visual", "collision"):
                 shape = ET.SubElement(body, kind)
-                ET.SubElement(shape, "origin", xyz=_numbers((0.5 * link.length, 0.0, 0.0)),
-                              rpy=_numbers((0.0, 0.5 * math.pi, 0.0)))
+                ET.SubElement(shape, "origin", xyz=_numbers(0.5 * link.length * d),
+                              rpy=_numbers(rpy))
                 geometry = ET.SubElement(shape, "geometry")
                 ET.SubElement(geometry, "cylinder", radius=repr(float(link.radius)),
                               length=repr(float(link.length)))
@@ -113,7 +175,8 @@ def description_urdf(desc: ArmDescription, joint_names: tuple[str, ...] | None =
     tip = ET.SubElement(robot, "joint", name="tip_joint", type="fixed")
     ET.SubElement(tip, "parent", link=parent)
     ET.SubElement(tip, "child", link=TIP_LINK)
-    ET.SubElement(tip, "origin", xyz=_numbers((desc.links[-1].length, 0.0, 0.0)),
+    last = desc.links[-1]
+    ET.SubElement(tip, "origin", xyz=_numbers(last.length * np.asarray(last.segment)),
                   rpy="0.0 0.0 0.0")
     ET.SubElement(robot, "link", name=TIP_LINK)
     ET.indent(robot)
@@ -147,10 +210,14 @@ def description_from_urdf(urdf_xml: str, hydro: Mapping[str, Any] | None = None,
     root link is: the world origin for a root named ``world``), and ``links``: a mapping
     from URDF link name to the fields of :class:`Link` that a URDF does not hold
     (added_mass, added_inertia, volume, buoyancy_centre, drag, drag_point, length,
-    radius, coulomb, viscous, scale_joint).
-    A link's ``length`` defaults to the distance to the next joint (for the last link,
-    to the farthest frame fixed to it); friction to the joint's URDF
-    ``<dynamics friction damping>``. ValueError naming ``where``, the joint or the link.
+    segment, radius, coulomb, viscous, scale_joint).
+    From the URDF: the joints' names and limits (position for a revolute joint,
+    velocity and effort where not 0), each link's segment: from its joint to the next
+    joint (for the last link, to the farthest frame fixed to it), its direction the
+    ``segment`` and its distance the ``length`` unless the hydrodynamics file gives
+    them; friction from the joint's ``<dynamics friction damping>``. The description
+    keeps the URDF's text (``source_urdf``). ValueError naming ``where``, the joint or
+    the link.
     """
     import pinocchio as pin  # here only: the parser (slow to import, and only for URDF)
 
@@ -181,7 +248,7 @@ def description_from_urdf(urdf_xml: str, hydro: Mapping[str, Any] | None = None,
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     child = _child_links(model, pin)
-    lengths = _segment_lengths(model, pin)
+    ends = segment_ends(model, pin)
     known_links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
     stray = set(per_link) - set(child)
     if stray:
@@ -197,21 +264,25 @@ def description_from_urdf(urdf_xml: str, hydro: Mapping[str, Any] | None = None,
         axis = np.asarray(data.joints[j].S).ravel()[3:]  # (linear, angular): the angular part
         i3 = np.asarray(inertia.inertia)
         values: dict[str, Any] = {
-            "name": name, "mass": float(inertia.mass), "centroid": _plain(inertia.lever),
+            "name": name, "joint": model.names[j], "mass": float(inertia.mass),
+            "centroid": _plain(inertia.lever),
             "inertia": _plain((i3[0, 0], i3[1, 1], i3[2, 2], i3[0, 1], i3[0, 2], i3[1, 2])),
             "origin": _plain(placement.translation),
             "rpy": _plain(pin.rpy.matrixToRpy(placement.rotation)),
             "axis": _plain(axis),
             "coulomb": float(model.friction[model.joints[j].idx_v]),
             "viscous": float(model.damping[model.joints[j].idx_v]),
+            **_joint_limits(model, j, where),
         }
-        if lengths[j - 1] > 0.0:
-            values["length"] = lengths[j - 1]
+        end = ends[j - 1]
+        length = float(np.linalg.norm(end))
+        if length > 0.0:
+            values["length"] = length
+            values["segment"] = _plain(end / length)
         raw = per_link.get(name, {})
         if not isinstance(raw, Mapping):
             raise ValueError(f"{where}: links.{name} must be a mapping, got {raw!r}")
-        urdf_fields = {"name", "mass", "centroid", "inertia", "origin", "rpy", "axis"}
-        given = set(raw) & urdf_fields
+        given = set(raw) & set(URDF_FIELDS)
         if given:
             raise ValueError(f"{where}: links.{name}: {sorted(given)} come from the URDF")
         try:
@@ -224,13 +295,39 @@ def description_from_urdf(urdf_xml: str, hydro: Mapping[str, Any] | None = None,
             raise ValueError(f"{where}: {err}") from None
     arm = {k: v for k, v in hydro.items() if k in ARM_FIELDS}
     if model.frames[1].name == ROOT_LINK:  # a URDF rooted at "world" says where it is
+        for key in ("base", "base_rpy"):
+            if any(float(v) != 0.0 for v in arm.get(key, ())):
+                raise ValueError(f"{where}: its root link is named {ROOT_LINK!r}, the world "
+                                 f"itself: {key} must be 0 (or rename the root)")
         arm.setdefault("base", [0.0, 0.0, 0.0])
     try:
-        return ArmDescription(links=tuple(links), **{
+        return ArmDescription(links=tuple(links), source_urdf=urdf_xml, **{
             "name": str(hydro.get("name", model.name)),
             **_coerce(ArmDescription, arm, "arm")})
     except ValueError as err:
         raise ValueError(f"{where}: {err}") from None
+
+
+def _joint_limits(model: Any, j: int, where: str) -> dict[str, Any]:
+    """The limits of Pinocchio's joint j as :class:`Link` fields: position limits of a
+    revolute joint (a continuous one has none), velocity and effort where finite and not
+    0 (URDF's <limit> must carry both, and 0 is how a file leaves one out)."""
+    joint = model.joints[j]
+    out: dict[str, Any] = {}
+    if joint.nq == 1:
+        lower = float(model.lowerPositionLimit[joint.idx_q])
+        upper = float(model.upperPositionLimit[joint.idx_q])
+        if not lower < upper:
+            raise ValueError(f"{where}: joint {model.names[j]!r} is revolute with limits "
+                             f"lower {lower:g} >= upper {upper:g} rad: give its range, or make "
+                             f"it continuous")
+        out["position_limits"] = (lower, upper)
+    for key, values in (("velocity_limit", model.velocityLimit),
+                        ("effort_limit", model.effortLimit)):
+        value = float(values[joint.idx_v])
+        if math.isfinite(value) and value > 0.0:
+            out[key] = value
+    return out
 
 
 def _plain(values: Any) -> tuple[float, ...]:
@@ -249,13 +346,13 @@ def _child_links(model: Any, pin: Any) -> list[str]:
     return out
 
 
-def _segment_lengths(model: Any, pin: Any) -> list[float]:
-    """Distance from each joint to the next one; for the last, to the farthest frame fixed
-    to it (a tool or tip frame; 0: none)."""
-    out = [float(np.linalg.norm(model.jointPlacements[j + 1].translation))
+def segment_ends(model: Any, pin: Any) -> list[Any]:
+    """Where each link's segment ends in its joint's frame: the next joint; for the last,
+    the farthest frame fixed to it (a tool or tip frame; (0, 0, 0): none)."""
+    out = [np.asarray(model.jointPlacements[j + 1].translation)
            for j in range(1, model.njoints - 1)]
     last = model.njoints - 1
-    tips = [float(np.linalg.norm(f.placement.translation)) for f in model.frames
+    tips = [np.asarray(f.placement.translation) for f in model.frames
             if f.parentJoint == last and f.type == pin.FrameType.FIXED_JOINT]
-    out.append(max(tips, default=0.0))
+    out.append(max(tips, key=lambda t: float(np.linalg.norm(t)), default=np.zeros(3)))
     return out

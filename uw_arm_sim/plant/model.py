@@ -29,7 +29,7 @@ from uw_arm_sim.model.arm import (
     ArmModel,
     model_from_description,
 )
-from uw_arm_sim.model.urdf import description_urdf, paper_description_of
+from uw_arm_sim.model.urdf import description_urdf, paper_description_of, robot_description
 
 Array = NDArray[np.float64]
 
@@ -41,6 +41,7 @@ class PaperPlant:
     arm: paper_arm.ArmParams
     dof: int = 2
     labels: tuple[str, ...] = topics.ESTIMATE_LABELS  #: of the true parameters
+    joint_names: tuple[str, ...] = topics.JOINT_NAMES
     description: ArmDescription | None = None  #: none: the paper plant is not described
     #: the arm for paper_kernels.step (paper_arm.step compiled); None: a batch
     one: paper_kernels.OneArm | None = field(init=False, repr=False, compare=False)
@@ -84,6 +85,10 @@ class DescribedPlant:
         return self.model.dof
 
     @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.description.joint_names
+
+    @property
     def labels(self) -> tuple[str, ...]:
         """Names of the true parameters: the n-link law's estimated parameters."""
         return self.structure.names
@@ -102,8 +107,9 @@ class DescribedPlant:
         return dynamics.step(x, tau, u_fluid, dt, self.model)
 
     def urdf(self) -> str:
-        """The arm as URDF (/robot_description)."""
-        return description_urdf(self.description)
+        """The arm as URDF (/robot_description): a URDF arm's own, with the plant's
+        additions apart (urdf.robot_description)."""
+        return robot_description(self.description)
 
 
 PlantModel = PaperPlant | DescribedPlant

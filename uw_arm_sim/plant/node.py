@@ -3,7 +3,8 @@
 With ``arm_description`` empty (the default) it is the paper case's plant
 (uw_arm_sim.model.paper_arm, its constants as parameters); with a shipped arm's name
 (config/arms/<name>.yaml) or a path to an arm file, that arm (uw_arm_sim.model.dynamics:
-n joints joint1..jointn, one hydro point per link, or strip_points per link), whose
+n joints named as the arm names them, joint1..jointn by default, one hydro point per
+link, or strip_points per link), whose
 description it publishes once on /plant/arm_description. Either arm it publishes once
 as URDF on /robot_description (uw_arm_sim.model.urdf), latched as robot_state_publisher
 offers it.
@@ -124,8 +125,8 @@ class PlantNode(Node):
         m = self.min_subscriptions
         self.readers_needed = {self.pub_joints: m, self.pub_points: m,
                                self.pub_clock: m - 1, self.pub_actual: m - 1}
-        self.joint_names = list(topics.joint_names(n))
-        self.effort_label = convert.effort_label(n)
+        self.joint_names = list(self.model.joint_names)
+        self.effort_label = convert.effort_label(n, self.model.joint_names)
         self.actual_label = convert.label(self.model.labels)
         # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
         self.subs = {
