@@ -97,7 +97,10 @@ def hydro_of(desc: arm.ArmDescription) -> dict:
             "base_rpy": [0.0, 0.0, 0.0], "name": desc.name, "links": links}
 
 
-def assert_same_dynamics(a: arm.ArmDescription, b: arm.ArmDescription, seed: int = 3) -> None:
+def assert_same_dynamics(a: arm.ArmDescription, b: arm.ArmDescription, seed: int = 3,
+                         ddq_as_torque: bool = False) -> None:
+    """H*, C* dq, G*, F, D, the hydro points and the end effector to SAME_TOL; ddq to
+    SAME_TOL relative, or (``ddq_as_torque``) H* times the two ddq's difference, N m."""
     ma, mb = arm.model_from_description(a), arm.model_from_description(b)
     rng = np.random.default_rng(seed)
     q, dq = rng.uniform(-math.pi, math.pi, (6, a.dof)), rng.uniform(-1.5, 1.5, (6, a.dof))
@@ -113,9 +116,14 @@ def assert_same_dynamics(a: arm.ArmDescription, b: arm.ArmDescription, seed: int
             (dynamics.hydro_points(q, mb), dynamics.hydro_points(q, ma)),
             (dynamics.end_effector(q, mb), dynamics.end_effector(q, ma))):
         assert_allclose(got, want, rtol=0, atol=SAME_TOL)
+    ddq_a = dynamics.joint_acceleration(q, dq, tau, u, ma)
+    ddq_b = dynamics.joint_acceleration(q, dq, tau, u, mb)
+    if ddq_as_torque:
+        assert_allclose(np.einsum("...ij,...j->...i", dynamics.inertia(q, ma), ddq_b - ddq_a),
+                        0.0, rtol=0, atol=SAME_TOL)
+        return
     # ddq = H*^-1 (...): relative, since a light roll joint's H* is small (alpha5: 1e-4)
-    assert_allclose(dynamics.joint_acceleration(q, dq, tau, u, mb),
-                    dynamics.joint_acceleration(q, dq, tau, u, ma), rtol=SAME_TOL, atol=SAME_TOL)
+    assert_allclose(ddq_b, ddq_a, rtol=SAME_TOL, atol=SAME_TOL)
 
 
 @pytest.mark.parametrize(("name", "desc"), described_arms(), ids=lambda v: str(v)[:20])

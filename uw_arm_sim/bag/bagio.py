@@ -335,8 +335,8 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
     Keys (each present when its topic is in the bag): ``t`` (s, /joint_states
     stamps), ``q``, ``dq``, ``effort`` (N+1, n); ``qd``, ``dqd`` (N+1, n) and
     ``t_desired``; ``joint_names`` (n,), the joints as the run's JointStates name them
-    (their columns in that order); ``commands`` (N+1, n) from /arm/effort_commands; the controller's
-    rows (``qd``, ``dqd``, ``t_desired``, ``commands``, ``estimates``) are its answers
+    (their columns in that order); ``commands`` (N+1, n) from /arm/effort_commands; the
+    controller's rows (``qd``, ``dqd``, ``t_desired``, ``commands``, ``estimates``) are its answers
     in order, row n answering the state at ``t_desired[n]`` (every step in lockstep);
     ``estimates``, ``actual`` (N+1, 5) in topics.ESTIMATE_LABELS order (the paper
     case), or (N+1, p) for a described arm, and ``estimate_names`` (p,), the names
