@@ -23,4 +23,7 @@ controller:
   ros__parameters:
     dt: 0.001
     mode: adaptive_robust               # or adaptive, or baseline (a^ held at the dry model)
+    # qd = q0 + A (1 - cos(omega t)): the bends' swing within their URDF velocity limit
+    # (0.5 rad/s: |A| omega = 0.471), the rolls' (no limit) as the other arms'
+    amplitude: [0.5, 0.15, 0.15, 0.5]
     fluid_speed_bound: 1.0261999222730944  # V_f = |u_c| + the waves' speed at the arm's reach

@@ -31,6 +31,7 @@ from uw_arm_sim.graph.params import (
     declare_dataclass,
     declare_min_subscriptions,
     on_valid_change,
+    refuse_undeclared,
     values_from_node,
 )
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, peer_qos, readers_needed
@@ -40,6 +41,7 @@ from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm import ArmDescription, model_from_description
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, description_from_yaml
 from uw_arm_sim.model.config import RunParams
+from uw_arm_sim.model.limits import check_trajectory, effort_bounds, hold_when_saturated
 from uw_arm_sim.model.sea import OceanParams
 
 
@@ -82,6 +84,10 @@ class ControllerNode(Node):
                             dataclass_names(nlink.NLinkControllerParams), self.apply_params)
         #: why this controller does not command the plant (another arm), "" if it does
         self.mismatch = ""
+        refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
+        #: the arm's effort limits (the plant saturates at them too), N m; None: none
+        self.effort_bounds = effort_bounds(self.description) \
+            if self.description is not None else None
 
         qos = graph_qos()
         self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
@@ -135,6 +141,8 @@ class ControllerNode(Node):
         self.step_clock.set(t_ns)
         t = t_ns / 1e9
         tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
+        # what the joints can apply, the estimates held while a joint saturates
+        tau, a_next = hold_when_saturated(tau, self.a_hat, a_next, self.effort_bounds)
         self.pub_effort.publish(self.pack_effort.pack(tau))  # what the plant waits for
         qd, dqd = self.law.desired(t)
         self.pub_estimates.publish(self.pack_estimates.pack(self.a_hat))
@@ -212,7 +220,10 @@ def nlink_params(values: dict[str, Any], desc: ArmDescription,
         if name in plain and len(plain[name]) != desc.dof:
             raise ValueError(f"{name} must have {desc.dof} entries (one per joint of arm "
                              f"{desc.name!r}), got {plain[name]}")
-    return nlink.nlink_controller(plain, desc, OceanParams(), dt)
+    params = nlink.nlink_controller(plain, desc, OceanParams(), dt)
+    check_trajectory(desc, np.asarray(params.q0 or (0.0,) * desc.dof),
+                     np.asarray(params.amplitude), float(params.omega))
+    return params
 
 
 def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkControllerParams:

@@ -26,6 +26,7 @@ from uw_arm_sim.graph.params import (
     declare_dataclass,
     declare_min_subscriptions,
     on_valid_change,
+    refuse_undeclared,
 )
 from uw_arm_sim.graph.qos import graph_qos, readers_needed
 from uw_arm_sim.graph.runtime import TopicErrors, run_node, wait_for_acks, when_matched
@@ -61,6 +62,7 @@ class OceanNode(Node):
         self.points: deque[np.ndarray] = deque()
         # The plant's steps are taken once the answers reach the plant (and a recorder).
         self.min_subscriptions = declare_min_subscriptions(self)
+        refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
         when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
                             for pub in (self.pub_current, self.pub_wave)},
                      self.subscribe_inputs)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import importlib
 import signal
+import sys
 import time
 from collections import deque
 from collections.abc import Callable
@@ -49,6 +50,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import middleware, realtime, teardown, topics
+from uw_arm_sim.graph.params import UnknownParameterError, refuse_undeclared
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import fast_executor
 from uw_arm_sim.graph.sim_clock import StepClock
@@ -139,6 +141,7 @@ class Recorder(Node):
         ).value
 
         self.add_post_set_parameters_callback(self.on_parameters_set)
+        refuse_undeclared(self)  # before the bag is touched
 
         if not bag_path:
             raise ValueError("parameter 'bag_path' must be a non-empty path")
@@ -465,7 +468,8 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None) -> int:
-    """Record until SIGINT/SIGTERM, then drain and close; 1 on bad parameters."""
+    """Record until SIGINT/SIGTERM, then drain and close; 1 on bad parameters, 2 on a
+    parameter it does not declare."""
     # rclpy's own signal handlers would shut the context down at once, and
     # nothing in flight could be drained: the recorder handles signals itself
     # (a flag, checked between callbacks, so no write is cut in half).
@@ -483,6 +487,10 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     try:
         try:
             node = Recorder(parameter_overrides=parameter_overrides or [])
+        except UnknownParameterError as err:  # as every node refuses one: exit 2
+            print(f"recorder: {err}", file=sys.stderr)
+            status = 2
+            return status
         except (ValueError, FileExistsError) as err:
             rclpy.logging.get_logger("recorder").error(str(err))
             status = 1

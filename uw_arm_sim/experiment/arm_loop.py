@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from uw_arm_controller import nlink
 from uw_arm_sim.experiment.arm_scenario import ArmScenario
-from uw_arm_sim.model import dynamics, linear_params
+from uw_arm_sim.model import dynamics, limits, linear_params
 from uw_ocean_env import ocean
 
 Array = NDArray[np.float64]
@@ -62,6 +62,10 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
     theta = linear_params.parameters(x[..., :n], model, st, dry=True)
     effort = np.zeros(x.shape[:-1] + (n,))
     currents = ocean.CurrentProcess(sc.ocean, x.shape[:-1])
+    # the joints' limits, as the controller and the plant apply them
+    bounds = limits.effort_bounds(sc.description)
+    stops = limits.position_bounds(sc.description) \
+        if sc.joint_stops or sc.description.joint_stops else None
     for k in range(sc.run.steps + 1):
         t = (k * sc.run.dt_ns) / 1e9
         q, dq = x[..., :n], x[..., n:]
@@ -69,9 +73,12 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
         current = ocean.uniform_current(points, currents.value())
         wave = ocean.wave_velocity(points, t, sc.ocean)
         tau, theta_next = nlink.step(theta, t, q, dq, dt, model, st, ctrl)
+        # the joints apply what their effort limits allow; the estimates hold meanwhile
+        tau, theta_next = limits.hold_when_saturated(tau, theta, theta_next, bounds)
         yield ArmStep(k, t, x, theta, effort, tau, points, current, wave)
         if k < sc.run.steps:
-            x = dynamics.step(x, tau, current + wave, dt, model, arms)
+            x = limits.stop_at_limits(dynamics.step(x, tau, current + wave, dt, model, arms),
+                                      stops)
             effort, theta = tau, theta_next
             currents.advance(dt)
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from uw_arm_controller.nlink import NLinkControllerParams, nlink_controller
@@ -19,6 +20,7 @@ from uw_arm_sim.experiment.scenario import stack_params
 from uw_arm_sim.model.arm import ArmDescription, ArmModel
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, arm_model, load_description
 from uw_arm_sim.model.config import RunParams, coerce_fields
+from uw_arm_sim.model.limits import check_trajectory
 from uw_arm_sim.model.sea import OceanParams
 
 
@@ -32,6 +34,8 @@ class ArmScenario:
     #: a batch's true arm per copy where they differ in added mass or drag
     #: (:func:`stack_arm_scenarios`); () is ``description`` for every copy
     true_arms: tuple[ArmDescription, ...] = ()
+    #: the plant's joint stops at the position limits (plant.joint_stops)
+    joint_stops: bool = False
 
     @property
     def model(self) -> ArmModel:
@@ -108,4 +112,10 @@ def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScena
             raise ValueError(f"{path}: plant.{key} must have {desc.dof} entries for arm "
                              f"{name_or_arm(desc)}, got {list(getattr(run, key))}")
     ctrl = {**sections.get("controller", {}), **controller_overrides}
-    return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean), name)
+    controller = nlink_controller(ctrl, desc, ocean)
+    check_trajectory(desc, np.asarray(controller.q0 or (0.0,) * desc.dof),
+                     np.asarray(controller.amplitude), float(controller.omega))
+    stops = plant.get("joint_stops", False)
+    if not isinstance(stops, bool):
+        raise ValueError(f"{path}: plant.joint_stops must be true or false, got {stops!r}")
+    return ArmScenario(desc, ocean, run, controller, name, joint_stops=stops)

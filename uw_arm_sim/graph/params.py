@@ -7,13 +7,17 @@ it (its ``__post_init__`` names what is wrong).
 from __future__ import annotations
 
 import dataclasses
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
+import yaml
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from uw_arm_sim.graph import param_names
 from uw_arm_sim.model.arm import ArmDescription
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, arm_from_parameter
 from uw_arm_sim.model.config import coerce_fields
@@ -108,3 +112,47 @@ def declare_min_subscriptions(node: Node) -> int:
         description="readers each answer must have matched before the first input is taken: "
         "1 the peers alone, 2 with a recorder (one fewer on topics only a recorder reads)",
         read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])).value
+
+
+class UnknownParameterError(ValueError):
+    """A parameter in a node's own section that the node does not declare."""
+
+
+def _params_files(args: list[str]) -> list[Path]:
+    """The ``--params-file`` paths of a command line's ROS arguments."""
+    return [Path(args[i + 1]) for i, a in enumerate(args[:-1]) if a == "--params-file"]
+
+
+def refuse_undeclared(node: Node, args: list[str] | None = None) -> None:
+    """Refuse, once every parameter is declared, a parameter given for this node that it
+    does not declare (UnknownParameterError, one line naming the key and the closest
+    declared name); warn of one given only in a wildcard section (``/**``, shared by
+    every node) unless it is one of param_names.SHARED. ``args``: the command line whose
+    ``--params-file`` files say which section a key came from (default sys.argv)."""
+    overrides = set(getattr(node, "_parameter_overrides", {}))  # rclpy: every value given
+    known = {name for name in overrides | set(param_names.ROS_DECLARED)
+             if node.has_parameter(name)}
+    undeclared = overrides - known
+    if not undeclared:
+        return
+    own: set[str] = set()
+    shared: set[str] = set()
+    for path in _params_files(sys.argv if args is None else args):
+        try:
+            data = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError):
+            continue  # rcl read it; a file gone since changes nothing here
+        mine, wild = param_names.section_keys(data, node.get_name())
+        own |= mine
+        shared |= wild
+    # given here (own section, -p, parameter_overrides) unless only a wildcard gave it
+    refused = {key for key in undeclared if key in own or key not in shared}
+    if refused:
+        raise UnknownParameterError(param_names.unknown_message(
+            refused, node.list_parameters([], 0).names))
+    ignored = sorted(undeclared - set(param_names.SHARED))
+    if ignored:
+        node.get_logger().warning(
+            f"/** parameter{'s' if len(ignored) > 1 else ''} "
+            f"{', '.join(repr(k) for k in ignored)} not declared by {node.get_name()}: "
+            "ignored here (a wildcard section is shared by every node)")

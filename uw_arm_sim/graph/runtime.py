@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.graph import middleware, realtime, teardown
+from uw_arm_sim.graph.params import UnknownParameterError
 from uw_arm_sim.graph.qos import matched
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
@@ -69,7 +70,9 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     except (KeyboardInterrupt, ExternalShutdownException):
         status = interrupted(node)
     except ValueError as err:
-        print(f"{refused or name}: {err}", file=sys.stderr)
+        # an unknown key reads as the node names it: "<node>: unknown parameter ..."
+        prefix = name if isinstance(err, UnknownParameterError) else refused or name
+        print(f"{prefix}: {err}", file=sys.stderr)
         status = EXIT_BAD_PARAMETER
     finally:
         if node is not None:

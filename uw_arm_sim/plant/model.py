@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uw_arm_sim.graph import topics
-from uw_arm_sim.model import dynamics, linear_params, paper_arm, paper_kernels
+from uw_arm_sim.model import dynamics, limits, linear_params, paper_arm, paper_kernels
 from uw_arm_sim.model.arm import (
     ArmDescription,
     ArmModel,
@@ -57,6 +57,9 @@ class PaperPlant:
     def actual_parameters(self, q: Array) -> Array:
         return paper_arm.actual_parameters(q, self.arm)
 
+    def applied_torque(self, tau: Array) -> Array:
+        return tau  # the paper's joints have no effort limits
+
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
         if self.one is not None and np.ndim(x) == 1:
             return paper_kernels.step(x, tau, u_fluid, dt, self.one)
@@ -72,13 +75,22 @@ class DescribedPlant:
     """An n-link arm of an :class:`ArmDescription` (uw_arm_sim.model.dynamics)."""
 
     description: ArmDescription
+    #: the joints' position limits stop them (a scenario's plant.joint_stops; the arm's
+    #: own joint_stops too)
+    joint_stops: bool = False
     model: ArmModel = field(init=False)
     structure: linear_params.Structure = field(init=False)
+    effort_bounds: Array | None = field(init=False)  #: N m, (n,); None: unlimited
+    stops: tuple[Array, Array] | None = field(init=False)  #: (lower, upper), rad
 
     def __post_init__(self) -> None:
         model = model_from_description(self.description)
         object.__setattr__(self, "model", model)
         object.__setattr__(self, "structure", linear_params.structure(model))
+        object.__setattr__(self, "effort_bounds", limits.effort_bounds(self.description))
+        stops = self.joint_stops or self.description.joint_stops
+        object.__setattr__(self, "stops",
+                           limits.position_bounds(self.description) if stops else None)
 
     @property
     def dof(self) -> int:
@@ -103,8 +115,14 @@ class DescribedPlant:
     def actual_parameters(self, q: Array) -> Array:
         return linear_params.parameters(q, self.model, self.structure)
 
+    def applied_torque(self, tau: Array) -> Array:
+        """What the joints apply of a command: saturated at their effort limits."""
+        return limits.saturate(tau, self.effort_bounds)
+
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
-        return dynamics.step(x, tau, u_fluid, dt, self.model)
+        """One RK4 step with the applied torque ``tau``, then the joint stops."""
+        return limits.stop_at_limits(dynamics.step(x, tau, u_fluid, dt, self.model),
+                                     self.stops)
 
     def urdf(self) -> str:
         """The arm as URDF (/robot_description): a URDF arm's own, with the plant's

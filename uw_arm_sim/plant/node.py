@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_sim.graph import cdr, convert, topics
-from uw_arm_sim.graph.params import declare_arm, declare_dataclass
+from uw_arm_sim.graph.params import declare_arm, declare_dataclass, refuse_undeclared
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, matched
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
@@ -47,6 +47,7 @@ from uw_arm_sim.graph.sim_clock import StepClock
 from uw_arm_sim.model import paper_arm
 from uw_arm_sim.model.arm_files import description_yaml
 from uw_arm_sim.model.config import RunParams
+from uw_arm_sim.model.limits import VelocityWatch
 from uw_arm_sim.plant.model import DescribedPlant, PaperPlant
 from uw_arm_sim.plant.pacing import Pacer
 from uw_arm_sim.plant.supervision import SupervisionParams, answer_timeout, safe_torque
@@ -73,8 +74,13 @@ class PlantNode(Node):
         self.step_clock = StepClock(self)  # on sim time, the node is at the step it published
         self.input_error = TopicErrors(self.get_logger())
         desc = declare_arm(self, "plant")
-        self.model = DescribedPlant(desc) if desc is not None else \
+        stops = self.declare_parameter("joint_stops", False, ParameterDescriptor(
+            description="the joints' position limits stop them (the arm file's "
+            "joint_stops too; read-only: set at start)", read_only=True)).value
+        self.model = DescribedPlant(desc, joint_stops=stops) if desc is not None else \
             PaperPlant(declare_dataclass(self, paper_arm.ArmParams, read_only=True))
+        #: the joints' speeds against their velocity limits, reported at the end
+        self.velocity_watch = VelocityWatch.of(desc) if desc is not None else None
         self.n = n = self.model.dof
         # The arm, the run and its supervision are fixed at start (read-only).
         self.run = declare_run(self, n)
@@ -102,6 +108,7 @@ class PlantNode(Node):
                 "(re-simulation from a recording)", read_only=True)).value
         if self.input_mode not in ("answer", "queue"):
             raise ValueError(f"input_mode must be 'answer' or 'queue', got {self.input_mode!r}")
+        refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
 
         qos = graph_qos()
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos)
@@ -344,6 +351,7 @@ class PlantNode(Node):
         if self.k >= self.run.steps:
             self.finish(EXIT_DONE, f"finished at step {self.k}")
             return
+        tau = self.model.applied_torque(tau)  # saturated at the effort limits
         x_next = self.model.step(self.x, tau, u_fluid, self.run.dt_ns / 1e9)
         reason = self.divergence(x_next)
         if reason:
@@ -352,6 +360,8 @@ class PlantNode(Node):
             return
         self.x, self.effort = x_next, tau
         self.k += 1
+        if self.velocity_watch is not None:
+            self.velocity_watch.update(self.k * self.run.dt_ns / 1e9, x_next[self.n:])
         self.publish_step()
         if self.lost and not self.resumable and self.k >= self.safe_until_k:
             self.finish(EXIT_PEER_LOST, f"stopped at step {self.k} after the safe action")
@@ -415,6 +425,8 @@ class PlantNode(Node):
         self.progress.close()
         log = self.get_logger().info if status == EXIT_DONE else self.get_logger().error
         log(message)
+        for line in self.velocity_watch.report() if self.velocity_watch is not None else ():
+            self.get_logger().warning(line)
         if self.pacer is not None and self.sup.timing == "realtime":
             s = self.pacer.summary()
             self.get_logger().info(
