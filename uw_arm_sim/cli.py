@@ -321,6 +321,18 @@ def setup_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="write the table only")
 
 
+def cmd_describe(args: argparse.Namespace) -> int:
+    from uw_arm_sim.model.describe import arm_table
+
+    print(arm_table(args.arm))
+    return 0
+
+
+def setup_describe(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("arm", help="a shipped arm's name, an arm file, a URDF's "
+                        "hydrodynamics file or a bare .urdf (as arm_description takes)")
+
+
 Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 
 #: name -> (one-line help, parser setup, command)
@@ -333,6 +345,8 @@ VERBS: dict[str, Verb] = {
     "echo": ("print a topic's messages, like ros2 topic echo", setup_echo, cmd_echo),
     "play": ("replay a bag with its timing, like ros2 bag play", setup_play, cmd_play),
     "repair": ("make a bag cut off by a kill readable again", setup_repair, cmd_repair),
+    "describe": ("an arm as the plant runs it: segments, points, each value's source",
+                 setup_describe, cmd_describe),
 }
 
 

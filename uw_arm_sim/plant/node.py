@@ -47,6 +47,7 @@ from uw_arm_sim.graph.sim_clock import StepClock
 from uw_arm_sim.model import paper_arm
 from uw_arm_sim.model.arm_files import description_yaml
 from uw_arm_sim.model.config import RunParams
+from uw_arm_sim.model.describe import arm_table
 from uw_arm_sim.model.limits import VelocityWatch
 from uw_arm_sim.plant.model import DescribedPlant, PaperPlant
 from uw_arm_sim.plant.pacing import Pacer
@@ -81,6 +82,9 @@ class PlantNode(Node):
             PaperPlant(declare_dataclass(self, paper_arm.ArmParams, read_only=True))
         #: the joints' speeds against their velocity limits, reported at the end
         self.velocity_watch = VelocityWatch.of(desc) if desc is not None else None
+        if desc is not None:  # what the arm is as run: each value, and where it came from
+            self.get_logger().info("the arm as the plant runs it:\n" + arm_table(
+                self.get_parameter("arm_description").value, joint_stops=stops))
         self.n = n = self.model.dof
         # The arm, the run and its supervision are fixed at start (read-only).
         self.run = declare_run(self, n)
