@@ -53,7 +53,8 @@ def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]
 @pytest.mark.integration
 @pytest.mark.parametrize(("name", "mode"), [("three_link", "adaptive_robust"),
                                             ("vertical_two_link", "adaptive_robust"),
-                                            ("vertical_two_link", "baseline")])
+                                            ("vertical_two_link", "baseline"),
+                                            ("alpha5", "adaptive_robust")])
 def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     bag = tmp_path / mode
     run_graph(bag, mode, ros_env, STEPS, params=CONFIG / f"{name}.yaml", timeout=180.0)
@@ -67,7 +68,8 @@ def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     assert counts[topics.ROBOT_DESCRIPTION] == 1
 
     run = bagio.bag_arrays(bag)
-    assert str(run["robot_description"]) == urdf.description_urdf(desc)  # the arm, as URDF
+    # the arm as URDF: a URDF arm's own text, then what the plant adds
+    assert str(run["robot_description"]) == urdf.robot_description(desc)
     assert_array_equal(run["t"], ref["t"])
     for key, ref_key in REFERENCE_KEYS.items():
         assert run[key].shape == ref[ref_key].shape, key
@@ -78,8 +80,12 @@ def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     assert tuple(run["estimate_names"]) == p.labels
     assert description_from_yaml(str(run["arm_description"])) == desc
     messages = bagio.read_bag(bag)
-    assert [list(m.name) for _, m in messages[topics.JOINT_STATES][:1]] == [
-        [f"joint{i + 1}" for i in range(n)]]
+    for topic in (topics.JOINT_STATES, topics.DESIRED_JOINT_STATES):  # the arm's own names
+        assert [list(m.name) for _, m in messages[topic][:1]] == [list(desc.joint_names)]
+    assert list(run["joint_names"]) == list(desc.joint_names)
+    if desc.source_urdf:  # a URDF's link names in the estimates' labels
+        assert all(label.split(".")[0] in {link.name for link in desc.links} | set(
+            desc.joint_names) for label in run["estimate_names"])
     (log_time, _), = messages[topics.ARM_DESCRIPTION]
     assert log_time == 0  # t_0: the first message of its topic
 
