@@ -61,7 +61,7 @@ def _rcumsum(x: Array, axis: int) -> Array:
 class Frames:
     """The arm at q: link frames, joint screws and world-frame inertias (n links)."""
 
-    rotation: Array  #: link frame axes in the world, (..., n, 3, 3)
+    rotation: Array  #: segment frame axes (x along the link) in the world, (..., n, 3, 3)
     origin: Array  #: link frame origins (on the joint axes), m, (..., n, 3)
     screw: Array  #: joint screws S_i = (a_i, p_i x a_i), (..., n, 6)
     inertia: Array  #: M_i = M_RB + scale M_A, world frame, (..., n, 6, 6)
@@ -247,7 +247,7 @@ class HydroPoints:
 
     position: Array  #: world, m, (..., P, 3)
     velocity: Array  #: of the arm there, m/s, (..., P, 3)
-    link_axis: Array  #: the unit axis of the point's link, (..., P, 3)
+    link_axis: Array  #: the unit axis of the point's link (its segment), (..., P, 3)
     weight: Array  #: b at the point, N s^2/m^2, scaled by |cos q_j| where declared, (..., P)
 
 
@@ -285,7 +285,7 @@ def hydro(fr: Frames, dq: Array, model: ArmModel, per_unit_b: bool = False) -> H
     link = model.link_of_point
     v = link_velocities(fr, dq)[..., link, :]
     velocity = v[..., 3:] + cross3(v[..., :3], x)
-    axis = fr.rotation[..., 0][..., link, :]  # the link frame's x axis
+    axis = fr.rotation[..., 0][..., link, :]  # the segment frame's x: along the link
     if per_unit_b:
         weight = model.drag_unit
     elif np.any(model.scale_joint >= 0):
