@@ -231,3 +231,32 @@ def test_describe_lists_each_links_segment_and_sources(tmp_path):
     assert any("added_inertia" in line and "given" in line for line in lines)
     assert any("drag_point" in line and "default" in line for line in lines)
     assert lines[-1].startswith("V_f ")
+
+
+def test_the_plant_logs_the_arm_as_it_runs_it(context, monkeypatch, tmp_path):
+    from rclpy.parameter import Parameter
+
+    from uw_arm_sim.plant.node import PlantNode
+
+    said: list[str] = []
+    import rclpy.impl.rcutils_logger as rcutils_logger
+
+    monkeypatch.setattr(rcutils_logger.RcutilsLogger, "info",
+                        lambda self, text, **_: said.append(text))
+    hydro = robot_files(tmp_path)
+    plant = PlantNode(context=context, parameter_overrides=[
+        Parameter("arm_description", value=str(hydro)), Parameter("joint_stops", value=True)])
+    plant.destroy_node()
+    table = [text for text in said if text.startswith("the arm as the plant runs it:")]
+    assert len(table) == 1
+    assert table[0].splitlines()[1:] == arm_table(str(hydro), joint_stops=True).splitlines()
+    assert "joint stops on" in table[0]
+
+
+def test_an_arm_file_may_not_carry_a_recorded_urdf(tmp_path):
+    data = arm.description_to_dict(arm_files.load_description("alpha5"))
+    assert "source_urdf" in data  # what /plant/arm_description carries of a URDF arm
+    path = tmp_path / "copy.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="source_urdf is what the plant records"):
+        arm_files.load_description(str(path))

@@ -81,6 +81,9 @@ def _read_arm(path: Path) -> ArmDescription:
         if not urdf.exists():
             raise ValueError(f"urdf: no file {urdf}")
         return description_from_urdf(urdf.read_text(), data, where=f"urdf {urdf}")
+    if isinstance(data, dict) and "source_urdf" in data:  # /plant/arm_description's own
+        raise ValueError("source_urdf is what the plant records of a URDF arm: an arm file "
+                         "names its URDF with urdf: (a path)")
     return description_from_dict(data)
 
 
