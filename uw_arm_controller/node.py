@@ -221,8 +221,7 @@ def nlink_params(values: dict[str, Any], desc: ArmDescription,
             raise ValueError(f"{name} must have {desc.dof} entries (one per joint of arm "
                              f"{desc.name!r}), got {plain[name]}")
     params = nlink.nlink_controller(plain, desc, OceanParams(), dt)
-    check_trajectory(desc, np.asarray(params.q0 or (0.0,) * desc.dof),
-                     np.asarray(params.amplitude), float(params.omega))
+    check_trajectory(desc, params.q0, params.amplitude, float(params.omega))
     return params
 
 

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 from uw_arm_controller.nlink import NLinkControllerParams, nlink_controller
@@ -113,8 +112,7 @@ def load_arm_scenario(path: Path | str, **controller_overrides: Any) -> ArmScena
                              f"{name_or_arm(desc)}, got {list(getattr(run, key))}")
     ctrl = {**sections.get("controller", {}), **controller_overrides}
     controller = nlink_controller(ctrl, desc, ocean)
-    check_trajectory(desc, np.asarray(controller.q0 or (0.0,) * desc.dof),
-                     np.asarray(controller.amplitude), float(controller.omega))
+    check_trajectory(desc, controller.q0, controller.amplitude, float(controller.omega))
     stops = plant.get("joint_stops", False)
     if not isinstance(stops, bool):
         raise ValueError(f"{path}: plant.joint_stops must be true or false, got {stops!r}")

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from uw_arm_sim.model.arm import ArmDescription
 
@@ -70,10 +70,14 @@ def stop_at_limits(x: Array, bounds: tuple[Array, Array] | None) -> Array:
     return np.concatenate((q_out, dq_out), axis=-1)
 
 
-def trajectory_errors(desc: ArmDescription, q0: Array, amplitude: Array,
+def trajectory_errors(desc: ArmDescription, q0: ArrayLike, amplitude: ArrayLike,
                       omega: float) -> list[str]:
     """What of qd = q0 + A (1 - cos(omega t)) exceeds a joint's limits: qd spans
-    [q0, q0 + 2A], |dqd| reaches |A| omega. One sentence per joint and limit."""
+    [q0, q0 + 2A], |dqd| reaches |A| omega (q0 empty: zeros). One sentence per joint
+    and limit."""
+    amplitude = np.asarray(amplitude, dtype=np.float64)
+    q0 = np.asarray(q0, dtype=np.float64)
+    q0 = q0 if q0.size else np.zeros(desc.dof)
     out = []
     names = desc.joint_names
     for i, link in enumerate(desc.links):
@@ -94,7 +98,8 @@ def trajectory_errors(desc: ArmDescription, q0: Array, amplitude: Array,
     return out
 
 
-def check_trajectory(desc: ArmDescription, q0: Array, amplitude: Array, omega: float) -> None:
+def check_trajectory(desc: ArmDescription, q0: ArrayLike, amplitude: ArrayLike,
+                     omega: float) -> None:
     """ValueError naming each joint, limit and value the desired trajectory exceeds."""
     errors = trajectory_errors(desc, q0, amplitude, omega)
     if errors:
