@@ -260,3 +260,14 @@ def test_an_arm_file_may_not_carry_a_recorded_urdf(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match="source_urdf is what the plant records"):
         arm_files.load_description(str(path))
+
+
+@pytest.mark.parametrize("arm_name", ["", "three_link"])
+def test_joint_stops_without_position_limits_are_refused(context, arm_name):
+    from rclpy.parameter import Parameter
+
+    from uw_arm_sim.plant.node import PlantNode
+
+    with pytest.raises(ValueError, match="joint_stops: .* has no joint with position limits"):
+        PlantNode(context=context, parameter_overrides=[
+            Parameter("arm_description", value=arm_name), Parameter("joint_stops", value=True)])

@@ -78,6 +78,9 @@ class PlantNode(Node):
         stops = self.declare_parameter("joint_stops", False, ParameterDescriptor(
             description="the joints' position limits stop them (the arm file's "
             "joint_stops too; read-only: set at start)", read_only=True)).value
+        if stops and (desc is None or all(link.position_limits is None for link in desc.links)):
+            arm = "the paper case's arm" if desc is None else f"arm {desc.name!r}"
+            raise ValueError(f"joint_stops: {arm} has no joint with position limits to stop at")
         self.model = DescribedPlant(desc, joint_stops=stops) if desc is not None else \
             PaperPlant(declare_dataclass(self, paper_arm.ArmParams, read_only=True))
         #: the joints' speeds against their velocity limits, reported at the end
