@@ -23,13 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uw_arm_sim.graph import topics
-from uw_arm_sim.model import dynamics, linear_params, paper_arm, paper_kernels
+from uw_arm_sim.model import dynamics, limits, linear_params, paper_arm, paper_kernels
 from uw_arm_sim.model.arm import (
     ArmDescription,
     ArmModel,
     model_from_description,
 )
-from uw_arm_sim.model.urdf import description_urdf, paper_description_of
+from uw_arm_sim.model.urdf import description_urdf, paper_description_of, robot_description
 
 Array = NDArray[np.float64]
 
@@ -42,6 +42,7 @@ class PaperPlant:
     arm: paper_arm.ArmParams
     dof: int = 2
     labels: tuple[str, ...] = topics.ESTIMATE_LABELS  #: of the true parameters
+    joint_names: tuple[str, ...] = topics.JOINT_NAMES
     description: ArmDescription | None = None  #: none: the paper plant is not described
     #: the arm for paper_kernels.step (paper_arm.step compiled); None: a batch
     one: paper_kernels.OneArm | None = field(init=False, repr=False, compare=False)
@@ -56,6 +57,9 @@ class PaperPlant:
 
     def actual_parameters(self, q: Array) -> Array:
         return paper_arm.actual_parameters(q, self.arm)
+
+    def applied_torque(self, tau: Array) -> Array:
+        return tau  # the paper's joints have no effort limits
 
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
         if self.one is not None and np.ndim(x) == 1:
@@ -72,17 +76,30 @@ class DescribedPlant:
     """An n-link arm of an :class:`ArmDescription` (uw_arm_sim.model.dynamics)."""
 
     description: ArmDescription
+    #: the joints' position limits stop them (a scenario's plant.joint_stops; the arm's
+    #: own joint_stops too)
+    joint_stops: bool = False
     model: ArmModel = field(init=False)
     structure: linear_params.Structure = field(init=False)
+    effort_bounds: Array | None = field(init=False)  #: N m, (n,); None: unlimited
+    stops: tuple[Array, Array] | None = field(init=False)  #: (lower, upper), rad
 
     def __post_init__(self) -> None:
         model = model_from_description(self.description)
         object.__setattr__(self, "model", model)
         object.__setattr__(self, "structure", linear_params.structure(model))
+        object.__setattr__(self, "effort_bounds", limits.effort_bounds(self.description))
+        stops = self.joint_stops or self.description.joint_stops
+        object.__setattr__(self, "stops",
+                           limits.position_bounds(self.description) if stops else None)
 
     @property
     def dof(self) -> int:
         return self.model.dof
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.description.joint_names
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -99,12 +116,19 @@ class DescribedPlant:
     def actual_parameters(self, q: Array) -> Array:
         return linear_params.parameters(q, self.model, self.structure)
 
+    def applied_torque(self, tau: Array) -> Array:
+        """What the joints apply of a command: saturated at their effort limits."""
+        return limits.saturate(tau, self.effort_bounds)
+
     def step(self, x: Array, tau: Array, u_fluid: Array, dt: float) -> Array:
-        return dynamics.step(x, tau, u_fluid, dt, self.model)
+        """One RK4 step with the applied torque ``tau``, then the joint stops."""
+        return limits.stop_at_limits(dynamics.step(x, tau, u_fluid, dt, self.model),
+                                     self.stops)
 
     def urdf(self) -> str:
-        """The arm as URDF (/robot_description)."""
-        return description_urdf(self.description)
+        """The arm as URDF (/robot_description): a URDF arm's own, with the plant's
+        additions apart (urdf.robot_description)."""
+        return robot_description(self.description)
 
 
 PlantModel = PaperPlant | DescribedPlant
