@@ -50,6 +50,7 @@ def test_sections_are_the_nodes_own_or_wildcards(section, node, own):
         (set(), {"k"}) if own is False else (set(), set())
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("node", sorted(MISSPELLED))
 def test_preflight_refuses_an_unknown_key_in_a_nodes_section(tmp_path, node):
     scenario, key, close = MISSPELLED[node]
@@ -61,6 +62,7 @@ def test_preflight_refuses_an_unknown_key_in_a_nodes_section(tmp_path, node):
         f"run.sh: scenario {path}: {node}: unknown parameter '{key}' (did you mean '{close}'?)"]
 
 
+@pytest.mark.process
 def test_preflight_only_warns_of_a_wildcard_key(tmp_path):
     path = scenario_with(tmp_path, "three_link", "/**", "wave_hight")
     run = subprocess.run([sys.executable, "-m", "uw_arm_sim.experiment.preflight", str(path)],
