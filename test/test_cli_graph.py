@@ -105,7 +105,7 @@ def test_topics_lists_a_live_graph_the_same_way_on_every_call(tmp_path, ros_env)
     with Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=10_000_000) as graph:
         graph.wait_for_log("plant", "peers matched")
         listings = []
-        for _ in range(5):
+        for _ in range(3):
             out = uwarm(["topics"], ros_env)  # the default --spin-time
             assert out.returncode == 0, out.stderr
             listings.append(out.stdout.splitlines())

@@ -82,8 +82,9 @@ def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, pr
     recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
     ocean = launch("ocean", "-p", "ocean:min_subscriptions:=2")
     controller = launch("controller", "-p", "controller:min_subscriptions:=2")
-    # 20,000 steps: the graph runs ~1,000 a second, and the changes below (each a service
-    # call from the probe) must land before the end, however loaded the machine.
+    # Up to 20,000 steps: the changes below (each a service call from the probe) must land
+    # before the end, however loaded the machine; the run is stopped 0.2 s of sim time
+    # after the last of them.
     plant = launch("plant", "-p", "plant:steps:=20000", "-p", "plant:min_subscriptions:=2")
     probe.spin_until(lambda: probe.latest_ns >= 1_000_000_000)
     (refused,) = probe.set_parameters("ocean", [Parameter("wave_length", value=-1.0)])
@@ -92,7 +93,9 @@ def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, pr
     assert accepted.successful
     (gains,) = probe.set_parameters("controller", [Parameter("K_D", value=[80.0, 80.0])])
     assert gains.successful
-    assert plant.wait(timeout=120) == EXIT_DONE
+    changed_ns = probe.latest_ns
+    probe.spin_until(lambda: probe.latest_ns >= changed_ns + 200_000_000)
+    assert interrupt(plant) == [EXIT_DONE]  # an interrupted plant ends its run cleanly
     assert interrupt(ocean, controller, recorder) == [0, 0, 0]
 
     run = bagio.bag_arrays(bag)
