@@ -6,6 +6,7 @@ test.sh reinstalls the package into .venv before pytest, so these check what
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import sysconfig
 import xml.etree.ElementTree as ET
@@ -88,3 +89,58 @@ def test_fastdds_profile_installed_beside_its_module() -> None:
     tree = Path(__file__).resolve().parents[1] / "uw_arm_sim" / "graph" / "fastdds_profile.xml"
     assert installed.is_file(), installed
     assert installed.read_bytes() == tree.read_bytes()
+
+
+def test_installed_modules_keep_their_sources_mtime() -> None:
+    """setup_venv.sh dates each installed module as its source: numba keys its cache of a
+    module's compiled kernels by the file's mtime and size, so a reinstall recompiles only
+    the kernels of a file that changed."""
+    from importlib.metadata import distribution
+
+    tree = Path(__file__).resolve().parents[1]
+    dist = distribution("uw_arm")
+    checked = 0
+    for path in dist.files or ():
+        source = tree / str(path)
+        if path.suffix != ".py" or path.parts[0] not in ("uw_arm_sim", "uw_arm_controller",
+                                                         "uw_ocean_env"):
+            continue
+        installed = Path(str(dist.locate_file(path)))
+        if not source.is_file() or source.read_bytes() != installed.read_bytes():
+            continue  # edited since the install: the next setup_venv.sh installs it again
+        assert installed.stat().st_mtime_ns == source.stat().st_mtime_ns, path
+        checked += 1
+    assert checked > 50
+
+
+def test_compiled_kernels_are_cached_beside_their_module() -> None:
+    """numba's cache of the kernels (cache=True) is where the next process finds it."""
+    from uw_arm_sim.model import kernels, paper_kernels
+
+    kernels.warm_up()  # compiles or loads every kernel, paper_kernels' too
+    for module in (kernels, paper_kernels):
+        cache = Path(module.__file__).parent / "__pycache__"
+        stem = Path(module.__file__).stem
+        assert list(cache.glob(f"{stem}.*.nbi")) and list(cache.glob(f"{stem}.*.nbc")), cache
+
+
+@pytest.mark.process
+def test_setup_skips_the_install_when_nothing_changed() -> None:
+    """Sourcing setup_venv.sh again installs nothing while the tree is what was installed."""
+    from importlib.metadata import distribution
+
+    tree = Path(__file__).resolve().parents[1]
+    dist = distribution("uw_arm")
+    for path in dist.files or ():
+        if path.parts[0] in ("uw_arm_sim", "uw_arm_controller", "uw_ocean_env") \
+                and "__pycache__" not in path.parts:
+            source = tree / str(path)
+            if not source.is_file() \
+                    or source.read_bytes() != Path(str(dist.locate_file(path))).read_bytes():
+                pytest.skip(f"{path} changed since the install (the next setup installs it)")
+    out = subprocess.run(["bash", "-c", "source scripts/setup_venv.sh"], cwd=tree,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "[setup] requirements: unchanged, skipped" in out.stderr, out.stderr
+    assert "[setup] package: uw_arm unchanged since its install, skipped" in out.stderr, \
+        out.stderr
