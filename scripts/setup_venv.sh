@@ -42,10 +42,13 @@ if [ "$(cat "$VENV/.requirements.sha256" 2>/dev/null)" = "$_uw_sha" ]; then
 else
     echo "[setup] requirements: installing requirements.txt" >&2
     _uw_start=$SECONDS
-    if [ -x "$VENV/bin/uv" ] || _uw_pip install -q --progress-bar off uv==0.13.15 2>/dev/null; then
-        "$VENV/bin/uv" pip install -q --python "$VENV/bin/python" -r "$_uw_root/requirements.txt" \
-            || { echo "[setup] requirements: uv pip install failed" >&2; return 1; }
+    # uv with the system's certificates (as pip has them), else pip
+    if { [ -x "$VENV/bin/uv" ] || _uw_pip install -q --progress-bar off uv==0.13.15; } \
+            && UV_SYSTEM_CERTS=1 "$VENV/bin/uv" pip install -q --python "$VENV/bin/python" \
+                -r "$_uw_root/requirements.txt"; then
+        :
     else
+        echo "[setup] requirements: uv failed (above), installing with pip" >&2
         _uw_pip install -q --progress-bar off -r "$_uw_root/requirements.txt" \
             || { echo "[setup] requirements: pip install failed" >&2; return 1; }
     fi
