@@ -1,8 +1,8 @@
-"""``uwarm``: the project's command line (bag info, the paper's figures, recording).
+"""``uwarm``: the project's command line (bags, the paper's figures, the live graph, sweeps).
 
 One ``cmd_<verb>`` function per verb and one line in :data:`VERBS` to add one.
-Only ``record`` needs rclpy, and imports it when it runs, so the analysis
-verbs work without a ROS installation.
+The verbs on the live graph (``record``, ``topics``, ``echo``, ``play``) need rclpy and
+import it when they run, so ``info``, ``plot``, ``repair`` and ``sweep`` work without it.
 """
 
 from __future__ import annotations
@@ -350,6 +350,18 @@ def setup_gains(parser: argparse.ArgumentParser) -> None:
                         help="also list Gamma's gain of every estimated parameter")
 
 
+def cmd_describe(args: argparse.Namespace) -> int:
+    from uw_arm_sim.model.describe import arm_table
+
+    print(arm_table(args.arm))
+    return 0
+
+
+def setup_describe(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("arm", help="a shipped arm's name, an arm file, a URDF's "
+                        "hydrodynamics file or a bare .urdf (as arm_description takes)")
+
+
 Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 
 #: name -> (one-line help, parser setup, command)
@@ -362,6 +374,8 @@ VERBS: dict[str, Verb] = {
     "echo": ("print a topic's messages, like ros2 topic echo", setup_echo, cmd_echo),
     "play": ("replay a bag with its timing, like ros2 bag play", setup_play, cmd_play),
     "repair": ("make a bag cut off by a kill readable again", setup_repair, cmd_repair),
+    "describe": ("an arm as the plant runs it: segments, points, each value's source",
+                 setup_describe, cmd_describe),
     "gains": ("the controller's gains for a scenario, per joint, and the loop budget they "
               "use (no graph started)", setup_gains, cmd_gains),
 }

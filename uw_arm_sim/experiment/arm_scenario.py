@@ -19,6 +19,7 @@ from uw_arm_sim.experiment.scenario import stack_params
 from uw_arm_sim.model.arm import ArmDescription, ArmModel
 from uw_arm_sim.model.arm_files import ARM_PARAMETER, arm_model, load_description
 from uw_arm_sim.model.config import RunParams, coerce_fields
+from uw_arm_sim.model.limits import check_trajectory
 from uw_arm_sim.model.sea import OceanParams
 
 
@@ -32,6 +33,8 @@ class ArmScenario:
     #: a batch's true arm per copy where they differ in added mass or drag
     #: (:func:`stack_arm_scenarios`); () is ``description`` for every copy
     true_arms: tuple[ArmDescription, ...] = ()
+    #: the plant's joint stops at the position limits (plant.joint_stops)
+    joint_stops: bool = False
 
     @property
     def model(self) -> ArmModel:
@@ -113,5 +116,9 @@ def load_arm_scenario(path: Path | str, derive_gains: bool = False,
     ctrl = {**sections.get("controller", {}), **controller_overrides}
     if derive_gains:
         ctrl = {k: v for k, v in ctrl.items() if k not in GAIN_FIELDS}
-    return ArmScenario(desc, ocean, run, nlink_controller(ctrl, desc, ocean, run.dt_ns / 1e9),
-                       name)
+    controller = nlink_controller(ctrl, desc, ocean, run.dt_ns / 1e9)
+    check_trajectory(desc, controller.q0, controller.amplitude, float(controller.omega))
+    stops = plant.get("joint_stops", False)
+    if not isinstance(stops, bool):
+        raise ValueError(f"{path}: plant.joint_stops must be true or false, got {stops!r}")
+    return ArmScenario(desc, ocean, run, controller, name, joint_stops=stops)
