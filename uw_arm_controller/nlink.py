@@ -329,10 +329,12 @@ ADAPT_RATE = 0.25
 #: qd) where each parameter's peak excitation is taken: the loop must stay stable off the
 #: trajectory too.
 SPREAD = 0.3
-#: How far the drag estimates may overshoot the described b when sizing eps; and how far
-#: beyond the described arm's parameters (in units of their difference from the nominal
-#: ones) the box of the estimates reaches.
+#: How far the drag estimates may overshoot the described b when sizing eps.
 DRAG_OVERSHOOT = 2.0
+#: How far beyond the nominal and the described arm's parameters the box of the estimates
+#: reaches, in units of their difference: a half keeps an inertia estimate above half the
+#: dry one (the added mass only adds), where H^ K de stays damping.
+BOX_REACH = 0.5
 #: Samples per period of the desired trajectory where H*, rho and Y are evaluated (and
 #: as many seeded states around it, SPREAD).
 TRAJECTORY_SAMPLES = 32
@@ -378,10 +380,10 @@ def _peak_rho(model: ArmModel, qd: Array, dqd: Array, fluid_speed_bound: ArrayLi
 def _estimate_box(model: ArmModel, st: Structure, q: Array
                   ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(theta_min, theta_max): the nominal and the described arm's parameters (at the
-    states q) and DRAG_OVERSHOOT times their largest difference beyond both."""
+    states q) and BOX_REACH times their largest difference beyond both."""
     nominal = linear_params.parameters(q[0], model, st, dry=True)
     actual = linear_params.parameters(q, model, st)  # (S, p): cos-scaled terms vary
-    reach = DRAG_OVERSHOOT * np.max(np.abs(actual - nominal), axis=0)
+    reach = BOX_REACH * np.max(np.abs(actual - nominal), axis=0)
     lo = np.minimum(nominal, np.min(actual, axis=0)) - reach
     hi = np.maximum(nominal, np.max(actual, axis=0)) + reach
     return tuple(float(v) for v in lo), tuple(float(v) for v in hi)
@@ -422,7 +424,7 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
       states is (ADAPT_RATE times the damping's fastest rate)^2. If a group's gain is
       given and gamma_scale is not, gamma_scale is () (the paper's one gain per group);
     - with a derived gamma_scale, the box [theta_min, theta_max] of the estimates: the
-      nominal and the described arm's parameters, and DRAG_OVERSHOOT times their
+      nominal and the described arm's parameters, and BOX_REACH times their
       difference beyond both (:func:`_estimate_box`); otherwise none (()).
     """
     given = dict(given or {})

@@ -74,12 +74,12 @@ def track(sc: ArmScenario, ends: Sequence[float], max_speed: float,
             theta0 = s.theta_hat.copy() if theta0 is None else theta0
             p_sq = _norm_sq(np.einsum("bij,bj->bi", y, s.theta_hat - theta))
             n_sq = _norm_sq(np.einsum("bij,bj->bi", y, theta0 - theta))
-            before = s.k <= end_steps
-            sum_sq += before[:, None] * sq
-            max_sq = np.where(before[:, None], np.maximum(max_sq, sq), max_sq)
-            inside = before & (s.k >= window_start)
-            pred += inside[:, None] * p_sq
-            nominal += inside[:, None] * n_sq
+            before = (s.k <= end_steps)[:, None]  # where, not a product: 0 * NaN is NaN
+            sum_sq = np.where(before, sum_sq + sq, sum_sq)
+            max_sq = np.where(before, np.maximum(max_sq, sq), max_sq)
+            inside = before & (s.k >= window_start)[:, None]
+            pred = np.where(inside, pred + p_sq, pred)
+            nominal = np.where(inside, nominal + n_sq, nominal)
             largest = np.maximum(largest, np.max(np.abs(s.theta_hat), axis=-1))
             largest_true = max(largest_true, float(np.max(np.abs(theta))))
             ok = np.all(np.isfinite(s.x), axis=-1) & (np.max(np.abs(dq), axis=-1) <= max_speed)
