@@ -40,11 +40,7 @@ def setup_info(parser: argparse.ArgumentParser) -> None:
 def cmd_plot(args: argparse.Namespace) -> int:
     from uw_arm_sim.experiment.figures import figures, load_runs, summary_table
 
-    labels = args.label or [Path(bag).name for bag in args.bags]
-    if len(labels) != len(args.bags):
-        raise ValueError(f"{len(labels)} --label given for {len(args.bags)} bags")
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"run labels must differ, got {labels}")
+    labels = _labels(args)
     runs = load_runs(dict(zip(labels, args.bags, strict=True)),
                      allow_damaged=args.allow_damaged)
     stopped = dict(_assignment(text, "--stopped") for text in args.stopped or ())
@@ -321,6 +317,44 @@ def setup_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="write the table only")
 
 
+def _labels(args: argparse.Namespace) -> list[str]:
+    labels = args.label or [Path(bag).name for bag in args.bags]
+    if len(labels) != len(args.bags):
+        raise ValueError(f"{len(labels)} --label given for {len(args.bags)} bags")
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"run labels must differ, got {labels}")
+    return labels
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from uw_arm_sim.experiment.sweep import Progress
+    from uw_arm_sim.viz.animation import animate
+
+    bags = dict(zip(_labels(args), args.bags, strict=True))
+    path = animate(bags, args.out, fps=args.fps, speed=args.speed, every=args.every,
+                   overlay=args.overlay, allow_damaged=args.allow_damaged, dpi=args.dpi,
+                   progress=lambda total: Progress(total, "animate", unit="frames"))
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
+def setup_animate(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directories, one per run")
+    parser.add_argument("--out", required=True, help="the animation: FILE.gif or FILE.mp4")
+    parser.add_argument("--label", nargs="+", metavar="NAME",
+                        help="run names, one per BAG (default: bag names)")
+    parser.add_argument("--fps", type=float, default=20.0, help="frames per video second "
+                        "(%(default)s)")
+    parser.add_argument("--speed", type=float, metavar="S",
+                        help="sim seconds per video second (default 1)")
+    parser.add_argument("--every", type=int, metavar="K",
+                        help="a frame every K steps (in place of --speed)")
+    parser.add_argument("--overlay", action="store_true",
+                        help="all runs in one view (default: side by side)")
+    parser.add_argument("--dpi", type=float, default=80.0, help="pixels per inch (%(default)s)")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
+
+
 def cmd_describe(args: argparse.Namespace) -> int:
     from uw_arm_sim.model.describe import arm_table
 
@@ -339,6 +373,8 @@ Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.
 VERBS: dict[str, Verb] = {
     "info": ("print what a bag holds, like ros2 bag info", setup_info, cmd_info),
     "plot": ("the paper's Figs. 3-8 and a summary table from bags", setup_plot, cmd_plot),
+    "animate": ("the arm moving in the water, from bags, as a GIF or MP4", setup_animate,
+                cmd_animate),
     "record": ("record the graph topics to a bag until Ctrl-C", setup_record, cmd_record),
     "sweep": ("grid or Monte Carlo sweep of the closed loop", setup_sweep, cmd_sweep),
     "topics": ("the live graph's topics, like ros2 topic list -t", setup_topics, cmd_topics),

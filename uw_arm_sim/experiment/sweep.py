@@ -431,8 +431,8 @@ class Progress:
 
     def __init__(self, total: int, label: str, stream: TextIO | None = None,
                  enabled: bool | None = None, period: float = 10.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.total, self.label, self.done = total, label, 0
+                 clock: Callable[[], float] = time.monotonic, unit: str = "runs") -> None:
+        self.total, self.label, self.done, self.unit = total, label, 0, unit
         self.part = 0.0  # runs of the batch in hand done so far
         self.stream = sys.stderr if stream is None else stream
         self.enabled = self.stream.isatty() if enabled is None else enabled
@@ -463,7 +463,7 @@ class Progress:
         elapsed = self.clock() - self.start
         left = elapsed / done * (self.total - done) if done else math.nan
         eta = f", ~{left:.0f} s left" if done and done < self.total else ""
-        return f"{done:.0f}/{self.total} runs, {elapsed:.1f} s{eta}"
+        return f"{done:.0f}/{self.total} {self.unit}, {elapsed:.1f} s{eta}"
 
     def _draw(self) -> None:
         now = self.clock()

@@ -1,0 +1,1 @@
+"""Seeing a run: its scene from the recorded arrays, an animation, live markers, Foxglove."""
