@@ -14,6 +14,7 @@ EXECUTABLES = {
     "controller": "uw_arm_controller.node:main",
     "recorder": "uw_arm_sim.bag.recorder:main",
     "composed": "uw_arm_sim.composed:main",
+    "viz": "uw_arm_sim.viz.node:main",
 }
 LAUNCHERS = [os.path.join("launchers", name) for name in EXECUTABLES]
 

@@ -248,6 +248,8 @@ class Recorder(Node):
             return lambda data: self.on_stamped(topic, data)
         if topic == topics.PARAMETER_EVENTS:
             return self.on_event
+        if topic in topics.VIZ_TOPICS:  # a few a second, not one a step
+            return lambda data: self.on_latest_time(topic, data)
         return lambda data: self.on_step_message(topic, data)
 
     def took(self) -> None:
@@ -285,6 +287,11 @@ class Recorder(Node):
         and a node not on sim time (a tool, a probe) stamps wall time."""
         self.took()
         self.bag.write(topics.PARAMETER_EVENTS, self.clock_ns[-1] if self.clock_ns else 0, data)
+
+    def on_latest_time(self, topic: str, data: bytes) -> None:
+        """A message logged at the latest sim time received (the viz node's scene)."""
+        self.took()
+        self.bag.write(topic, self.clock_ns[-1] if self.clock_ns else 0, data)
 
     def on_step_message(self, topic: str, data: bytes) -> None:
         self.took()

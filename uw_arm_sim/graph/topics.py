@@ -45,6 +45,10 @@ LATCHED_TOPICS: dict[str, str] = {
 
 PARAMETER_EVENTS = "/parameter_events"
 
+#: The viz node's scene of the arm (uw_arm_sim.viz.node), a few times a second of wall time.
+VIZ_MARKERS = "/viz/markers"
+VIZ_TOPICS: dict[str, str] = {VIZ_MARKERS: "visualization_msgs/msg/MarkerArray"}
+
 #: What a recording of the graph holds: the graph topics, the arm's descriptions and
 #: the parameter changes made on the running graph (issued by any node, stamped in
 #: sim time).
@@ -52,6 +56,7 @@ RECORDED_TOPICS: dict[str, str] = {
     **GRAPH_TOPICS,
     **LATCHED_TOPICS,
     PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
+    **VIZ_TOPICS,
 }
 
 JOINT_NAMES = ("joint1", "joint2")

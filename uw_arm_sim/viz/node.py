@@ -1,0 +1,193 @@
+"""The viz node: the running arm as a visualization_msgs/MarkerArray RViz and Foxglove draw.
+
+It reads the plant's and the ocean's topics with best-effort, keep-last-1 readers taken
+as serialized bytes (a reader that never holds a writer back: lockstep does not wait for
+it) and, ``rate`` times a second of wall time, publishes on /viz/markers, in the
+``world`` frame and stamped with the latest /joint_states stamp (sim time), the scene of
+uw_arm_sim.viz.markers: the links as cylinders of their radii, the joints, the desired
+end-effector path and the actual trail over the last ``trail`` s of sim time, the water
+velocity arrows at the hydro points and the surface patch of the ocean's wave (its
+parameters read from /parameter_events). TF is not published: tf2_msgs is not on PyPI.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Point
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.qos import latched_qos, qos_for
+from uw_arm_sim.graph.runtime import run_node, wait_for_acks
+from uw_arm_sim.viz import animation, markers, scene
+
+#: A reader that keeps only the newest message and acknowledges nothing.
+LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                    reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def marker_msg(m: markers.Marker, stamp: Any) -> Marker:
+    """A visualization_msgs/Marker of ``m``, stamped ``stamp``."""
+    msg = Marker()
+    msg.header.frame_id = markers.FRAME
+    msg.header.stamp = stamp
+    msg.ns, msg.id, msg.type, msg.action = m.ns, m.id, m.type, Marker.ADD
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = map(float, m.position)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = map(float, m.orientation)
+    msg.scale.x, msg.scale.y, msg.scale.z = map(float, m.scale)
+    msg.color.r, msg.color.g, msg.color.b, msg.color.a = map(float, m.color)
+    msg.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in m.points]
+    return msg
+
+
+def marker_array(specs: list[markers.Marker], stamp: Any) -> MarkerArray:
+    return MarkerArray(markers=[marker_msg(m, stamp) for m in specs])
+
+
+def joint_positions(msg: Any, names: tuple[str, ...]) -> np.ndarray | None:
+    """The message's positions in the order of ``names`` (None if it names others)."""
+    values = np.asarray(msg.position, dtype=np.float64)
+    got = list(msg.name)
+    if not got:
+        return values if len(values) == len(names) else None
+    if sorted(got) != sorted(names) or len(values) != len(got):
+        return None
+    return values[[got.index(j) for j in names]]
+
+
+class VizNode(Node):
+    """Publishes the arm's scene for RViz and Foxglove at a wall-time rate."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("viz", **kwargs)
+        rate = self.declare_parameter("rate", 30.0, ParameterDescriptor(
+            description="markers published per second of wall time, Hz",
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=1000.0)],
+            read_only=True)).value
+        self.trail_s = float(self.declare_parameter("trail", 3.0, ParameterDescriptor(
+            description="sim time the desired path and the actual trail span, s",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
+            read_only=True)).value)
+        self.latest: dict[str, bytes] = {}
+        self.ocean_values: dict[str, Any] = {}
+        self.arm: scene.Arm | None = None
+        self.described = False
+        self.last_stamp_ns: int | None = None
+        self.trail: deque[tuple[int, np.ndarray]] = deque()
+        self.desired: deque[tuple[int, np.ndarray]] = deque()
+        self.speed = 0.0  # the largest water speed seen, m/s: the arrows' scale
+        for topic in (topics.JOINT_STATES, topics.DESIRED_JOINT_STATES, topics.HYDRO_POINTS,
+                      topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
+            self.create_subscription(_TYPES[topic], topic, self._keep(topic), LATEST,
+                                     raw=True)
+        self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_description,
+                                 latched_qos())
+        self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS, self.on_event,
+                                 qos_for(topics.PARAMETER_EVENTS))
+        self.pub = self.create_publisher(MarkerArray, topics.VIZ_MARKERS, 10)
+        self.timer = self.create_timer(1.0 / rate, self.tick,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"publishing {topics.VIZ_MARKERS} at {rate:g} Hz of wall time")
+
+    def _keep(self, topic: str) -> Any:
+        def keep(data: bytes) -> None:
+            self.latest[topic] = data
+        return keep
+
+    def on_description(self, msg: String) -> None:
+        self.arm = scene.run_arm({"arm_description": msg.data})
+        self.described = True
+
+    def on_event(self, msg: ParameterEvent) -> None:
+        animation.apply_parameter_event(self.ocean_values, msg)
+
+    def _arm(self, n: int) -> scene.Arm | None:
+        if self.arm is None and n == len(topics.JOINT_NAMES):
+            self.arm = scene.run_arm({})  # the paper case's plant publishes no description
+        return self.arm if self.arm is not None and self.arm.model.dof == n else None
+
+    def scene_now(self) -> tuple[list[markers.Marker], Any] | None:
+        """The markers of the newest state taken, and its stamp; None before one."""
+        data = self.latest.get(topics.JOINT_STATES)
+        if data is None:
+            return None
+        state = deserialize_message(data, JointState)
+        arm = self._arm(len(state.position))
+        if arm is None:
+            return None
+        names = arm.model.description.joint_names
+        q = joint_positions(state, names)
+        if q is None:
+            return None
+        ns = convert.ns_from_stamp(state.header.stamp)
+        t = ns / 1e9
+        self._remember(self.trail, ns, scene.end_effector(q, arm))
+        desired = self.latest.get(topics.DESIRED_JOINT_STATES)
+        if desired is not None:
+            dstate = deserialize_message(desired, JointState)
+            qd = joint_positions(dstate, names)
+            if qd is not None:
+                self._remember(self.desired, convert.ns_from_stamp(dstate.header.stamp),
+                               scene.end_effector(qd, arm))
+        water = self._water()
+        if water is not None:
+            self.speed = max(self.speed, float(np.max(np.linalg.norm(water[1], axis=-1))))
+        specs = markers.scene_markers(
+            q, arm, t, scene.ocean_of(self.ocean_values),
+            desired_path=np.array([p for _, p in self.desired]) if self.desired else None,
+            trail=np.array([p for _, p in self.trail]), water=water,
+            water_scale=markers.arrow_scale(arm, self.speed))
+        return specs, state.header.stamp
+
+    def _remember(self, points: deque[tuple[int, np.ndarray]], ns: int, p: np.ndarray) -> None:
+        if points and ns < points[-1][0]:
+            points.clear()  # a new run (sim time went back)
+        if not points or ns > points[-1][0]:
+            points.append((ns, p))
+        while points and points[-1][0] - points[0][0] > self.trail_s * 1e9:
+            points.popleft()
+
+    def _water(self) -> tuple[np.ndarray, np.ndarray] | None:
+        raw = [self.latest.get(t) for t in (topics.HYDRO_POINTS, topics.OCEAN_CURRENT,
+                                            topics.OCEAN_WAVE_VELOCITY)]
+        if any(r is None for r in raw):
+            return None
+        points, current, wave = (convert.points_from_multiarray(
+            deserialize_message(r, Float64MultiArray)) for r in raw)
+        if not (points.shape == current.shape == wave.shape):
+            return None
+        return points, current + wave
+
+    def tick(self) -> None:
+        got = self.scene_now()
+        if got is None:
+            return
+        specs, stamp = got
+        ns = convert.ns_from_stamp(stamp)
+        if ns == self.last_stamp_ns:
+            return  # nothing moved since the last markers (a paused or ended run)
+        self.last_stamp_ns = ns
+        self.pub.publish(marker_array(specs, stamp))
+
+    def wait_for_acks(self, timeout: float = 5.0) -> None:
+        wait_for_acks((self.pub,), timeout, self.get_logger())
+
+
+_TYPES = {topics.JOINT_STATES: JointState, topics.DESIRED_JOINT_STATES: JointState,
+          topics.HYDRO_POINTS: Float64MultiArray, topics.OCEAN_CURRENT: Float64MultiArray,
+          topics.OCEAN_WAVE_VELOCITY: Float64MultiArray}
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node("viz", VizNode, args)
