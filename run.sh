@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ./run.sh [SCENARIO]      (./run.sh --help)
+# ./run.sh [--viz] [SCENARIO]      (./run.sh --help)
 #
 # The paper's experiment through the node graph: the ocean, plant and controller
 # nodes (and a recorder) started one by one, as `ros2 run` would, for the
@@ -9,6 +9,10 @@
 # (config/<name>.yaml) or a parameters file; default: paper_case. A scenario that
 # names an arm (arm_description, e.g. three_link) runs that arm and the n-link law
 # through the same graph; its figures are Fig. 3 and a grid of every estimate.
+# Beside the figures, figures/<scenario>/animation.gif shows the adaptive_robust run's
+# arm moving in the water (uwarm animate, from its bag alone). --viz also starts the viz
+# node with each run: /viz/markers, the arm's 3D scene for RViz and Foxglove (frame
+# world), recorded in the bag too (docs/see_it.md).
 #
 # The scenario is checked first (python -m uw_arm_sim.experiment.preflight): an
 # unknown name, a bad parameter or arm file is one line and exit status 2, before
@@ -47,10 +51,17 @@ if [ -z "${_UWARM_RUN_SH_SIGNALS:-}" ] && [ ${#reset_signals[@]} -gt 0 ]; then
 fi
 unset _UWARM_RUN_SH_SIGNALS
 
-case "${1:-}" in
-    -h | --help) usage; exit 0 ;;
-    -*) echo "run.sh: unknown option $1 (./run.sh --help)" >&2; exit 2 ;;
-esac
+viz=0
+positional=()
+for arg in "$@"; do
+    case "$arg" in
+        -h | --help) usage; exit 0 ;;
+        --viz) viz=1 ;;
+        -*) echo "run.sh: unknown option $arg (./run.sh --help)" >&2; exit 2 ;;
+        *) positional+=("$arg") ;;
+    esac
+done
+set -- ${positional[@]+"${positional[@]}"}
 if [ $# -gt 1 ]; then
     echo "run.sh: one SCENARIO at most, got $#: $* (./run.sh --help)" >&2
     exit 2
@@ -178,6 +189,11 @@ for mode in "${modes[@]}"; do
     start controller --ros-args --params-file "$params" -p controller:mode:="$mode" \
         -p controller:min_subscriptions:=2
     controller=$started
+    peers=("$controller" "$ocean")
+    if [ "$viz" -eq 1 ]; then
+        start viz --ros-args -p use_sim_time:=true
+        peers+=("$started")
+    fi
     # The plant's log is kept to say why a run stopped; tail shows it as it comes.
     plant_log="$logs/$mode.plant.log"
     : > "$plant_log"
@@ -190,7 +206,7 @@ for mode in "${modes[@]}"; do
     plant_rc=0
     wait_for "$plant" || plant_rc=$?
     peers_rc=0
-    stop "$controller" "$ocean" || peers_rc=$?
+    stop "${peers[@]}" || peers_rc=$?
     recorder_rc=0
     stop "$recorder" || recorder_rc=$?
     wait "$tailer" 2>/dev/null || true
@@ -237,6 +253,14 @@ if [ "$plot_rc" -ne 0 ]; then
     exit 1
 fi
 if [ "$failed" -eq 0 ]; then
+    # the animation of the first run (adaptive_robust), beside its figures
+    echo "[run] drawing $out/animation.gif (uwarm animate)" >&2
+    if ! uwarm animate "bags/$scenario/${modes[0]}" --label "${modes[0]}" \
+            --out "$out/animation.gif" >> "$logs/plot.out"; then
+        cat "$logs/plot.out"
+        echo "[run] uwarm animate failed; $(previous_note "$figures")" >&2
+        exit 1
+    fi
     kept=""
     if [ -e "$figures" ]; then
         keep "$figures" "$figures.previous"

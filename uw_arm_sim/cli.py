@@ -355,6 +355,36 @@ def setup_animate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
 
 
+def cmd_live(args: argparse.Namespace) -> int:
+    from uw_arm_sim.viz import live
+
+    def started(server: object) -> None:
+        print(f"uwarm live: serving {args.bag or 'the running graph'} to Foxglove on "
+              f"ws://{live.HOST}:{server.port} (Open connection -> Foxglove WebSocket)",
+              file=sys.stderr, flush=True)
+
+    if args.bag:
+        return live.serve_bag(args.bag, args.port, speed=args.speed, rate=args.rate,
+                              loop=args.loop, allow_damaged=args.allow_damaged,
+                              on_start=started)
+    return live.serve_graph(args.port, args.ros_args, rate=args.rate, on_start=started)
+
+
+def setup_live(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", nargs="?", metavar="BAG",
+                        help="a bag to play (default: the running graph)")
+    parser.add_argument("--port", type=int, default=8765,
+                        help="the WebSocket port on 127.0.0.1 (%(default)s)")
+    parser.add_argument("--rate", type=float, default=30.0,
+                        help="scenes per second of wall time, Hz (%(default)s)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="a bag's sim seconds per wall second (%(default)s)")
+    parser.add_argument("--loop", action="store_true", help="play a bag again and again")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
+    parser.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],
+                        help="ROS arguments for the graph's reader (remaps, log level, ...)")
+
+
 def cmd_describe(args: argparse.Namespace) -> int:
     from uw_arm_sim.model.describe import arm_table
 
@@ -375,6 +405,8 @@ VERBS: dict[str, Verb] = {
     "plot": ("the paper's Figs. 3-8 and a summary table from bags", setup_plot, cmd_plot),
     "animate": ("the arm moving in the water, from bags, as a GIF or MP4", setup_animate,
                 cmd_animate),
+    "live": ("serve the running graph, or a bag, to the Foxglove app (WebSocket)",
+             setup_live, cmd_live),
     "record": ("record the graph topics to a bag until Ctrl-C", setup_record, cmd_record),
     "sweep": ("grid or Monte Carlo sweep of the closed loop", setup_sweep, cmd_sweep),
     "topics": ("the live graph's topics, like ros2 topic list -t", setup_topics, cmd_topics),

@@ -184,6 +184,47 @@ class VizNode(Node):
         wait_for_acks((self.pub,), timeout, self.get_logger())
 
 
+class LiveNode(VizNode):
+    """The viz node's scene and the latest joint states, estimates and tracking error,
+    logged to the Foxglove channels of uw_arm_sim.viz.live instead of published."""
+
+    def __init__(self, make_channels: Any, rate: float = 30.0, **kwargs: Any) -> None:
+        from rclpy.parameter import Parameter
+
+        super().__init__(parameter_overrides=[Parameter("rate", value=rate)], **kwargs)
+        self.make_channels = make_channels
+        self.channels: Any = None
+        self.create_subscription(Float64MultiArray, topics.ESTIMATES, self._keep(
+            topics.ESTIMATES), LATEST, raw=True)
+
+    def tick(self) -> None:
+        got = self.scene_now()
+        if got is None or self.arm is None:
+            return
+        specs, stamp = got
+        ns = convert.ns_from_stamp(stamp)
+        if ns == self.last_stamp_ns:
+            return
+        self.last_stamp_ns = ns
+        estimates = self.latest.get(topics.ESTIMATES)
+        values = convert.vector_from_multiarray(
+            deserialize_message(estimates, Float64MultiArray)) if estimates else None
+        if self.channels is None:
+            label = convert.vector_label(deserialize_message(estimates, Float64MultiArray)) \
+                if estimates else ""
+            self.estimate_names = label.split(",") if label else list(topics.ESTIMATE_LABELS)
+            self.channels = self.make_channels(self.estimate_names)
+        state = deserialize_message(self.latest[topics.JOINT_STATES], JointState)
+        self.channels.log_joints(ns, list(state.name), state.position, state.velocity,
+                                 state.effort)
+        if values is not None and len(values) == len(self.estimate_names):
+            self.channels.log_estimates(ns, self.estimate_names, values)
+        desired = dict(self.desired)
+        if ns in desired and self.trail:
+            self.channels.log_error(ns, float(np.linalg.norm(self.trail[-1][1] - desired[ns])))
+        self.channels.log_scene(ns, specs)
+
+
 _TYPES = {topics.JOINT_STATES: JointState, topics.DESIRED_JOINT_STATES: JointState,
           topics.HYDRO_POINTS: Float64MultiArray, topics.OCEAN_CURRENT: Float64MultiArray,
           topics.OCEAN_WAVE_VELOCITY: Float64MultiArray}
