@@ -17,7 +17,7 @@ from rcl_interfaces.msg import ParameterEvent
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import String
-from viz_bags import simulate, write_run_bag
+from viz_bags import pinocchio_points, simulate, write_run_bag
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
@@ -151,3 +151,26 @@ def test_a_step_already_published_is_not_published_again(tmp_path, context):
         assert len(sent) == 2
     finally:
         node.destroy_node()
+
+
+@pytest.mark.process
+def test_a_graph_run_with_the_viz_node_records_the_arm_where_pinocchio_puts_it(
+        tmp_path, ros_env, launch):
+    """The node graph with viz (as ./run.sh --viz starts it): its recorder's bag holds
+    /viz/markers whose joints are Pinocchio's at the step each is stamped with."""
+    from graph_harness import Graph
+
+    launch("viz", "-p", "use_sim_time:=true", "-p", "rate:=50.0", params=None)
+    graph = Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=800)
+    with graph:
+        assert not any(graph.finish().values())
+    arrays = bagio.bag_arrays(graph.bag)
+    recorded = bagio.read_bag(graph.bag)[topics.VIZ_MARKERS]
+    assert len(recorded) >= 2, "no markers recorded"
+    step_of = {round(t * 1e9): k for k, t in enumerate(arrays["t"])}
+    for _, msg in recorded:
+        (joints,) = [m for m in msg.markers if m.ns == "joints"]
+        k = step_of[convert.ns_from_stamp(joints.header.stamp)]
+        drawn = np.array([[p.x, p.y, p.z] for p in joints.points])
+        assert_allclose(drawn, pinocchio_points(str(arrays["robot_description"]),
+                                                arrays["q"][k]), rtol=0, atol=1e-9)

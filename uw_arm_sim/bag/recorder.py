@@ -52,7 +52,7 @@ from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import middleware, realtime, teardown, topics
 from uw_arm_sim.graph.params import UnknownParameterError, refuse_undeclared
 from uw_arm_sim.graph.qos import qos_for
-from uw_arm_sim.graph.runtime import fast_executor
+from uw_arm_sim.graph.runtime import fast_executor, take_waiting
 from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
@@ -353,16 +353,7 @@ class Recorder(Node):
         would wait in the reader, acknowledged to its writer, until a later
         announcement, or be lost with the recorder at the end.
         """
-        count = 0
-        for sub in list(self.subs):
-            while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is None:
-                    break
-                sub.callback(taken[0])
-                count += 1
-        return count
+        return sum(take_waiting(sub) for sub in list(self.subs))
 
     def quiet_needed(self) -> float:
         """How long a quiet spell ends the drain: short once the publishers are gone.

@@ -240,6 +240,19 @@ class TopicErrors:
             self.logger.error(f"{topic}: {text}")
 
 
+def take_waiting(sub: Any) -> int:
+    """Take every message the subscription's reader holds, each to its callback, without
+    an executor; how many."""
+    count = 0
+    while True:
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is None:
+            return count
+        sub.callback(taken[0])
+        count += 1
+
+
 def wait_for_acks(publishers: Iterable[Any], timeout_s: float = 5.0,
                   logger: Any = None) -> list[str]:
     """Hold each publisher's last messages until every reader has them (reliable QoS),

@@ -91,7 +91,7 @@ def water_markers(points: ArrayLike, velocity: ArrayLike, arrow_scale: float) ->
 
 
 def surface_marker(centre: ArrayLike, half_width: float, t: float, ocean: OceanParams,
-                   n: int = 13) -> Marker:
+                   n: int = 9) -> Marker:
     """The surface patch about ``centre``'s x, y at sim time t, as triangles."""
     x, y, z = scene.surface_patch(centre, half_width, t, ocean, n)
     grid = np.stack((x, y, z), axis=-1)

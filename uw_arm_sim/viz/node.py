@@ -1,8 +1,9 @@
 """The viz node: the running arm as a visualization_msgs/MarkerArray RViz and Foxglove draw.
 
-It reads the plant's and the ocean's topics with best-effort, keep-last-1 readers taken
-as serialized bytes (a reader that never holds a writer back: lockstep does not wait for
-it) and, ``rate`` times a second of wall time, publishes on /viz/markers, in the
+It reads the plant's and the ocean's topics with best-effort, keep-last-1 readers (a
+reader that never holds a writer back: lockstep does not wait for it) that nothing
+spins: ``rate`` times a second of wall time it takes the newest message of each, as
+serialized bytes, and publishes on /viz/markers, in the
 ``world`` frame and stamped with the latest /joint_states stamp (sim time), the scene of
 uw_arm_sim.viz.markers: the links as cylinders of their radii, the joints, the desired
 end-effector path and the actual trail over the last ``trail`` s of sim time, the water
@@ -28,7 +29,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import latched_qos, qos_for
-from uw_arm_sim.graph.runtime import run_node, wait_for_acks
+from uw_arm_sim.graph.runtime import run_node, take_waiting, wait_for_acks
 from uw_arm_sim.viz import animation, markers, scene
 
 #: A reader that keeps only the newest message and acknowledges nothing.
@@ -47,7 +48,8 @@ def marker_msg(m: markers.Marker, stamp: Any) -> Marker:
     o.x, o.y, o.z, o.w = map(float, m.orientation)
     msg.scale.x, msg.scale.y, msg.scale.z = map(float, m.scale)
     msg.color.r, msg.color.g, msg.color.b, msg.color.a = map(float, m.color)
-    msg.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in m.points]
+    # plain floats first: four times faster than numpy scalars through the setters
+    msg.points = [Point(x=x, y=y, z=z) for x, y, z in np.asarray(m.points, float).tolist()]
     return msg
 
 
@@ -87,10 +89,12 @@ class VizNode(Node):
         self.trail: deque[tuple[int, np.ndarray]] = deque()
         self.desired: deque[tuple[int, np.ndarray]] = deque()
         self.speed = 0.0  # the largest water speed seen, m/s: the arrows' scale
-        for topic in (topics.JOINT_STATES, topics.DESIRED_JOINT_STATES, topics.HYDRO_POINTS,
-                      topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY):
-            self.create_subscription(_TYPES[topic], topic, self._keep(topic), LATEST,
-                                     raw=True)
+        # The per-step topics' readers sit on a node no executor spins: no wake-up per
+        # message; each tick takes the newest each holds (take_latest).
+        self.readers = Node("_viz_readers", context=self.context)
+        self.subs = [self.readers.create_subscription(_TYPES[topic], topic, self._keep(topic),
+                                                      LATEST, raw=True)
+                     for topic in _TYPES]
         self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_description,
                                  latched_qos())
         self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS, self.on_event,
@@ -99,6 +103,15 @@ class VizNode(Node):
         self.timer = self.create_timer(1.0 / rate, self.tick,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"publishing {topics.VIZ_MARKERS} at {rate:g} Hz of wall time")
+
+    def take_latest(self) -> None:
+        """Keep the newest message each per-step reader holds."""
+        for sub in self.subs:
+            take_waiting(sub)
+
+    def destroy_node(self) -> None:
+        self.readers.destroy_node()
+        super().destroy_node()
 
     def _keep(self, topic: str) -> Any:
         def keep(data: bytes) -> None:
@@ -170,6 +183,7 @@ class VizNode(Node):
         return points, current + wave
 
     def tick(self) -> None:
+        self.take_latest()
         got = self.scene_now()
         if got is None:
             return
@@ -194,10 +208,12 @@ class LiveNode(VizNode):
         super().__init__(parameter_overrides=[Parameter("rate", value=rate)], **kwargs)
         self.make_channels = make_channels
         self.channels: Any = None
-        self.create_subscription(Float64MultiArray, topics.ESTIMATES, self._keep(
-            topics.ESTIMATES), LATEST, raw=True)
+        self.subs.append(self.readers.create_subscription(
+            Float64MultiArray, topics.ESTIMATES, self._keep(topics.ESTIMATES), LATEST,
+            raw=True))
 
     def tick(self) -> None:
+        self.take_latest()
         got = self.scene_now()
         if got is None or self.arm is None:
             return
