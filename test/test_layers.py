@@ -15,10 +15,11 @@ PACKAGES = ("uw_arm_sim", "uw_arm_controller", "uw_ocean_env")
 
 MODEL, GRAPH, BAG = "uw_arm_sim.model", "uw_arm_sim.graph", "uw_arm_sim.bag"
 PLANT, EXPERIMENT = "uw_arm_sim.plant", "uw_arm_sim.experiment"
+VIZ = "uw_arm_sim.viz"
 CONTROLLER, OCEAN = "uw_arm_controller", "uw_ocean_env"
 NODES = ("uw_arm_sim.plant", "uw_arm_controller.node", "uw_ocean_env.node",
          "uw_arm_sim.bag.recorder", "uw_arm_sim.bag.player", "uw_arm_sim.cli",
-         "uw_arm_sim.composed")
+         "uw_arm_sim.composed", "uw_arm_sim.viz.node")
 #: ROS and bag libraries: none of them in the pure core
 ROS = ("rclpy", "std_msgs", "sensor_msgs", "rosgraph_msgs", "builtin_interfaces",
        "rcl_interfaces", "rosidl_runtime_py", "rosbags", "mcap", "mcap_ros2")
@@ -32,6 +33,7 @@ RULES: dict[str, tuple[str, ...]] = {
     CONTROLLER: (MODEL, GRAPH, CONTROLLER),
     OCEAN: (MODEL, GRAPH, OCEAN),
     EXPERIMENT: (MODEL, GRAPH, BAG, EXPERIMENT, CONTROLLER, OCEAN),
+    VIZ: (MODEL, GRAPH, BAG, EXPERIMENT, VIZ),
     "uw_arm_sim.cli": ("uw_arm_sim", CONTROLLER, OCEAN),
     "uw_arm_sim.composed": ("uw_arm_sim", CONTROLLER, OCEAN),
     "uw_arm_sim": ("uw_arm_sim",),  # the package's own __init__
@@ -39,7 +41,8 @@ RULES: dict[str, tuple[str, ...]] = {
 #: the pure core: no ROS library, whatever its layer may import otherwise
 PURE = (MODEL, "uw_arm_controller.law", "uw_arm_controller.nlink",
         "uw_arm_controller.law_model", "uw_ocean_env.ocean", "uw_arm_sim.plant.model",
-        "uw_arm_sim.plant.supervision", "uw_arm_sim.plant.pacing")
+        "uw_arm_sim.plant.supervision", "uw_arm_sim.plant.pacing", "uw_arm_sim.viz.scene",
+        "uw_arm_sim.viz.markers")
 
 
 def within(name: str, prefix: str) -> bool:

@@ -4,6 +4,8 @@ Layers, each a subpackage; an import may only point down this list (test/test_la
 
 - ``cli``: the ``uwarm`` command line; ``composed``: the four nodes in one process
   (``ros2 run uw_arm composed``); may import anything.
+- ``viz``: what a view of a run draws (pure), the animation, the viz node, the Foxglove
+  bridge; the model, the graph, the bag tools and the experiments.
 - ``experiment``: scenarios, the one-process reference loops, sweeps, figures; may import
   the model, the graph, the bag tools, the controller's law and the ocean's core.
 - ``plant``: the plant node and what it steps; the model and the graph.
