@@ -182,6 +182,11 @@ for mode in "${modes[@]}"; do
     echo "[run] $scenario / $mode -> $bag_dir (recording into $new)" >&2
     rm -rf "$new"
     pids=()
+    viz_pid=""
+    if [ "$viz" -eq 1 ]; then  # first: it takes longest to start, and no peer waits for it
+        start viz --ros-args -p use_sim_time:=true
+        viz_pid=$started
+    fi
     start recorder --ros-args -p recorder:bag_path:="$new" -p recorder:overwrite:=true
     recorder=$started
     start ocean --ros-args --params-file "$params" -p ocean:min_subscriptions:=2
@@ -189,11 +194,7 @@ for mode in "${modes[@]}"; do
     start controller --ros-args --params-file "$params" -p controller:mode:="$mode" \
         -p controller:min_subscriptions:=2
     controller=$started
-    peers=("$controller" "$ocean")
-    if [ "$viz" -eq 1 ]; then
-        start viz --ros-args -p use_sim_time:=true
-        peers+=("$started")
-    fi
+    peers=("$controller" "$ocean" ${viz_pid:+"$viz_pid"})
     # The plant's log is kept to say why a run stopped; tail shows it as it comes.
     plant_log="$logs/$mode.plant.log"
     : > "$plant_log"
@@ -254,7 +255,7 @@ if [ "$plot_rc" -ne 0 ]; then
 fi
 if [ "$failed" -eq 0 ]; then
     # the animation of the first run (adaptive_robust), beside its figures
-    echo "[run] drawing $out/animation.gif (uwarm animate)" >&2
+    echo "[run] drawing the ${modes[0]} run's animation (uwarm animate)" >&2
     if ! uwarm animate "bags/$scenario/${modes[0]}" --label "${modes[0]}" \
             --out "$out/animation.gif" >> "$logs/plot.out"; then
         cat "$logs/plot.out"

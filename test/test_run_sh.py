@@ -268,6 +268,32 @@ def test_a_completed_rerun_replaces_the_bags_and_figures_and_keeps_the_old(tmp_p
         assert not out.bag("new").exists() and not out.figures("new").exists()
         assert f"{out.figures('new').relative_to(REPO)}/" not in text
         assert "adaptive_robust    201" in text, text
+        # the adaptive_robust run's animation beside its figures: one frame per 0.05 s
+        from PIL import Image
+        with Image.open(out.figures() / "animation.gif") as gif:
+            assert gif.n_frames == 5  # t = 0, 0.05, .., 0.2 s
+        assert f"wrote {figures}/animation.gif" in text
+    finally:
+        kill_leftovers(run, token)
+        out.remove()
+
+
+def test_viz_starts_the_viz_node_whose_markers_are_recorded(tmp_path, ros_env):
+    out = Outputs(tmp_path, _short(1500))
+    token = uuid.uuid4().hex
+    log = tmp_path / "run.log"
+    run = start_run_sh(["--viz", str(out.scenario)], {**ros_env, TOKEN_VAR: token}, log)
+    try:
+        rc = run.wait(timeout=400)
+        text = log.read_text()
+        assert rc == 0, text
+        assert processes_with(token) == {}
+        for mode in ("adaptive_robust", "baseline"):
+            counts = {t["name"]: t["count"] for t in
+                      bagio.bag_info(out.bag("", mode))["topics"]}
+            assert counts.get(topics.VIZ_MARKERS, 0) > 0, counts
+            assert {t: counts[t] for t in topics.GRAPH_TOPICS} == \
+                dict.fromkeys(topics.GRAPH_TOPICS, 1501)
     finally:
         kill_leftovers(run, token)
         out.remove()

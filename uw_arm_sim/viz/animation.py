@@ -29,7 +29,6 @@ from uw_arm_sim.model.sea import OceanParams
 from uw_arm_sim.viz import scene
 from uw_arm_sim.viz.scene import Array
 
-OCEAN_NODE = "ocean"
 _CAP_POINTS = 7  # points on each half-circle end of a link's outline
 _TRAIL_POINTS = 1500  # at most this many points in a trail or path (downsampled)
 
@@ -66,28 +65,6 @@ class Run:
         return np.asarray(self.arrays["t"], dtype=np.float64)
 
 
-def parameter_value(value: Any) -> Any:
-    """The Python value of an rcl_interfaces/ParameterValue (rclpy's or rosbags')."""
-    kind = int(value.type)
-    fields = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
-              6: "bool_array_value", 7: "integer_array_value", 8: "double_array_value",
-              9: "string_array_value"}
-    if kind not in fields:
-        return None
-    got = getattr(value, fields[kind])
-    return list(got) if kind >= 6 else got
-
-
-def apply_parameter_event(values: dict[str, Any], event: Any, node: str = OCEAN_NODE) -> None:
-    """Update ``values`` (name -> value) of node ``node`` from a ParameterEvent."""
-    if event.node.rsplit("/", 1)[-1] != node:
-        return
-    for param in (*event.new_parameters, *event.changed_parameters):
-        got = parameter_value(param.value)
-        if got is not None:
-            values[param.name] = got
-
-
 def ocean_of_bag(path: str | Path, allow_damaged: bool = False) -> OceanParams:
     """The ocean a run had: its ocean node's parameters as /parameter_events recorded
     them (declared, then changed; the last value of each), the defaults for the rest."""
@@ -101,7 +78,7 @@ def ocean_of_bag(path: str | Path, allow_damaged: bool = False) -> OceanParams:
             events = [reader.deserialize(raw, c.msgtype)
                       for c, _, raw in reader.messages(connections=conns)] if conns else []
     for event in events:
-        apply_parameter_event(values, event)
+        scene.apply_parameter_event(values, event)
     return scene.ocean_of(values)
 
 

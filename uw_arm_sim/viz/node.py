@@ -30,7 +30,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import latched_qos, qos_for
 from uw_arm_sim.graph.runtime import run_node, take_waiting, wait_for_acks
-from uw_arm_sim.viz import animation, markers, scene
+from uw_arm_sim.viz import markers, scene
 
 #: A reader that keeps only the newest message and acknowledges nothing.
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -123,7 +123,7 @@ class VizNode(Node):
         self.described = True
 
     def on_event(self, msg: ParameterEvent) -> None:
-        animation.apply_parameter_event(self.ocean_values, msg)
+        scene.apply_parameter_event(self.ocean_values, msg)
 
     def _arm(self, n: int) -> scene.Arm | None:
         if self.arm is None and n == len(topics.JOINT_NAMES):

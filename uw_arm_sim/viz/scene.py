@@ -101,6 +101,28 @@ def view_plane(q: ArrayLike, arm: Arm, tol: float = 1e-9) -> Array | None:
     return np.stack((across, up / np.linalg.norm(up)))
 
 
+def parameter_value(value: Any) -> Any:
+    """The Python value of an rcl_interfaces/ParameterValue (rclpy's or rosbags')."""
+    kind = int(value.type)
+    fields = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
+              6: "bool_array_value", 7: "integer_array_value", 8: "double_array_value",
+              9: "string_array_value"}
+    if kind not in fields:
+        return None
+    got = getattr(value, fields[kind])
+    return list(got) if kind >= 6 else got
+
+
+def apply_parameter_event(values: dict[str, Any], event: Any, node: str = "ocean") -> None:
+    """Update ``values`` (name -> value) of node ``node`` from a ParameterEvent."""
+    if event.node.rsplit("/", 1)[-1] != node:
+        return
+    for param in (*event.new_parameters, *event.changed_parameters):
+        got = parameter_value(param.value)
+        if got is not None:
+            values[param.name] = got
+
+
 def ocean_of(values: Mapping[str, Any]) -> OceanParams:
     """The ocean of the ocean node's parameters (name -> value); missing ones default."""
     return coerce_fields(OceanParams, dict(values))
