@@ -148,3 +148,69 @@ def test_a_client_subscribes_and_receives_the_bags_scene_and_joint_states(bag):
         drawn = np.array([vector(wire(wire(s)[sphere["pose"]][0])[pose["position"]][0], vec3)
                           for s in entities["joints"][entity["spheres"]]])
         assert_allclose(drawn, pinocchio_points(urdf, sim["q"][k]), rtol=0, atol=1e-9)
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind((live.HOST, 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.process
+def test_uwarm_live_serves_the_running_graph(tmp_path, ros_env):
+    """``uwarm live`` beside a running graph: a client gets its joint states and scene,
+    the joints where Pinocchio puts the arm at the state's stamp, and the bag's values."""
+    import subprocess
+    import sys
+
+    from graph_harness import Graph, Processes
+
+    port = free_port()
+    processes = Processes(ros_env)
+    server = processes.start([sys.executable, "-m", "uw_arm_sim.cli", "live", "--port",
+                              str(port)], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        while "serving the running graph" not in (line := server.stderr.readline()):
+            assert line, "uwarm live ended"
+        graph = Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=2500)
+        joints, scenes = [], []
+        with graph, connect(f"ws://{live.HOST}:{port}",
+                            subprotocols=["foxglove.sdk.v1"]) as ws:
+            channels: dict[str, dict] = {}
+            deadline = time.monotonic() + 60
+            while {live.SCENE, live.JOINT_STATES} - set(channels):
+                assert time.monotonic() < deadline, channels
+                msg = ws.recv(timeout=60)
+                if isinstance(msg, str) and json.loads(msg)["op"] == "advertise":
+                    channels |= {c["topic"]: c for c in json.loads(msg)["channels"]}
+            numbers = field_numbers(channels[live.SCENE]["schema"])
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": 1, "channelId": channels[live.JOINT_STATES]["id"]},
+                {"id": 2, "channelId": channels[live.SCENE]["id"]}]}))
+            while len(joints) < 3 or len(scenes) < 3:
+                data = ws.recv(timeout=60)
+                if isinstance(data, bytes):
+                    sub, log_ns = struct.unpack_from("<IQ", data, 1)
+                    (joints if sub == 1 else scenes).append((log_ns, data[13:]))
+            assert not any(graph.finish(timeout=300).values())
+    finally:
+        processes.stop(grace=10.0)
+    arrays = bagio.bag_arrays(graph.bag)
+    step_of = {round(t * 1e9): k for k, t in enumerate(arrays["t"])}
+    for log_ns, payload in joints:
+        k = step_of[log_ns]
+        assert json.loads(payload)["position"] == [float(v) for v in arrays["q"][k]]
+    entity, pose = numbers["foxglove.SceneEntity"], numbers["foxglove.Pose"]
+    sphere = numbers["foxglove.SpherePrimitive"]
+    for log_ns, payload in scenes:
+        k = step_of[log_ns]
+        (joints_entity,) = [wire(e) for e in wire(payload)[
+            numbers["foxglove.SceneUpdate"]["entities"]] if wire(e)[entity["id"]] == [b"joints"]]
+        drawn = np.array([vector(wire(wire(s)[sphere["pose"]][0])[pose["position"]][0],
+                                 numbers["foxglove.Vector3"])
+                          for s in joints_entity[entity["spheres"]]])
+        assert_allclose(drawn, pinocchio_points(str(arrays["robot_description"]),
+                                                arrays["q"][k]), rtol=0, atol=1e-9)

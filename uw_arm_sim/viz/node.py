@@ -71,8 +71,8 @@ def joint_positions(msg: Any, names: tuple[str, ...]) -> np.ndarray | None:
 class VizNode(Node):
     """Publishes the arm's scene for RViz and Foxglove at a wall-time rate."""
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__("viz", **kwargs)
+    def __init__(self, name: str = "viz", **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
         rate = self.declare_parameter("rate", 30.0, ParameterDescriptor(
             description="markers published per second of wall time, Hz",
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=1000.0)],
@@ -102,7 +102,10 @@ class VizNode(Node):
         self.pub = self.create_publisher(MarkerArray, topics.VIZ_MARKERS, 10)
         self.timer = self.create_timer(1.0 / rate, self.tick,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"publishing {topics.VIZ_MARKERS} at {rate:g} Hz of wall time")
+        self.get_logger().info(f"publishing {self.what} at {rate:g} Hz of wall time")
+
+    #: what the node publishes, for its log
+    what = topics.VIZ_MARKERS
 
     def take_latest(self) -> None:
         """Keep the newest message each per-step reader holds."""
@@ -202,10 +205,13 @@ class LiveNode(VizNode):
     """The viz node's scene and the latest joint states, estimates and tracking error,
     logged to the Foxglove channels of uw_arm_sim.viz.live instead of published."""
 
+    what = "the scene and the latest states to Foxglove"
+
     def __init__(self, make_channels: Any, rate: float = 30.0, **kwargs: Any) -> None:
         from rclpy.parameter import Parameter
 
-        super().__init__(parameter_overrides=[Parameter("rate", value=rate)], **kwargs)
+        super().__init__("uwarm_live", parameter_overrides=[Parameter("rate", value=rate)],
+                         **kwargs)
         self.make_channels = make_channels
         self.channels: Any = None
         self.subs.append(self.readers.create_subscription(
