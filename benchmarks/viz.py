@@ -18,7 +18,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+REPO = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(REPO / "benchmarks"), str(REPO / "test")]
 
 from graph_harness import LIB  # noqa: E402
 from lockstep import bench_env, lockstep_run  # noqa: E402
