@@ -40,11 +40,7 @@ def setup_info(parser: argparse.ArgumentParser) -> None:
 def cmd_plot(args: argparse.Namespace) -> int:
     from uw_arm_sim.experiment.figures import figures, load_runs, summary_table
 
-    labels = args.label or [Path(bag).name for bag in args.bags]
-    if len(labels) != len(args.bags):
-        raise ValueError(f"{len(labels)} --label given for {len(args.bags)} bags")
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"run labels must differ, got {labels}")
+    labels = _labels(args)
     runs = load_runs(dict(zip(labels, args.bags, strict=True)),
                      allow_damaged=args.allow_damaged)
     stopped = dict(_assignment(text, "--stopped") for text in args.stopped or ())
@@ -350,6 +346,74 @@ def setup_gains(parser: argparse.ArgumentParser) -> None:
                         help="also list Gamma's gain of every estimated parameter")
 
 
+def _labels(args: argparse.Namespace) -> list[str]:
+    labels = args.label or [Path(bag).name for bag in args.bags]
+    if len(labels) != len(args.bags):
+        raise ValueError(f"{len(labels)} --label given for {len(args.bags)} bags")
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"run labels must differ, got {labels}")
+    return labels
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from uw_arm_sim.experiment.sweep import Progress
+    from uw_arm_sim.viz.animation import animate
+
+    bags = dict(zip(_labels(args), args.bags, strict=True))
+    path = animate(bags, args.out, fps=args.fps, speed=args.speed, every=args.every,
+                   overlay=args.overlay, allow_damaged=args.allow_damaged, dpi=args.dpi,
+                   progress=lambda total: Progress(total, "animate", unit="frames"))
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
+def setup_animate(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directories, one per run")
+    parser.add_argument("--out", required=True, help="the animation: FILE.gif or FILE.mp4")
+    parser.add_argument("--label", nargs="+", metavar="NAME",
+                        help="run names, one per BAG (default: bag names)")
+    parser.add_argument("--fps", type=float, default=20.0, help="frames per video second "
+                        "(%(default)s)")
+    parser.add_argument("--speed", type=float, metavar="S",
+                        help="sim seconds per video second (default 1)")
+    parser.add_argument("--every", type=int, metavar="K",
+                        help="a frame every K steps (in place of --speed)")
+    parser.add_argument("--overlay", action="store_true",
+                        help="all runs in one view (default: side by side)")
+    parser.add_argument("--dpi", type=float, default=80.0, help="pixels per inch (%(default)s)")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
+
+
+def cmd_live(args: argparse.Namespace) -> int:
+    from uw_arm_sim.viz import live
+
+    def started(server: object) -> None:
+        print(f"uwarm live: serving {args.bag or 'the running graph'} to Foxglove on "
+              f"ws://{live.HOST}:{server.port} (Open connection -> Foxglove WebSocket)",
+              file=sys.stderr, flush=True)
+
+    if args.bag:
+        return live.serve_bag(args.bag, args.port, speed=args.speed, rate=args.rate,
+                              loop=args.loop, allow_damaged=args.allow_damaged,
+                              on_start=started)
+    return live.serve_graph(args.port, args.ros_args, rate=args.rate, on_start=started)
+
+
+def setup_live(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", nargs="?", metavar="BAG",
+                        help="a bag to play (default: the running graph)")
+    parser.add_argument("--port", type=int, default=8765,
+                        help="the WebSocket port on 127.0.0.1 (%(default)s)")
+    parser.add_argument("--rate", type=float, default=30.0,
+                        help="scenes per second of wall time, Hz (%(default)s)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="a bag's sim seconds per wall second (%(default)s)")
+    parser.add_argument("--loop", action="store_true", help="play a bag again and again")
+    parser.add_argument("--allow-damaged", action="store_true", help=ALLOW_DAMAGED_HELP)
+    parser.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],
+                        help="ROS arguments for the graph's reader (remaps, log level, ...)")
+
+
 def cmd_describe(args: argparse.Namespace) -> int:
     from uw_arm_sim.model.describe import arm_table
 
@@ -368,6 +432,10 @@ Verb = tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.
 VERBS: dict[str, Verb] = {
     "info": ("print what a bag holds, like ros2 bag info", setup_info, cmd_info),
     "plot": ("the paper's Figs. 3-8 and a summary table from bags", setup_plot, cmd_plot),
+    "animate": ("the arm moving in the water, from bags, as a GIF or MP4", setup_animate,
+                cmd_animate),
+    "live": ("serve the running graph, or a bag, to the Foxglove app (WebSocket)",
+             setup_live, cmd_live),
     "record": ("record the graph topics to a bag until Ctrl-C", setup_record, cmd_record),
     "sweep": ("grid or Monte Carlo sweep of the closed loop", setup_sweep, cmd_sweep),
     "topics": ("the live graph's topics, like ros2 topic list -t", setup_topics, cmd_topics),

@@ -52,7 +52,7 @@ from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import middleware, realtime, teardown, topics
 from uw_arm_sim.graph.params import UnknownParameterError, refuse_undeclared
 from uw_arm_sim.graph.qos import qos_for
-from uw_arm_sim.graph.runtime import fast_executor
+from uw_arm_sim.graph.runtime import fast_executor, take_waiting
 from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
@@ -248,6 +248,8 @@ class Recorder(Node):
             return lambda data: self.on_stamped(topic, data)
         if topic == topics.PARAMETER_EVENTS:
             return self.on_event
+        if topic in topics.VIZ_TOPICS:  # a few a second, not one a step
+            return lambda data: self.on_latest_time(topic, data)
         return lambda data: self.on_step_message(topic, data)
 
     def took(self) -> None:
@@ -285,6 +287,11 @@ class Recorder(Node):
         and a node not on sim time (a tool, a probe) stamps wall time."""
         self.took()
         self.bag.write(topics.PARAMETER_EVENTS, self.clock_ns[-1] if self.clock_ns else 0, data)
+
+    def on_latest_time(self, topic: str, data: bytes) -> None:
+        """A message logged at the latest sim time received (the viz node's scene)."""
+        self.took()
+        self.bag.write(topic, self.clock_ns[-1] if self.clock_ns else 0, data)
 
     def on_step_message(self, topic: str, data: bytes) -> None:
         self.took()
@@ -346,16 +353,7 @@ class Recorder(Node):
         would wait in the reader, acknowledged to its writer, until a later
         announcement, or be lost with the recorder at the end.
         """
-        count = 0
-        for sub in list(self.subs):
-            while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is None:
-                    break
-                sub.callback(taken[0])
-                count += 1
-        return count
+        return sum(take_waiting(sub) for sub in list(self.subs))
 
     def quiet_needed(self) -> float:
         """How long a quiet spell ends the drain: short once the publishers are gone.
