@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ./run.sh [SCENARIO]      (./run.sh --help)
+# ./run.sh [--namespace NAME] [SCENARIO]      (./run.sh --help)
 #
 # The paper's experiment through the node graph: the ocean, plant and controller
 # nodes (and a recorder) started one by one, as `ros2 run` would, for the
@@ -9,6 +9,11 @@
 # (config/<name>.yaml) or a parameters file; default: paper_case. A scenario that
 # names an arm (arm_description, e.g. three_link) runs that arm and the n-link law
 # through the same graph; its figures are Fig. 3 and a grid of every estimate.
+#
+# --namespace NAME runs the graph under /NAME (every node with -r __ns:=/NAME: its
+# topics are /NAME/joint_states, /NAME/clock, ...), beside other graphs on the same
+# ROS domain; its bags go to bags/<scenario>/NAME/<mode> (and bags/<scenario>.new/NAME/
+# <mode> ... below alike), its figures to figures/<scenario>/NAME/.
 #
 # The scenario is checked first (python -m uw_arm_sim.experiment.preflight): an
 # unknown name, a bad parameter or arm file is one line and exit status 2, before
@@ -47,10 +52,24 @@ if [ -z "${_UWARM_RUN_SH_SIGNALS:-}" ] && [ ${#reset_signals[@]} -gt 0 ]; then
 fi
 unset _UWARM_RUN_SH_SIGNALS
 
-case "${1:-}" in
-    -h | --help) usage; exit 0 ;;
-    -*) echo "run.sh: unknown option $1 (./run.sh --help)" >&2; exit 2 ;;
-esac
+namespace=""
+while [ $# -gt 0 ]; do
+    case "$1" in
+        -h | --help) usage; exit 0 ;;
+        --namespace) [ $# -ge 2 ] || { echo "run.sh: --namespace needs a NAME" >&2; exit 2; }
+                     namespace=$2; shift 2 ;;
+        --namespace=*) namespace=${1#--namespace=}; shift ;;
+        -*) echo "run.sh: unknown option $1 (./run.sh --help)" >&2; exit 2 ;;
+        *) break ;;
+    esac
+done
+# a ROS namespace: names of letters, digits and _ (none starting with a digit), / between
+ros_ns='^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$'
+if [ -n "$namespace" ] && ! [[ "$namespace" =~ $ros_ns ]]; then
+    echo "run.sh: --namespace $namespace: not a ROS namespace (names of letters, digits" \
+        "and _, / between them, no leading /)" >&2
+    exit 2
+fi
 if [ $# -gt 1 ]; then
     echo "run.sh: one SCENARIO at most, got $#: $* (./run.sh --help)" >&2
     exit 2
@@ -70,6 +89,9 @@ from uw_arm_sim.model import kernels, paper_kernels; \
 kernels.warm_up() if arm_name_of(sys.argv[1]) else paper_kernels.warm_up()" "$params" \
     || { echo "[run] compiling the kernels failed" >&2; exit 1; }
 modes=(adaptive_robust baseline)
+sub=""         # the namespace's level in bags/
+ns_args=()     # the ROS arguments that put a node under the namespace
+if [ -n "$namespace" ]; then sub="$namespace/"; ns_args=(-r "__ns:=/$namespace"); fi
 
 # Prefer the real ros2cli when it is there and finds this package.
 if command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix uw_arm >/dev/null 2>&1; then
@@ -140,10 +162,10 @@ on_signal() {  # on_signal INT|TERM: stop every node of the run, then exit 128 +
     if [ ${#pids[@]} -gt 0 ]; then stop "${pids[@]}" || true; fi
     if [ -n "$tailer" ]; then kill "$tailer" 2>/dev/null || true; fi
     echo "[run] every node stopped; no further run starts" >&2
-    if [ -n "$mode" ] && [ -d "bags/$scenario.new/$mode" ]; then
-        keep "bags/$scenario.new/$mode" "bags/$scenario.interrupted/$mode"
-        echo "[run] the interrupted run's bag: bags/$scenario.interrupted/$mode;" \
-            "$(previous_note "bags/$scenario/$mode")" >&2
+    if [ -n "$mode" ] && [ -d "bags/$scenario.new/$sub$mode" ]; then
+        keep "bags/$scenario.new/$sub$mode" "bags/$scenario.interrupted/$sub$mode"
+        echo "[run] the interrupted run's bag: bags/$scenario.interrupted/$sub$mode;" \
+            "$(previous_note "bags/$scenario/$sub$mode")" >&2
     fi
     if [ "$1" = TERM ]; then exit 143; fi
     exit 130
@@ -152,7 +174,7 @@ keep() {  # keep SRC DST: move the bag directory SRC to DST, replacing what was 
     rm -rf "$2"
     mkdir -p "$(dirname "$2")"
     mv "$1" "$2"
-    rmdir "$(dirname "$1")" 2>/dev/null || true
+    rmdir -p "$(dirname "$1")" 2>/dev/null || true  # bags/<scenario>.new[/NAME]
 }
 previous_note() {  # previous_note DIR: what is at DIR, for the messages above
     if [ -e "$1" ]; then echo "$1 (an earlier run's) is left as it was"; else echo "no $1"; fi
@@ -162,26 +184,31 @@ trap 'on_signal TERM' TERM
 
 logs=$(mktemp -d "${TMPDIR:-/tmp}/uw_arm_run.XXXXXX")
 trap 'rm -rf "$logs"' EXIT
+if [ -n "$namespace" ]; then  # rcl applies a node's section to its full name: /NAME/plant
+    params=$(python -m uw_arm_sim.experiment.preflight "$params" "$namespace" \
+        "$logs/$scenario.yaml") || exit 2
+fi
 failed=0
 stopped=()   # LABEL=WHY for uwarm plot --stopped
 plot_bags=()
 for mode in "${modes[@]}"; do
-    bag_dir="bags/$scenario/$mode"
-    new="bags/$scenario.new/$mode"
+    bag_dir="bags/$scenario/$sub$mode"
+    new="bags/$scenario.new/$sub$mode"
     echo "[run] $scenario / $mode -> $bag_dir (recording into $new)" >&2
     rm -rf "$new"
     pids=()
-    start recorder --ros-args -p recorder:bag_path:="$new" -p recorder:overwrite:=true
+    # -p without a node's name: each process has one node, in any namespace
+    start recorder --ros-args "${ns_args[@]}" -p bag_path:="$new" -p overwrite:=true
     recorder=$started
-    start ocean --ros-args --params-file "$params" -p ocean:min_subscriptions:=2
+    start ocean --ros-args "${ns_args[@]}" --params-file "$params" -p min_subscriptions:=2
     ocean=$started
-    start controller --ros-args --params-file "$params" -p controller:mode:="$mode" \
-        -p controller:min_subscriptions:=2
+    start controller --ros-args "${ns_args[@]}" --params-file "$params" -p mode:="$mode" \
+        -p min_subscriptions:=2
     controller=$started
     # The plant's log is kept to say why a run stopped; tail shows it as it comes.
     plant_log="$logs/$mode.plant.log"
     : > "$plant_log"
-    start plant --ros-args --params-file "$params" -p plant:min_subscriptions:=2 \
+    start plant --ros-args "${ns_args[@]}" --params-file "$params" -p min_subscriptions:=2 \
         > "$plant_log" 2>&1
     plant=$started
     tail -n +1 -f --pid="$plant" "$plant_log" >&2 &
@@ -198,8 +225,8 @@ for mode in "${modes[@]}"; do
     if [ "$plant_rc" -eq 0 ] && [ "$peers_rc" -eq 0 ] && [ "$recorder_rc" -eq 0 ]; then
         kept=""
         if [ -e "$bag_dir" ]; then
-            keep "$bag_dir" "bags/$scenario.previous/$mode"
-            kept=" (the previous one kept as bags/$scenario.previous/$mode)"
+            keep "$bag_dir" "bags/$scenario.previous/$sub$mode"
+            kept=" (the previous one kept as bags/$scenario.previous/$sub$mode)"
         fi
         keep "$new" "$bag_dir"
         echo "[run] $mode: completed; bag $bag_dir$kept" >&2
@@ -214,7 +241,7 @@ for mode in "${modes[@]}"; do
         else
             why="$why (plant exit status $plant_rc)"
         fi
-        failed_bag="bags/$scenario.failed/$mode"
+        failed_bag="bags/$scenario.failed/$sub$mode"
         if [ -d "$new" ]; then keep "$new" "$failed_bag"; fi
         echo "[run] FAILED: $scenario / $mode stopped: $why" >&2
         echo "[run] its bag: $failed_bag; $(previous_note "$bag_dir")" >&2
@@ -224,7 +251,7 @@ for mode in "${modes[@]}"; do
 done
 mode=""
 
-figures="figures/$scenario"
+figures="figures/$scenario${namespace:+/$namespace}"
 if [ "$failed" -eq 0 ]; then out="$figures.new"; else out="$figures.failed"; fi
 rm -rf "$out"
 plot_rc=0

@@ -90,25 +90,36 @@ class ControllerNode(Node):
             if self.description is not None else None
 
         qos = graph_qos()
-        self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
-        self.pub_estimates = self.create_publisher(Float64MultiArray, topics.ESTIMATES, qos)
-        self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
+        self.pub_effort = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.EFFORT_COMMANDS), qos)
+        self.pub_estimates = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.ESTIMATES), qos)
+        self.pub_desired = self.create_publisher(
+            JointState, topics.relative(topics.DESIRED_JOINT_STATES), qos)
         self.pack_effort = cdr.vector_packer(self.effort_label)
         self.pack_estimates = cdr.vector_packer(self.estimates_label)
         self.pack_desired = cdr.JointStatePacker(self.joint_names)
         self.joint_layout = cdr.JointStateReader(self.joint_names)
-        self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
-                                 latched_qos())
+        self.create_subscription(String, topics.relative(topics.ARM_DESCRIPTION),
+                                 self.on_arm_description, latched_qos())
         self.a_hat = a_hat0
-        # /joint_states is taken once the answers reach the plant (and a recorder).
-        when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
-                            for pub in (self.pub_effort, self.pub_estimates, self.pub_desired)},
-                     self.subscribe_inputs)
+        # /joint_states is read from the start (ros2 topic info shows the reader), and
+        # answered once the answers reach the plant (and a recorder): what comes before
+        # is held until then. Serialized in and out (uw_arm_sim.graph.cdr).
+        #: states that came before the answers were matched; None once they are
+        self.held_states: list[bytes] | None = []
+        self.create_subscription(JointState, topics.relative(topics.JOINT_STATES),
+                                 self.on_joint_states, peer_qos(), raw=True)
+        answers = {topics.EFFORT_COMMANDS: self.pub_effort, topics.ESTIMATES: self.pub_estimates,
+                   topics.DESIRED_JOINT_STATES: self.pub_desired}
+        when_matched(self, {pub: readers_needed(topic, self.min_subscriptions)
+                            for topic, pub in answers.items()}, self.start_answering)
 
-    def subscribe_inputs(self) -> None:
-        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
-                                 peer_qos(), raw=True)
+    def start_answering(self) -> None:
+        """The answers reach every reader they need: answer the states held meanwhile."""
+        held, self.held_states = self.held_states or [], None
+        for data in held:
+            self.on_joint_states(data)
 
     def on_arm_description(self, msg: String) -> None:
         """The plant's arm: a controller for another arm must not command it."""
@@ -129,6 +140,9 @@ class ControllerNode(Node):
         self.get_logger().error(self.mismatch)
 
     def on_joint_states(self, data: bytes) -> None:
+        if self.held_states is not None:  # not answering yet (start_answering)
+            self.held_states.append(data)
+            return
         if self.mismatch:
             self.input_error(topics.JOINT_STATES, f"not answered: {self.mismatch}")
             return

@@ -66,7 +66,8 @@ def matched_in_process(nodes: Iterable[Node]) -> bool:
     nodes = list(nodes)
     readers = Counter(s.topic_name for n in nodes for s in n.subscriptions)
     return all(p.get_subscription_count() >= readers[p.topic_name]
-               for n in nodes for p in n.publishers if p.topic_name in topics.GRAPH_TOPICS)
+               for n in nodes for p in n.publishers
+               if topics.of_namespace(p.topic_name, n.get_namespace()) in topics.GRAPH_TOPICS)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -53,9 +53,10 @@ class OceanNode(Node):
                         self.apply_params, ocean.check_unbroken)
 
         qos = graph_qos()
-        self.pub_current = self.create_publisher(Float64MultiArray, topics.OCEAN_CURRENT, qos)
+        self.pub_current = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.OCEAN_CURRENT), qos)
         self.pub_wave = self.create_publisher(
-            Float64MultiArray, topics.OCEAN_WAVE_VELOCITY, qos)
+            Float64MultiArray, topics.relative(topics.OCEAN_WAVE_VELOCITY), qos)
         self.packers: dict[int, cdr.MultiArrayPacker] = {}  #: points layouts, by P
         self.points_layout: cdr.MultiArrayReader | None = None
         self.times: deque[int] = deque()  #: ns
@@ -63,16 +64,24 @@ class OceanNode(Node):
         # The plant's steps are taken once the answers reach the plant (and a recorder).
         self.min_subscriptions = declare_min_subscriptions(self)
         refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
-        when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
-                            for pub in (self.pub_current, self.pub_wave)},
-                     self.subscribe_inputs)
-
-    def subscribe_inputs(self) -> None:
-        qos = graph_qos()  # /clock first: the plant matches it before /plant/hydro_points
+        # The inputs are read from the start and answered once the answers reach the
+        # plant (and a recorder): what comes before waits in self.times and self.points.
+        self.answering = False
+        # /clock first: the plant matches it before /plant/hydro_points.
         # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
-        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos, raw=True)
-        self.create_subscription(Float64MultiArray, topics.HYDRO_POINTS, self.on_points, qos,
+        self.create_subscription(Clock, topics.relative(topics.CLOCK), self.on_clock, qos,
                                  raw=True)
+        self.create_subscription(Float64MultiArray, topics.relative(topics.HYDRO_POINTS),
+                                 self.on_points, qos, raw=True)
+        answers = {topics.OCEAN_CURRENT: self.pub_current,
+                   topics.OCEAN_WAVE_VELOCITY: self.pub_wave}
+        when_matched(self, {pub: readers_needed(topic, self.min_subscriptions)
+                            for topic, pub in answers.items()}, self.start_answering)
+
+    def start_answering(self) -> None:
+        """The answers reach every reader they need: answer what came meanwhile."""
+        self.answering = True
+        self.answer()
 
     def on_clock(self, data: bytes) -> None:
         try:
@@ -110,7 +119,7 @@ class OceanNode(Node):
         self.get_logger().info(f"ocean parameters now {params}")
 
     def answer(self) -> None:
-        while self.times and self.points:
+        while self.answering and self.times and self.points:
             ns, points = self.times.popleft(), self.points.popleft()
             t = ns / 1e9
             if self.last_ns is None or ns >= self.last_ns:

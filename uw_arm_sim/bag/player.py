@@ -75,9 +75,12 @@ class Player(Node):
                 msg_cls = message_class(topic.msgtype)
             except ValueError as err:
                 raise ValueError(f"{name}: {err}") from None
-            self.pubs[name] = self.create_publisher(msg_cls, name, qos_profile(topic.qos))
+            # relative: a bag of any graph replays into the player's namespace
+            self.pubs[name] = self.create_publisher(msg_cls, topics.relative(name),
+                                                    qos_profile(topic.qos))
         self.clock_pub = (
-            self.create_publisher(Clock, topics.CLOCK, qos_profile(playback.clock_qos))
+            self.create_publisher(
+                Clock, topics.relative(topics.CLOCK), qos_profile(playback.clock_qos))
             if clock
             else None
         )

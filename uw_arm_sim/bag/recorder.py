@@ -49,7 +49,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
-from uw_arm_sim.graph import middleware, realtime, teardown, topics
+from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
 from uw_arm_sim.graph.params import UnknownParameterError, refuse_undeclared
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import fast_executor
@@ -188,7 +188,7 @@ class Recorder(Node):
         # it is lost to the bag. The plant's topics are subscribed to only once every
         # peer that answers the plant has been matched, so a plant that waits for this
         # recorder (min_subscriptions 2) starts after that.
-        answers = [s for s in self.subs if s.topic_name in ANSWER_TOPICS]
+        answers = [s for s in self.subs if self.graph_topic(s) in ANSWER_TOPICS]
         later = [t for t in wanted if t in PLANT_TOPICS]
         self.plant_topics_subscribed = not later  #: every topic it records is subscribed
 
@@ -209,9 +209,15 @@ class Recorder(Node):
     def _subscribe(self, topic: str) -> Any:
         events = SubscriptionEventCallbacks(
             message_lost=lambda info: self.on_message_lost(topic, info))
-        return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]), topic,
-                                        self._callback(topic), qos_for(topic), raw=True,
-                                        event_callbacks=events)
+        # Relative: the recorder records its own namespace's graph (its bag names the
+        # topics as at the root, graph_topic)
+        return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]),
+                                        topics.relative(topic), self._callback(topic),
+                                        qos_for(topic), raw=True, event_callbacks=events)
+
+    def graph_topic(self, sub: Any) -> str:
+        """The graph's name (as at the root, as the bag names it) of a subscription's topic."""
+        return topics.of_namespace(sub.topic_name, self.get_namespace())
 
     def on_message_lost(self, topic: str, info: Any) -> None:
         """The middleware says messages of ``topic`` will never come (a writer gave them
@@ -282,8 +288,15 @@ class Recorder(Node):
     def on_event(self, data: bytes) -> None:
         """A parameter event at the latest sim time received, as ``ros2 bag record
         --use-sim-time`` logs it: its own stamp is in the clock of whichever node sent it,
-        and a node not on sim time (a tool, a probe) stamps wall time."""
+        and a node not on sim time (a tool, a probe) stamps wall time. /parameter_events
+        is global: only the events of nodes in this recorder's namespace are its graph's."""
         self.took()
+        try:
+            node = cdr.parameter_event_node(data)
+        except ValueError:
+            node = ""  # not one to sort by namespace: recorded, as before
+        if node and node.rpartition("/")[0] != self.get_namespace().rstrip("/"):
+            return  # another graph's node (another namespace)
         self.bag.write(topics.PARAMETER_EVENTS, self.clock_ns[-1] if self.clock_ns else 0, data)
 
     def on_step_message(self, topic: str, data: bytes) -> None:
@@ -300,7 +313,8 @@ class Recorder(Node):
         the first message, for both), else /clock's values (one answer per step)."""
         if topic in ANSWERED_WITH_DESIRED and not self.controller_timed:
             self.controller_timed = True
-            if self.desired_ns or self.count_publishers(topics.DESIRED_JOINT_STATES):
+            if self.desired_ns or self.count_publishers(
+                    topics.relative(topics.DESIRED_JOINT_STATES)):
                 for answer in set(ANSWERED_WITH_DESIRED) & set(self.base):
                     self.base[answer] = self.desired_ns
         return self.base[topic]
@@ -365,7 +379,7 @@ class Recorder(Node):
         its history along. /parameter_events is not counted: every node,
         this one too, publishes it for as long as it exists.
         """
-        graph = [s for s in self.subs if s.topic_name in topics.GRAPH_TOPICS]
+        graph = [s for s in self.subs if self.graph_topic(s) in topics.GRAPH_TOPICS]
         if any(sub.get_publisher_count() for sub in graph):
             return max(self.drain_quiet_s, self.drain_linger_s)
         return self.drain_quiet_s

@@ -106,13 +106,24 @@ def _clean(err: BaseException) -> str:
     return text.splitlines()[0] if isinstance(err, yaml.YAMLError) else " ".join(text.split())
 
 
+def write_in_namespace(path: Path, namespace: str, out: Path) -> Path:
+    """``path``'s parameters for the graph under ``namespace``, written to ``out``
+    (param_names.in_namespace: rcl applies a node's section to its full name alone)."""
+    data = yaml.safe_load(path.read_text()) or {}
+    out.write_text(yaml.safe_dump(param_names.in_namespace(data, namespace), sort_keys=False))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``SCENARIO``: print its file; ``SCENARIO NAMESPACE OUT``: write its parameters for
+    the graph under /NAMESPACE to OUT and print OUT."""
     args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
+    if len(args) not in (1, 3):
         print("run.sh: expected one SCENARIO", file=sys.stderr)
         return 2
     try:
-        print(check(args[0]))
+        path = check(args[0])
+        print(path if len(args) == 1 else write_in_namespace(path, args[1], Path(args[2])))
     except (ValueError, OSError, KeyError, TypeError, yaml.YAMLError) as err:
         print(f"run.sh: scenario {args[0]}: {_clean(err)}", file=sys.stderr)
         return 2

@@ -341,3 +341,10 @@ def parse_multiarray(data: bytes) -> Float64MultiArray:
         dims.append(Dimension(label, r.u32(), r.u32()))
     offset = r.u32()
     return Float64MultiArray(Layout(dims, offset), r.doubles())
+
+
+def parameter_event_node(data: bytes) -> str:
+    """The node (fully qualified name) of a serialized rcl_interfaces/ParameterEvent."""
+    r = _Reader(data)
+    r.time()
+    return r.string()

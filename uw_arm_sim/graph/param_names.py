@@ -41,13 +41,26 @@ def is_wildcard(section: str) -> bool:
 
 
 def matches(section: str, node: str) -> bool:
-    """Whether a parameters file's section applies to ``node`` (of the root namespace)."""
+    """Whether a parameters file's section applies to ``node``: its fully qualified name,
+    or a name of the root namespace."""
+    fqn = node if node.startswith("/") else f"/{node}"
     name = section if section.startswith("/") else f"/{section}"
     if not is_wildcard(name):
-        return name == f"/{node}"
+        return name == fqn
     # rcl: ** any run of namespace levels, * one name
     pattern = name.replace("/**", "/*")
-    return fnmatch.fnmatchcase(f"/{node}", pattern)
+    return fnmatch.fnmatchcase(fqn, pattern)
+
+
+def in_namespace(data: Any, namespace: str) -> Any:
+    """A parameters file's mapping for a graph under ``namespace``: each node's own
+    section (``plant``, ``/plant``) named for the node there (``/left/plant``), as rcl
+    applies a section to the fully qualified name alone; wildcard sections as they are."""
+    ns = namespace.strip("/")
+    if not ns or not isinstance(data, Mapping):
+        return data
+    return {(section if is_wildcard(str(section)) else f"/{ns}/{str(section).lstrip('/')}"):
+            body for section, body in data.items()}
 
 
 def section_keys(data: Any, node: str) -> tuple[set[str], set[str]]:

@@ -142,7 +142,7 @@ def refuse_undeclared(node: Node, args: list[str] | None = None) -> None:
             data = yaml.safe_load(path.read_text())
         except (OSError, yaml.YAMLError):
             continue  # rcl read it; a file gone since changes nothing here
-        mine, wild = param_names.section_keys(data, node.get_name())
+        mine, wild = param_names.section_keys(data, node.get_fully_qualified_name())
         own |= mine
         shared |= wild
     # given here (own section, -p, parameter_overrides) unless only a wildcard gave it

@@ -1,7 +1,9 @@
 """The topic contract of the node graph (msg_defs/CONTRACT.md), as constants.
 
 Every node and tool takes topic names, types and QoS from here, so that the
-contract is written once.
+contract is written once. The names here are the graph's at the root namespace, as bags
+hold them; nodes create them relative (:func:`relative`), so ``-r __ns:=/left`` moves a
+whole graph, /clock too, to /left/...; /parameter_events stays global (rcl's).
 """
 from __future__ import annotations
 
@@ -53,6 +55,32 @@ RECORDED_TOPICS: dict[str, str] = {
     **LATCHED_TOPICS,
     PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
 }
+
+
+
+def relative(topic: str) -> str:
+    """The name a node creates ``topic`` by: relative, resolved in the node's namespace
+    (/joint_states at the root, /left/joint_states under ``-r __ns:=/left``);
+    /parameter_events as rcl publishes it, global."""
+    return topic if topic == PARAMETER_EVENTS else topic.lstrip("/")
+
+
+def in_namespace(topic: str, namespace: str) -> str:
+    """``topic`` as resolved in ``namespace`` ('/' or '' the root; '/left' or 'left')."""
+    if topic == PARAMETER_EVENTS:
+        return topic
+    prefix = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return prefix + "/" + topic.lstrip("/")
+
+
+def of_namespace(resolved: str, namespace: str) -> str:
+    """The graph's name of a topic ``resolved`` in ``namespace`` (/left/joint_states in
+    /left: /joint_states): the inverse of :func:`in_namespace`."""
+    prefix = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    if prefix and resolved.startswith(prefix + "/"):
+        return resolved[len(prefix):]
+    return resolved
+
 
 JOINT_NAMES = ("joint1", "joint2")
 ESTIMATE_LABELS = ("a1", "a2", "a3", "b1", "b2")

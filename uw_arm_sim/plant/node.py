@@ -118,20 +118,22 @@ class PlantNode(Node):
         refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
 
         qos = graph_qos()
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos)
-        self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos)
-        self.pub_points = self.create_publisher(Float64MultiArray, topics.HYDRO_POINTS, qos)
+        self.pub_clock = self.create_publisher(Clock, topics.relative(topics.CLOCK), qos)
+        self.pub_joints = self.create_publisher(
+            JointState, topics.relative(topics.JOINT_STATES), qos)
+        self.pub_points = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.HYDRO_POINTS), qos)
         self.pub_actual = self.create_publisher(
-            Float64MultiArray, topics.ACTUAL_PARAMETERS, qos)
+            Float64MultiArray, topics.relative(topics.ACTUAL_PARAMETERS), qos)
         # Offered in the paper case too (with no message), so that the controller's
         # reader of it is no "subscriber without publisher" (ros2 doctor).
         self.pub_description = self.create_publisher(
-            String, topics.ARM_DESCRIPTION, latched_qos())
+            String, topics.relative(topics.ARM_DESCRIPTION), latched_qos())
         if self.model.description is not None:  # latched: once, for any reader, any time
             self.pub_description.publish(String(data=description_yaml(self.model.description)))
         # The arm as ROS describes arms, as robot_state_publisher offers it (latched).
         self.pub_robot_description = self.create_publisher(
-            String, topics.ROBOT_DESCRIPTION, latched_qos())
+            String, topics.relative(topics.ROBOT_DESCRIPTION), latched_qos())
         self.pub_robot_description.publish(String(data=self.model.urdf()))
         # Step 0 waits until each publisher has matched these readers and every one of its
         # topic discovered (qos.matched): the topics are volatile. /clock's readers (the
@@ -145,7 +147,8 @@ class PlantNode(Node):
         # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
         self.subs = {
             topic: self.create_subscription(
-                Float64MultiArray, topic, lambda data, topic=topic: self.on_input(topic, data),
+                Float64MultiArray, topics.relative(topic),
+                lambda data, topic=topic: self.on_input(topic, data),
                 qos, raw=True)
             for topic in INPUTS
         }
@@ -224,7 +227,7 @@ class PlantNode(Node):
         """Publish step 0 once the peers (and a recorder, if asked for) have matched."""
         if not all(matched(self, pub, n) for pub, n in self.readers_needed.items()):
             return
-        if self.input_mode == "answer" and not self.answerers_listen():
+        if self.input_mode == "answer" and self.answerers_not_listening():
             return
         if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
@@ -238,19 +241,22 @@ class PlantNode(Node):
         self.publish_step()
         self.step_queued()
 
-    def answerers_listen(self) -> bool:
-        """Every node that publishes an input reads what it answers (the topics are
-        volatile: a peer that has not matched step 0 would never answer it). Peers
-        subscribe once their own answers are matched (controller, ocean: when_matched)."""
-        def nodes(infos: list) -> set[tuple[str, str]]:
-            return {(i.node_name, i.node_namespace) for i in infos}
+    def answerers_not_listening(self) -> list[str]:
+        """Each node that publishes an input but does not read yet what it answers, as
+        ``<node> reads no <topic>``: the topics are volatile, so a peer that has not
+        matched step 0 would never answer it. Empty: every answering node listens."""
+        def nodes(infos: list) -> set[str]:
+            return {"/".join((i.node_namespace.rstrip("/"), i.node_name)) for i in infos}
 
+        ns = self.get_namespace()
+        missing = []
         for topic, answered in ANSWERS.items():
-            writers = nodes(self.get_publishers_info_by_topic(topic))
+            writers = nodes(self.get_publishers_info_by_topic(self.subs[topic].topic_name))
             for read in answered:
-                if not writers <= nodes(self.get_subscriptions_info_by_topic(read)):
-                    return False
-        return True
+                resolved = topics.in_namespace(read, ns)
+                missing += [f"{writer} reads no {resolved}" for writer in sorted(
+                    writers - nodes(self.get_subscriptions_info_by_topic(resolved)))]
+        return list(dict.fromkeys(missing))
 
     # -- inputs -------------------------------------------------------------------------
 
@@ -455,18 +461,21 @@ WAIT_LOG_PERIOD_S = 3.0
 
 
 def log_what_step_0_waits_for(node: PlantNode) -> None:
-    """While step 0 waits, log every WAIT_LOG_PERIOD_S which readers (min_subscriptions on
-    /joint_states and /plant/hydro_points) and which input publishers are missing."""
+    """While step 0 waits, log every WAIT_LOG_PERIOD_S what it waits for: the readers
+    (min_subscriptions on /joint_states and /plant/hydro_points, one fewer on /clock and
+    /plant/actual_parameters), the input publishers and, in answer mode, the answering
+    nodes' reads of what they answer (PlantNode.answerers_not_listening)."""
     now = time.monotonic()
     since = node.__dict__.setdefault("_waiting_log", [now, now])  # [first, last said]
     if node.started or now - since[1] < WAIT_LOG_PERIOD_S:
         return
     since[1] = now
-    missing = [f"{p.topic_name} has {p.get_subscription_count()} of {node.min_subscriptions} "
-               "readers" for p in (node.pub_joints, node.pub_points)
-               if p.get_subscription_count() < node.min_subscriptions]
-    missing += [f"no publisher on {topic}" for topic, sub in node.subs.items()
+    missing = [f"{p.topic_name} has {p.get_subscription_count()} of {n} readers"
+               for p, n in node.readers_needed.items() if not matched(node, p, n)]
+    missing += [f"no publisher on {sub.topic_name}" for sub in node.subs.values()
                 if sub.get_publisher_count() < 1]
+    if node.input_mode == "answer":
+        missing += node.answerers_not_listening()
     node.get_logger().info(f"waiting {now - since[0]:.0f} s to start: {'; '.join(missing)} "
                            "(min_subscriptions sets the readers needed)")
 
