@@ -184,10 +184,6 @@ trap 'on_signal TERM' TERM
 
 logs=$(mktemp -d "${TMPDIR:-/tmp}/uw_arm_run.XXXXXX")
 trap 'rm -rf "$logs"' EXIT
-if [ -n "$namespace" ]; then  # rcl applies a node's section to its full name: /NAME/plant
-    params=$(python -m uw_arm_sim.experiment.preflight "$params" "$namespace" \
-        "$logs/$scenario.yaml") || exit 2
-fi
 failed=0
 stopped=()   # LABEL=WHY for uwarm plot --stopped
 plot_bags=()
@@ -197,19 +193,22 @@ for mode in "${modes[@]}"; do
     echo "[run] $scenario / $mode -> $bag_dir (recording into $new)" >&2
     rm -rf "$new"
     pids=()
-    # -p without a node's name: each process has one node, in any namespace
+    # The run's settings in each node's own section of a copy of the scenario, named by
+    # the node's full name (/NAME/plant): rcl's -p names no namespace.
+    run_params=$(python -m uw_arm_sim.experiment.preflight "$params" "$namespace" \
+        "$logs/$mode.yaml" controller:mode:="$mode" ocean:min_subscriptions:=2 \
+        controller:min_subscriptions:=2 plant:min_subscriptions:=2) || exit 2
+    # the recorder has no scenario file: -p without a node's name reaches its one node
     start recorder --ros-args "${ns_args[@]}" -p bag_path:="$new" -p overwrite:=true
     recorder=$started
-    start ocean --ros-args "${ns_args[@]}" --params-file "$params" -p min_subscriptions:=2
+    start ocean --ros-args "${ns_args[@]}" --params-file "$run_params"
     ocean=$started
-    start controller --ros-args "${ns_args[@]}" --params-file "$params" -p mode:="$mode" \
-        -p min_subscriptions:=2
+    start controller --ros-args "${ns_args[@]}" --params-file "$run_params"
     controller=$started
     # The plant's log is kept to say why a run stopped; tail shows it as it comes.
     plant_log="$logs/$mode.plant.log"
     : > "$plant_log"
-    start plant --ros-args "${ns_args[@]}" --params-file "$params" -p min_subscriptions:=2 \
-        > "$plant_log" 2>&1
+    start plant --ros-args "${ns_args[@]}" --params-file "$run_params" > "$plant_log" 2>&1
     plant=$started
     tail -n +1 -f --pid="$plant" "$plant_log" >&2 &
     tailer=$!

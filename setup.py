@@ -62,7 +62,8 @@ setup(
     zip_safe=False,
     maintainer="uw_arm maintainers",
     maintainer_email="maintainer@example.com",
-    description="Simulation of an undersea two-link arm on ROS 2 Jazzy.",
+    description="Simulation of an undersea serial arm (the Kim and Choi paper's arm, or any arm "
+    "from an arm file or a URDF) on ROS 2 Jazzy.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
     entry_points={

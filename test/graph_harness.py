@@ -30,6 +30,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment.closed_loop import simulate
+from uw_arm_sim.experiment.preflight import parse_overrides, write_in_namespace
 from uw_arm_sim.experiment.scenario import load_scenario
 from uw_arm_sim.graph import topics
 
@@ -205,26 +206,42 @@ class Graph:
                  recorder_params: Sequence[str] = (), plant_params: Sequence[str] = (),
                  logs: Path | None = None, recorder: bool = True,
                  executables: dict[str, Sequence[str]] | None = None,
-                 ros2_run: bool = False, peer_timeout: float = PEER_TIMEOUT_S) -> None:
+                 ros2_run: bool = False, peer_timeout: float = PEER_TIMEOUT_S,
+                 namespace: str = "") -> None:
         """``recorder=False``: the three nodes alone; ``executables``: node -> the
         command to start instead of lib/uw_arm/<node> (its ROS arguments follow);
-        ``peer_timeout``: the plant's (``plant_params`` may set it again)."""
+        ``peer_timeout``: the plant's (``plant_params`` may set it again); ``namespace``:
+        every node under /``namespace`` (-r __ns:=, ``params`` named for it as run.sh
+        names them)."""
         self.bag, self.mode, self.env, self.steps = Path(bag), mode, env, steps
         self.prefix = prefix
         self.logs = Path(logs) if logs is not None else self.bag.parent / f"{self.bag.name}.logs"
         exe = {node: command(node, ros2_run) for node in NODES} | dict(executables or {})
-        # Readers each node's first answers must reach: the peers (1), and the recorder.
-        readers = ["-p", f"min_subscriptions:={2 if recorder else 1}"]
-        common = ["--ros-args", "--params-file", str(params), *readers]
-        self.commands = {
-            "recorder": [*exe["recorder"], "--ros-args", "-p", f"recorder:bag_path:={self.bag}",
-                         *(a for p in recorder_params for a in ("-p", f"recorder:{p}"))],
-            "ocean": [*exe["ocean"], *common],
-            "controller": [*exe["controller"], *common, "-p", f"controller:mode:={mode}"],
-            "plant": [*exe["plant"], *common, "-p", f"plant:steps:={steps}",
-                      "-p", f"plant:peer_timeout:={peer_timeout}",
-                      "-p", f"plant:start_timeout:={PEER_TIMEOUT_S}",
-                      *(a for p in plant_params for a in ("-p", f"plant:{p}"))],
+        readers = f"min_subscriptions:={2 if recorder else 1}"  # the peers (1), a recorder
+        settings = {  # node -> -p NODE:...: readers each node's first answers must reach
+            "ocean": [readers], "controller": [readers, f"mode:={mode}"],
+            "plant": [readers, f"steps:={steps}", f"peer_timeout:={peer_timeout}",
+                      f"start_timeout:={PEER_TIMEOUT_S}", *plant_params]}
+        ros_args = ["--ros-args"]
+        if namespace:
+            # under /NS the node's section of the file (-p names no namespace), as run.sh
+            ros_args += ["-r", f"__ns:=/{namespace}"]
+            self.logs.mkdir(parents=True, exist_ok=True)
+            params = write_in_namespace(params, namespace, self.logs / "params.yaml",
+                                        parse_overrides([f"{node}:{a}" for node, given in
+                                                         settings.items() for a in given]))
+            settings = {}
+
+        def p(node: str) -> list[str]:
+            return [a for given in settings.get(node, ()) for a in ("-p", f"{node}:{given}")]
+
+        common = [*ros_args, "--params-file", str(params)]
+        self.commands = {  # the recorder: no scenario file; one node a process, -p reaches it
+            "recorder": [*exe["recorder"], *ros_args, "-p", f"bag_path:={self.bag}",
+                         *(a for r in recorder_params for a in ("-p", r))],
+            "ocean": [*exe["ocean"], *common, *p("ocean")],
+            "controller": [*exe["controller"], *common, *p("controller")],
+            "plant": [*exe["plant"], *common, *p("plant")],
         }
         if not recorder:
             del self.commands["recorder"]

@@ -17,6 +17,8 @@ from rosbags.rosbag2 import ReaderError
 
 from uw_arm_sim.graph import topics
 
+#: Topics every graph shares, listed by ``uwarm topics --namespace`` too.
+GLOBAL = (topics.PARAMETER_EVENTS, "/rosout")
 #: What a verb reports as "uwarm VERB: error: ..." rather than a traceback.
 USER_ERRORS = (OSError, ValueError, ReaderError, AnyReaderError)
 
@@ -94,17 +96,40 @@ def cmd_record(args: argparse.Namespace) -> int:
         Parameter("overwrite", value=not args.no_overwrite),
     ]
     # An explicit argv keeps rclpy from parsing uwarm's own arguments.
-    argv = ["uwarm-record", "--ros-args", *args.ros_args] if args.ros_args else ["uwarm-record"]
+    ros_args = ros_args_of(args)
+    argv = ["uwarm-record", "--ros-args", *ros_args] if ros_args else ["uwarm-record"]
     return recorder.main(args=argv, parameter_overrides=overrides)
+
+
+def add_namespace(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--namespace", "-n", default="", metavar="NS",
+        help=f"{what} the graph under /NS (as run.sh --namespace NS starts it; "
+        "default: the graph at the root)")
+
+
+def ros_args_of(args: argparse.Namespace) -> list[str]:
+    """The verb's ROS arguments, ``--namespace NS`` as ``-r __ns:=/NS`` first."""
+    ns = args.namespace.strip("/")
+    if not ns:
+        return list(args.ros_args)
+    from rclpy.exceptions import InvalidNamespaceException
+    from rclpy.validate_namespace import validate_namespace
+    try:
+        validate_namespace(f"/{ns}")
+    except InvalidNamespaceException:
+        raise ValueError(f"--namespace {args.namespace!r} is not a ROS namespace") from None
+    return ["-r", f"__ns:=/{ns}", *args.ros_args]
 
 
 def setup_record(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--output", "-o", required=True, help="bag directory to write")
     parser.add_argument(
         "topics", nargs="*", metavar="TOPIC",
-        help="topics to record (default: every graph topic, the latched ones and "
-        "/parameter_events, as run.sh records)"
+        help="topics to record, as the graph names them at the root (default: every "
+        "graph topic, the latched ones and /parameter_events, as run.sh records)"
     )
+    add_namespace(parser, "record")
     parser.add_argument(
         "--no-overwrite", action="store_true", help="fail if the bag directory exists"
     )
@@ -138,9 +163,12 @@ def setup_repair(parser: argparse.ArgumentParser) -> None:
 def cmd_topics(args: argparse.Namespace) -> int:
     from uw_arm_sim.bag import introspect
 
-    with introspect.graph_node(args.ros_args) as node:
+    with introspect.graph_node(ros_args_of(args)) as node:
         rows = introspect.discover_topics(node, args.wait, args.include_hidden_topics,
                                           args.spin_time)
+        if args.namespace.strip("/"):  # the namespace's topics and the global ones
+            inner = topics.in_namespace("/", args.namespace)
+            rows = [row for row in rows if row[0].startswith(inner) or row[0] in GLOBAL]
     print(introspect.format_topics(rows, show_types=not args.no_types))
     return 0
 
@@ -150,6 +178,7 @@ def setup_topics(parser: argparse.ArgumentParser) -> None:
         "--include-hidden-topics", action="store_true", help="also list hidden topics (_name)"
     )
     parser.add_argument("--no-types", action="store_true", help="names only, without [type]")
+    add_namespace(parser, "list")
     parser.add_argument(
         "--spin-time", type=float, default=3.5, metavar="S",
         help="least time to wait for discovery, s, as ros2cli's (%(default)s: one discovery "
@@ -168,7 +197,7 @@ def setup_topics(parser: argparse.ArgumentParser) -> None:
 def cmd_echo(args: argparse.Namespace) -> int:
     from uw_arm_sim.bag import introspect, msg_text
 
-    topic = introspect.full_topic_name(args.topic)
+    topic = topics.in_namespace(introspect.full_topic_name(args.topic), args.namespace)
     length = None if args.full_length else args.truncate_length
 
     def write(msg: object) -> None:
@@ -178,7 +207,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
             print(msg_text.to_yaml(msg, truncate_length=length), end="---\n", flush=True)
 
     try:
-        with introspect.graph_node(args.ros_args) as node:
+        with introspect.graph_node(ros_args_of(args)) as node:
             msgtype, publishers = introspect.wait_for_type(node, topic, args.wait)
             qos = introspect.choose_qos(
                 publishers, args.qos_reliability, args.qos_durability, args.qos_depth
@@ -193,7 +222,9 @@ def cmd_echo(args: argparse.Namespace) -> int:
 
 
 def setup_echo(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("topic", help="topic to print, e.g. /joint_states (type from the graph)")
+    parser.add_argument("topic", help="topic to print, e.g. /joint_states (type from the "
+                        "graph); with --namespace NS, /NS/joint_states")
+    add_namespace(parser, "read")
     parser.add_argument("--once", action="store_true", help="print the first message and exit")
     parser.add_argument("--count", type=int, metavar="N",
                         help="print N messages, then exit")
@@ -232,7 +263,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         args.bag, args.topics, rate=args.rate, loop=args.loop, clock=args.clock,
         delay_s=args.delay, wait_for_subscribers_s=args.wait_for_subscribers,
         ack_timeout_ms=args.wait_for_all_acked, keep_alive=args.keep_alive,
-        ros_args=args.ros_args, allow_damaged=args.allow_damaged,
+        ros_args=ros_args_of(args), allow_damaged=args.allow_damaged,
         wait_for_readers_s=None if args.no_wait else args.wait,
     )
 
@@ -242,6 +273,7 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--topics", nargs="+", metavar="TOPIC", help="topics to replay (default: all)"
     )
+    add_namespace(parser, "replay into")
     parser.add_argument(
         "--rate", "-r", type=float, default=1.0, help="playback speed factor (%(default)s)"
     )

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -106,24 +107,41 @@ def _clean(err: BaseException) -> str:
     return text.splitlines()[0] if isinstance(err, yaml.YAMLError) else " ".join(text.split())
 
 
-def write_in_namespace(path: Path, namespace: str, out: Path) -> Path:
-    """``path``'s parameters for the graph under ``namespace``, written to ``out``
-    (param_names.in_namespace: rcl applies a node's section to its full name alone)."""
+def write_in_namespace(path: Path, namespace: str, out: Path,
+                       overrides: dict[str, dict[str, Any]] | None = None) -> Path:
+    """``path``'s parameters for the graph under ``namespace`` with ``overrides`` (node ->
+    values), written to ``out`` (param_names.in_namespace)."""
     data = yaml.safe_load(path.read_text()) or {}
-    out.write_text(yaml.safe_dump(param_names.in_namespace(data, namespace), sort_keys=False))
+    out.write_text(yaml.safe_dump(param_names.in_namespace(data, namespace, overrides),
+                                  sort_keys=False))
+    return out
+
+
+def parse_overrides(assignments: list[str]) -> dict[str, dict[str, Any]]:
+    """``node:name:=value`` (as -p takes them; the value read as YAML, as rcl reads it)
+    -> node -> {name: value}; ValueError naming a malformed one."""
+    out: dict[str, dict[str, Any]] = {}
+    for text in assignments:
+        target, eq, value = text.partition(":=")
+        node, colon, name = target.partition(":")
+        if not (eq and colon and node and name):
+            raise ValueError(f"expected NODE:NAME:=VALUE, got {text!r}")
+        out.setdefault(node, {})[name] = yaml.safe_load(value)
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``SCENARIO``: print its file; ``SCENARIO NAMESPACE OUT``: write its parameters for
-    the graph under /NAMESPACE to OUT and print OUT."""
+    """``SCENARIO``: print its file; ``SCENARIO NAMESPACE OUT [NODE:NAME:=VALUE ...]``:
+    write its parameters for the graph under /NAMESPACE, with those values, to OUT and
+    print OUT."""
     args = sys.argv[1:] if argv is None else argv
-    if len(args) not in (1, 3):
+    if len(args) not in (1,) and len(args) < 3:
         print("run.sh: expected one SCENARIO", file=sys.stderr)
         return 2
     try:
         path = check(args[0])
-        print(path if len(args) == 1 else write_in_namespace(path, args[1], Path(args[2])))
+        print(path if len(args) == 1 else write_in_namespace(
+            path, args[1], Path(args[2]), parse_overrides(args[3:])))
     except (ValueError, OSError, KeyError, TypeError, yaml.YAMLError) as err:
         print(f"run.sh: scenario {args[0]}: {_clean(err)}", file=sys.stderr)
         return 2

@@ -52,15 +52,24 @@ def matches(section: str, node: str) -> bool:
     return fnmatch.fnmatchcase(fqn, pattern)
 
 
-def in_namespace(data: Any, namespace: str) -> Any:
-    """A parameters file's mapping for a graph under ``namespace``: each node's own
-    section (``plant``, ``/plant``) named for the node there (``/left/plant``), as rcl
-    applies a section to the fully qualified name alone; wildcard sections as they are."""
-    ns = namespace.strip("/")
-    if not ns or not isinstance(data, Mapping):
-        return data
-    return {(section if is_wildcard(str(section)) else f"/{ns}/{str(section).lstrip('/')}"):
-            body for section, body in data.items()}
+def in_namespace(data: Any, namespace: str,
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """A parameters file's mapping for a graph under ``namespace`` ('' or '/': the root):
+    each node's own section (``plant``, ``/plant``) named by the node's full name there
+    (``/left/plant``), as rcl applies a section to that name alone; wildcard sections as
+    they are. ``overrides``: node -> values set in its own section, in place of ``-p``
+    (which names no namespace and, given without a node, may lose to the file's own
+    section)."""
+    prefix = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    out: dict[str, Any] = {}
+    for section, body in (data if isinstance(data, Mapping) else {}).items():
+        key = str(section)
+        out[key if is_wildcard(key) else f"{prefix}/{key.lstrip('/')}"] = body
+    for node, values in (overrides or {}).items():
+        body = dict(out.get(f"{prefix}/{node}") or {})
+        body["ros__parameters"] = {**(body.get("ros__parameters") or {}), **values}
+        out[f"{prefix}/{node}"] = body
+    return out
 
 
 def section_keys(data: Any, node: str) -> tuple[set[str], set[str]]:
