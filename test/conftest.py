@@ -18,6 +18,7 @@ from __future__ import annotations
 import multiprocessing.util
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -101,12 +102,23 @@ def domain_id():
     DOMAINS.give_back(domain)
 
 
+def ament_prefix_path() -> str:
+    """AMENT_PREFIX_PATH with this venv (where uw_arm is installed) first, as
+    scripts/setup_venv.sh exports it: so ``ros2 run uw_arm ...`` finds the package when
+    pytest runs without it sourced."""
+    given = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return os.pathsep.join(dict.fromkeys([sys.prefix, *given]))
+
+
 @pytest.fixture
 def ros_env(domain_id: int) -> dict[str, str]:
-    """The environment for executables started as processes, on the test's domain."""
+    """The environment for executables started as processes, on the test's domain (and
+    the venv on AMENT_PREFIX_PATH, ROS_DISTRO jazzy unless set, as setup_venv.sh has them)."""
     DOMAINS.had_processes.add(domain_id)
     return {**os.environ, "ROS_DOMAIN_ID": str(domain_id),
-            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "AMENT_PREFIX_PATH": ament_prefix_path(),
+            "ROS_DISTRO": os.environ.get("ROS_DISTRO", "jazzy")}
 
 
 @pytest.fixture

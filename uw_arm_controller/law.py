@@ -59,10 +59,12 @@ class ControllerParams:
 
     K: tuple[float, float] | Array = (10.0, 10.0)  #: diagonal of K, 1/s
     K_D: tuple[float, float] | Array = (50.0, 50.0)  #: diagonal of K_D, N m s/rad
+    #: diagonal of Gamma, the adaptation gains of a1, a2, a3, b1, b2 (23)
     Gamma: tuple[float, float, float, float, float] | Array = (0.9, 0.2, 0.07, 120.0, 0.5)
     eps: FloatField = 0.01  #: boundary layer of the robust term (28), rad/s
     #: V_f = |u_c| + u_wa, m/s: the largest fluid speed at the arm (28)
     fluid_speed_bound: FloatField = float(fluid_speed_bound(OceanParams(), PAPER_ARM.base[2]))
+    #: a^ at t = 0: the estimates of a1, a2, a3, b1, b2
     a_hat0: tuple[float, float, float, float, float] | Array = _PAPER_A_HAT0  # type: ignore[assignment]
     mode: str = "adaptive_robust"  #: "adaptive_robust", "adaptive" or "baseline"
     L1: FloatField = PAPER_ARM.L1  #: m
@@ -75,7 +77,7 @@ class ControllerParams:
         for name, size in (("K", 2), ("K_D", 2), ("Gamma", 5), ("a_hat0", 5)):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if value.shape[-1:] != (size,) or not np.all(np.isfinite(value)):
-                raise ValueError(f"{name} must be {size} finite numbers, got {value!r}")
+                raise ValueError(f"{name} must be {size} finite numbers, got {value.tolist()}")
         for name in ("K", "K_D", "Gamma"):
             if not np.all(np.asarray(getattr(self, name), dtype=np.float64) > 0.0):
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")

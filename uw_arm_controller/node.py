@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_controller import law, nlink
 from uw_arm_controller.law_model import NLinkLaw, PaperLaw
-from uw_arm_sim.graph import cdr, convert, topics
+from uw_arm_sim.graph import cdr, convert, params, topics
 from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_arm,
@@ -262,5 +262,20 @@ def declare_nlink(node: Node, desc: ArmDescription, dt: float) -> nlink.NLinkCon
     return nlink_params(values_from_node(node, dataclass_names(nlink.NLinkControllerParams)), desc)
 
 
+def usage() -> str:
+    """``controller --help``: what the controller is, and every parameter it declares."""
+    nlink_fields = ", ".join(dataclass_names(nlink.NLinkControllerParams))
+    return params.usage("controller", __doc__.split("\n\n")[0], [
+        ("the controller's own parameters",
+         [params.arm_declaration("law"), params.MIN_SUBSCRIPTIONS]),
+        ("the run (RunParams)", params.dataclass_declarations(
+            RunParams, exclude=("steps", "initial_q", "initial_dq"), read_only=True)),
+        ("the paper case's law, with arm_description '' (ControllerParams; live: from the "
+         "next step on)", params.dataclass_declarations(law.ControllerParams)),
+    ]) + ("\nWith arm_description set, the n-link law's parameters in place of "
+          f"ControllerParams': {nlink_fields} (NLinkControllerParams: one entry a joint; the "
+          "gains' defaults derived for the arm and dt: nlink.default_gains).")
+
+
 def main(args=None) -> int:
-    return run_node("controller", ControllerNode, args)
+    return run_node("controller", ControllerNode, args, usage=usage)

@@ -28,14 +28,18 @@ from collections import Counter
 from collections.abc import Iterable
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from uw_arm_controller.node import ControllerNode
+from uw_arm_controller.node import usage as controller_usage
 from uw_arm_sim.bag.recorder import Recorder
+from uw_arm_sim.bag.recorder import usage as recorder_usage
 from uw_arm_sim.graph import middleware, realtime, teardown, topics
+from uw_arm_sim.graph.params import refusal
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,
     fast_executor,
@@ -44,16 +48,25 @@ from uw_arm_sim.graph.runtime import (
 )
 from uw_arm_sim.plant import node as plant_node
 from uw_ocean_env.node import OceanNode
+from uw_ocean_env.node import usage as ocean_usage
 
 NAME = "composed"  #: its real-time options: UWARM_<OPTION>_COMPOSED (graph.realtime)
 PEERS = {"ocean": OceanNode, "controller": ControllerNode}  #: the nodes --without may leave out
+#: each node's --help
+USAGES = {"ocean": ocean_usage, "controller": controller_usage, "plant": plant_node.usage,
+          "recorder": recorder_usage}
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """composed's own arguments (those before ``--ros-args``); exits 2 on a bad one."""
     parser = argparse.ArgumentParser(
         prog=NAME, description="ocean, plant, controller and recorder in one process; "
-        "ROS arguments follow --ros-args (parameters as -p <node>:<name>:=<value>)")
+        "ROS arguments follow --ros-args (parameters as -p <node>:<name>:=<value>, "
+        "-r __ns:=/NAME puts all four under /NAME)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="exit status: the plant's (0 done, 3 peer lost, 4 diverged), 2 a refused "
+        "parameter or argument\n\nthe nodes' parameters, as each one's --help gives them:\n\n"
+        + "\n\n".join(f"--- {name} ---\n{usage()}" for name, usage in USAGES.items()))
     parser.add_argument("--without", nargs="+", default=[], metavar="NODE",
                         choices=[*PEERS, "recorder"],
                         help="leave these out, for a node of your own in another process "
@@ -108,10 +121,11 @@ def main(args: list[str] | None = None) -> int:
         status = plant.exit_status if plant.done else plant_node.interrupted(plant)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = plant_node.interrupted(plant)
-    except (ValueError, FileExistsError) as err:
+    except (ValueError, FileExistsError, ParameterException) as err:
         if not making:
             raise
-        print(f"{NAME}: {making}: bad parameter: {err}", file=sys.stderr)
+        text = refusal(err) if isinstance(err, ParameterException) else err
+        print(f"{NAME}: {making}: bad parameter: {text}", file=sys.stderr)
         status = EXIT_BAD_PARAMETER
     finally:
         if recorder is not None:

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from uw_arm_sim.graph import cdr, convert, topics
+from uw_arm_sim.graph import cdr, convert, params, topics
 from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_dataclass,
@@ -145,5 +145,14 @@ class OceanNode(Node):
         wait_for_acks((self.pub_current, self.pub_wave), timeout, self.get_logger())
 
 
+def usage() -> str:
+    """``ocean --help``: what the ocean is, and every parameter it declares."""
+    return params.usage("ocean", __doc__.split("\n\n")[0], [
+        ("the ocean's own parameter", [params.MIN_SUBSCRIPTIONS]),
+        ("the sea (OceanParams; live: from the next step on)",
+         params.dataclass_declarations(ocean.OceanParams)),
+    ])
+
+
 def main(args=None) -> int:
-    return run_node("ocean", OceanNode, args)
+    return run_node("ocean", OceanNode, args, usage=usage)

@@ -43,6 +43,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -50,9 +51,10 @@ from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
-from uw_arm_sim.graph.params import UnknownParameterError, refuse_undeclared
+from uw_arm_sim.graph.params import Declared, asks_for_help, refusal, refuse_undeclared
+from uw_arm_sim.graph.params import usage as usage_text
 from uw_arm_sim.graph.qos import qos_for
-from uw_arm_sim.graph.runtime import fast_executor
+from uw_arm_sim.graph.runtime import EXIT_BAD_PARAMETER, fast_executor
 from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
@@ -96,6 +98,36 @@ def _seconds(description: str, low: float, high: float,
 #: read-only.
 LIVE_PARAMETERS = ("drain_quiet_s", "drain_linger_s", "drain_timeout_s", "take_period_s")
 
+#: Every parameter the recorder declares.
+OWN: dict[str, Declared] = {d[0]: d for d in (
+    ("bag_path", "", ParameterDescriptor(
+        description="the bag directory to write (required; read-only: set at start)",
+        read_only=True)),
+    ("topics", list(topics.RECORDED_TOPICS), ParameterDescriptor(
+        description="the topics to record, as the graph names them at the root; each is "
+        "read in the recorder's namespace (read-only: set at start)", read_only=True)),
+    ("overwrite", True, ParameterDescriptor(
+        description="replace an existing bag (read-only: set at start)", read_only=True)),
+    ("flush_period_s", 1.0, _seconds(
+        "the longest data loss if the recorder is killed, s (read-only: set at start)",
+        0.01, 60.0, read_only=True)),
+    ("drain_quiet_s", 0.3, _seconds("the quiet time that ends the drain at a stop, s (live)",
+                                    0.01, 10.0)),
+    ("drain_linger_s", 3.5, _seconds(
+        "the quiet time that ends the drain while graph publishers are still matched (longer "
+        "than their heartbeat period, so lost samples are repaired), s (live)", 0.01, 60.0)),
+    ("drain_timeout_s", 10.0, _seconds("the longest drain, s (live)", 0.1, 600.0)),
+    ("take_period_s", 0.05, _seconds(
+        "the time between takes while recording: each takes what came meanwhile (0: each "
+        "message as it comes), s (live)", 0.0, 1.0)),
+)}
+
+
+def usage() -> str:
+    """``recorder --help``: what the recorder is, and every parameter it declares."""
+    return usage_text("recorder", __doc__.split("\n\n")[0],
+                      [("the recorder's parameters", list(OWN.values()))])
+
 
 class Recorder(Node):
     """Records the graph topics to a bag; close with :meth:`drain_and_close`."""
@@ -103,42 +135,11 @@ class Recorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
         self.step_clock = StepClock(self)  # on sim time, from the /clock it records
-        bag_path = self.declare_parameter(
-            "bag_path",
-            "",
-            ParameterDescriptor(description="bag directory to write (required)", read_only=True),
-        ).value
-        wanted = self.declare_parameter(
-            "topics",
-            list(topics.RECORDED_TOPICS),
-            ParameterDescriptor(description="topics to record", read_only=True),
-        ).value
-        overwrite = self.declare_parameter(
-            "overwrite",
-            True,
-            ParameterDescriptor(description="replace an existing bag", read_only=True),
-        ).value
-        flush_period = self.declare_parameter(
-            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0,
-                                            read_only=True)
-        ).value
-        self.drain_quiet_s = self.declare_parameter(
-            "drain_quiet_s", 0.3, _seconds("quiet time that ends the drain", 0.01, 10.0)
-        ).value
-        self.drain_linger_s = self.declare_parameter(
-            "drain_linger_s", 3.5, _seconds(
-                "quiet time that ends the drain while graph publishers are still matched "
-                "(longer than their heartbeat period, so lost samples are repaired)",
-                0.01, 60.0)
-        ).value
-        self.drain_timeout_s = self.declare_parameter(
-            "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
-        ).value
-        self.take_period_s = self.declare_parameter(
-            "take_period_s", 0.05, _seconds(
-                "time between takes while recording: each takes what came meanwhile "
-                "(0: each message as it comes)", 0.0, 1.0)
-        ).value
+        bag_path, wanted, overwrite, flush_period = (
+            self.declare_parameter(*OWN[name]).value
+            for name in ("bag_path", "topics", "overwrite", "flush_period_s"))
+        for name in LIVE_PARAMETERS:
+            setattr(self, name, self.declare_parameter(*OWN[name]).value)
 
         self.add_post_set_parameters_callback(self.on_parameters_set)
         refuse_undeclared(self)  # before the bag is touched
@@ -482,11 +483,14 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None) -> int:
-    """Record until SIGINT/SIGTERM, then drain and close; 1 on bad parameters, 2 on a
-    parameter it does not declare."""
+    """Record until SIGINT/SIGTERM, then drain and close; 2 on a parameter refused at
+    start (one it does not declare, a wrong type or value, a bag it may not replace)."""
     # rclpy's own signal handlers would shut the context down at once, and
     # nothing in flight could be drained: the recorder handles signals itself
     # (a flag, checked between callbacks, so no write is cut in half).
+    if asks_for_help(sys.argv if args is None else args):  # no node started
+        print(usage())
+        return 0
     profile = middleware.choose_profile()  # as run_node does for the other nodes
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
@@ -501,13 +505,11 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     try:
         try:
             node = Recorder(parameter_overrides=parameter_overrides or [])
-        except UnknownParameterError as err:  # as every node refuses one: exit 2
-            print(f"recorder: {err}", file=sys.stderr)
-            status = 2
-            return status
-        except (ValueError, FileExistsError) as err:
-            rclpy.logging.get_logger("recorder").error(str(err))
-            status = 1
+        except (ValueError, FileExistsError, ParameterException) as err:
+            # a refused parameter, as every node refuses one: one line, exit 2
+            text = refusal(err) if isinstance(err, ParameterException) else err
+            print(f"recorder: {text}", file=sys.stderr)
+            status = EXIT_BAD_PARAMETER
             return status
         if early_stop:
             node.request_stop()

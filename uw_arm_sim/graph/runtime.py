@@ -14,12 +14,13 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.graph import middleware, realtime, teardown
-from uw_arm_sim.graph.params import UnknownParameterError
+from uw_arm_sim.graph.params import UnknownParameterError, asks_for_help, refusal
 from uw_arm_sim.graph.qos import matched
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
@@ -42,7 +43,8 @@ def spin(node: Node) -> int:
 def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
              refused: str | None = None, spin: Callable[[N], int] = spin,
              interrupted: Callable[[N | None], int] = lambda node: 0,
-             close: Callable[[N], None] = lambda node: None) -> int:
+             close: Callable[[N], None] = lambda node: None,
+             usage: Callable[[], str] | None = None) -> int:
     """The ``main`` of every node (ros2/demos' shape): init, make, spin, clean up.
 
     Before rclpy.init the process's Fast DDS profile is chosen (graph.middleware). ``make``
@@ -54,7 +56,11 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
     that order, whatever happened; destroy and shutdown within teardown.TEARDOWN_S.
+    ``-h``/``--help`` before ``--ros-args``: ``usage()`` printed, 0, no node started.
     """
+    if usage is not None and asks_for_help(sys.argv if args is None else args):
+        print(usage())
+        return 0
     profile = middleware.choose_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     install_stop_handlers()
@@ -69,10 +75,11 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
             status = interrupted(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = interrupted(node)
-    except ValueError as err:
+    except (ValueError, ParameterException) as err:
         # an unknown key reads as the node names it: "<node>: unknown parameter ..."
         prefix = name if isinstance(err, UnknownParameterError) else refused or name
-        print(f"{prefix}: {err}", file=sys.stderr)
+        text = refusal(err) if isinstance(err, ParameterException) else err
+        print(f"{prefix}: {text}", file=sys.stderr)
         status = EXIT_BAD_PARAMETER
     finally:
         if node is not None:

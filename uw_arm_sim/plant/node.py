@@ -19,7 +19,6 @@ configured safe action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections import deque
 
@@ -31,8 +30,16 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from uw_arm_sim.graph import cdr, convert, topics
-from uw_arm_sim.graph.params import declare_arm, declare_dataclass, refuse_undeclared
+from uw_arm_sim.graph import cdr, convert, params, topics
+from uw_arm_sim.graph.params import (
+    Declared,
+    dataclass_declarations,
+    dataclass_from_node,
+    dataclass_names,
+    declare_arm,
+    declare_dataclass,
+    refuse_undeclared,
+)
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, matched
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
@@ -63,6 +70,26 @@ ANSWERS = {topics.EFFORT_COMMANDS: (topics.JOINT_STATES,),
 #: safe action after that while answers still in flight drain.
 RESUME_SETTLE_STEPS = 10
 
+#: The plant's parameters beside its dataclasses' (declared in PlantNode.__init__).
+OWN: dict[str, Declared] = {d[0]: d for d in (
+    ("joint_stops", False, ParameterDescriptor(
+        description="true: the joints' position limits stop them (the arm file's "
+        "joint_stops too); a bool (read-only: set at start)", read_only=True)),
+    ("min_subscriptions", 1, ParameterDescriptor(
+        description="readers each of /joint_states and /plant/hydro_points must have before "
+        "step 0 (one fewer on /clock and /plant/actual_parameters): 1 the peers alone, 2 "
+        "with a recorder; a count (read-only: set at start)", read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])),
+    ("ack_timeout", 5.0, ParameterDescriptor(
+        description="wall time to wait at the end until every reader has the last "
+        "messages, s (live)",
+        floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0)])),
+    ("input_mode", "answer", ParameterDescriptor(
+        description="'answer' (the peers answer each step) or 'queue' (re-simulation from "
+        "a recording: the k-th message of each input is step k's) (read-only: set at "
+        "start)", read_only=True)),
+)}
+
 #: Exit statuses of main().
 EXIT_DONE, EXIT_ERROR, EXIT_PEER_LOST, EXIT_DIVERGED = 0, 1, 3, 4  # 2: EXIT_BAD_PARAMETER
 
@@ -75,9 +102,7 @@ class PlantNode(Node):
         self.step_clock = StepClock(self)  # on sim time, the node is at the step it published
         self.input_error = TopicErrors(self.get_logger())
         desc = declare_arm(self, "plant")
-        stops = self.declare_parameter("joint_stops", False, ParameterDescriptor(
-            description="the joints' position limits stop them (the arm file's "
-            "joint_stops too; read-only: set at start)", read_only=True)).value
+        stops = self.declare_parameter(*OWN["joint_stops"]).value
         if stops and (desc is None or all(link.position_limits is None for link in desc.links)):
             arm = "the paper case's arm" if desc is None else f"arm {desc.name!r}"
             raise ValueError(f"joint_stops: {arm} has no joint with position limits to stop at")
@@ -96,23 +121,14 @@ class PlantNode(Node):
         self.period = self.run.dt / self.sup.real_time_factor
         # Readers each of /joint_states and /plant/hydro_points must have before
         # step 0: 1 for the peers alone, 2 with a recorder.
-        self.min_subscriptions = self.declare_parameter(
-            "min_subscriptions", 1, ParameterDescriptor(
-                description="readers each of /joint_states and /plant/hydro_points must "
-                "have before step 0: 1 the peers alone, 2 with a recorder", read_only=True,
-                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])).value
+        self.min_subscriptions = self.declare_parameter(*OWN["min_subscriptions"]).value
         # Live: the wait for acknowledgements at the end takes the value set last.
-        self.ack_timeout = self.declare_parameter("ack_timeout", 5.0, ParameterDescriptor(
-            description="s to wait at the end until every reader has the last messages",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0)])).value
+        self.ack_timeout = self.declare_parameter(*OWN["ack_timeout"]).value
         self.add_post_set_parameters_callback(self.on_parameters_set)
         # "answer": peers answer the step just published (a second message for a step
         # is refused). "queue": re-simulation from a recording: the k-th message of
         # each input topic is step k's, whenever it comes, before step 0 too.
-        self.input_mode = self.declare_parameter(
-            "input_mode", "answer", ParameterDescriptor(
-                description="'answer' (the peers answer each step) or 'queue' "
-                "(re-simulation from a recording)", read_only=True)).value
+        self.input_mode = self.declare_parameter(*OWN["input_mode"]).value
         if self.input_mode not in ("answer", "queue"):
             raise ValueError(f"input_mode must be 'answer' or 'queue', got {self.input_mode!r}")
         refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
@@ -480,14 +496,17 @@ def log_what_step_0_waits_for(node: PlantNode) -> None:
                            "(min_subscriptions sets the readers needed)")
 
 
+def run_declarations(n: int) -> list[Declared]:
+    """RunParams's parameters, initial_q and initial_dq of n zeros by default."""
+    return [(name, [0.0] * n if name.startswith("initial_") else default, d)
+            for name, default, d in dataclass_declarations(RunParams, read_only=True)]
+
+
 def declare_run(node: Node, n: int) -> RunParams:
     """RunParams from the node's parameters, initial_q and initial_dq of n zeros by default."""
-    run = declare_dataclass(node, RunParams, exclude=("initial_q", "initial_dq"), read_only=True)
-    initial = {name: tuple(float(v) for v in node.declare_parameter(
-        name, [0.0] * n, ParameterDescriptor(
-            description=f"RunParams.{name} (read-only: set at start)", read_only=True)).value)
-        for name in ("initial_q", "initial_dq")}
-    return dataclasses.replace(run, **initial)
+    for declared in run_declarations(n):
+        node.declare_parameter(*declared)
+    return dataclass_from_node(node, RunParams, dataclass_names(RunParams))
 
 
 def run_steps(node: PlantNode, executor: Executor) -> None:
@@ -517,6 +536,19 @@ def interrupted(node: PlantNode | None) -> int:
     return EXIT_DONE
 
 
+def usage() -> str:
+    """``plant --help``: what the plant is, and every parameter it declares."""
+    return params.usage("plant", __doc__.split("\n\n")[0], [
+        ("the plant's own parameters", [params.arm_declaration("plant"), *OWN.values()]),
+        ("the run (RunParams)", run_declarations(2)),
+        ("supervision (SupervisionParams)", params.dataclass_declarations(
+            SupervisionParams, read_only=True)),
+        ("the paper case's arm, with arm_description '' (ArmParams)",
+         params.dataclass_declarations(paper_arm.ArmParams, read_only=True)),
+    ])
+
+
 def main(args=None) -> int:
     return run_node("plant", PlantNode, args, refused="plant: bad parameter", spin=_spin,
-                    interrupted=interrupted, close=lambda node: node.progress.close())
+                    interrupted=interrupted, close=lambda node: node.progress.close(),
+                    usage=usage)
