@@ -44,7 +44,7 @@ def _files(pattern: str) -> list[str]:
 
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-    (f"share/{PACKAGE}", ["package.xml"]),
+    (f"share/{PACKAGE}", ["package.xml", "requirements-ros.txt"]),
     (f"share/{PACKAGE}/config", _files("config/*.yaml")),
     (f"share/{PACKAGE}/config/arms", _files("config/arms/*.yaml") + _files("config/arms/*.urdf")),
     (f"share/{PACKAGE}/msg_defs", _files("msg_defs/*.msg") + _files("msg_defs/*.md")),

@@ -35,8 +35,9 @@ else
     python3 -m venv "$VENV" || { echo "[setup] venv: python3 -m venv failed" >&2; return 1; }
 fi
 
-# 2. requirements, only when requirements.txt changed
-_uw_sha=$(sha256sum "$_uw_root/requirements.txt" | cut -d' ' -f1) || return 1
+# 2. requirements, only when requirements.txt (or requirements-ros.txt, included) changed
+_uw_sha=$(cat "$_uw_root/requirements.txt" "$_uw_root/requirements-ros.txt" | sha256sum \
+              | cut -d' ' -f1) || return 1
 if [ "$(cat "$VENV/.requirements.sha256" 2>/dev/null)" = "$_uw_sha" ]; then
     echo "[setup] requirements: unchanged, skipped" >&2
 else

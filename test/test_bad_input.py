@@ -258,7 +258,11 @@ START_CASES = [
 @pytest.mark.parametrize(("case", "node_cls", "param", "words"), START_CASES,
                          ids=[c[0] for c in START_CASES])
 def test_bad_parameters_are_refused_at_start(context, case, node_cls, param, words):
-    with pytest.raises(ValueError, match=words):
+    from rclpy.exceptions import ParameterException
+
+    # the dataclass's refusal, or rclpy's of a value beyond the descriptor's range
+    # (negative-depth): each is one line and exit 2 from main (test_executables.py)
+    with pytest.raises((ValueError, ParameterException), match=words):
         node_cls(context=context, parameter_overrides=[param])
 
 

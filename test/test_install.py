@@ -144,3 +144,58 @@ def test_setup_skips_the_install_when_nothing_changed() -> None:
     assert "[setup] requirements: unchanged, skipped" in out.stderr, out.stderr
     assert "[setup] package: uw_arm unchanged since its install, skipped" in out.stderr, \
         out.stderr
+
+
+@pytest.mark.process
+@pytest.mark.timeout(600)
+def test_a_colcon_workspace_builds_and_runs_the_package(tmp_path, ros_env) -> None:
+    """As a ROS user builds it: the package's files in <ws>/src/uw_arm, ``colcon build``
+    (colcon from PyPI, run by this venv's Python), then from the sourced install the
+    executables `ros2 run` starts (<install>/uw_arm/lib/uw_arm/...): ``plant --help`` and
+    a 300-step ``composed`` run, each running the install's modules, none the tree's."""
+    tree = Path(__file__).resolve().parents[1]
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=tree,
+                           capture_output=True, text=True, check=True).stdout.split()
+    src = tmp_path / "src" / "uw_arm"
+    for name in files:
+        if name.startswith(("test/", "benchmarks/", "docs/")) or not (tree / name).is_file():
+            continue
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
+        (src / name).write_bytes((tree / name).read_bytes())
+    (src / "run.sh").chmod(0o755)
+    build = subprocess.run(
+        [PREFIX / "bin" / "colcon", "build", "--base-paths", "src", "--build-base", "build",
+         "--install-base", "install"], cwd=tmp_path, env=ros_env, capture_output=True,
+        text=True, timeout=300)
+    assert build.returncode == 0, build.stdout + build.stderr
+    lib = tmp_path / "install" / "uw_arm" / "lib" / "uw_arm"
+    for name in ("plant", "controller", "ocean", "recorder", "composed"):
+        assert (lib / name).read_text().startswith("#!/bin/sh\n"), name  # the launchers
+
+    # The sourced install, this venv's Python first on PATH (it has the dependencies), run
+    # from the repo root: the install's modules all the same.
+    env = {**ros_env, "PATH": f"{PREFIX / 'bin'}{os.pathsep}{ros_env.get('PATH', '')}"}
+
+    def sourced(command: str, **kw) -> subprocess.CompletedProcess:
+        return subprocess.run(["sh", "-c", f". {tmp_path}/install/setup.sh && {command}"],
+                              cwd=tree, env=env, capture_output=True, text=True, **kw)
+
+    where = sourced(f"{lib}/plant --help >/dev/null && python3 -P -c "
+                    "'import uw_arm_sim; print(uw_arm_sim.__file__)'", timeout=120)
+    assert where.returncode == 0, where.stderr
+    assert Path(where.stdout.strip()).is_relative_to(tmp_path / "install"), where.stdout
+    helped = sourced(f"{lib}/plant --help", timeout=120)
+    assert helped.returncode == 0, helped.stderr
+    assert helped.stdout.startswith("usage: plant") and "min_subscriptions" in helped.stdout
+
+    bag = tmp_path / "run"
+    ran = sourced(f"{lib}/composed --ros-args --params-file {tree}/config/paper_case.yaml "
+                  f"-p plant:steps:=300 -p recorder:bag_path:={bag}", timeout=300)
+    assert ran.returncode == 0, ran.stdout[-3000:] + ran.stderr[-3000:]
+    assert "finished at step 300" in ran.stdout + ran.stderr
+    from uw_arm_sim.bag import bagio
+    from uw_arm_sim.graph import topics
+
+    counts = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}
+    assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
+        topics.GRAPH_TOPICS, 301)

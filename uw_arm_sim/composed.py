@@ -31,7 +31,6 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from uw_arm_controller.node import ControllerNode
@@ -46,6 +45,7 @@ from uw_arm_sim.graph.runtime import (
     install_stop_handlers,
     stop_requested,
 )
+from uw_arm_sim.graph.runtime import init as runtime_init  # rclpy.init, or a refusal
 from uw_arm_sim.plant import node as plant_node
 from uw_ocean_env.node import OceanNode
 from uw_ocean_env.node import usage as ocean_usage
@@ -71,7 +71,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         choices=[*PEERS, "recorder"],
                         help="leave these out, for a node of your own in another process "
                         f"(of: {', '.join([*PEERS, 'recorder'])})")
-    return parser.parse_args(remove_ros_args(argv)[1:])
+    try:
+        own = remove_ros_args(argv)[1:]
+    except RuntimeError as err:  # rclpy's RCLInvalidROSArgsError: rcl could not parse them
+        parser.exit(2, f"{NAME}: bad ROS arguments: {str(err).split(', at ')[0]}\n")
+    return parser.parse_args(own)
 
 
 def matched_in_process(nodes: Iterable[Node]) -> bool:
@@ -86,7 +90,8 @@ def matched_in_process(nodes: Iterable[Node]) -> bool:
 def main(args: list[str] | None = None) -> int:
     without = set(parse_args(sys.argv if args is None else args).without)
     profile = middleware.choose_profile()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not runtime_init(NAME, args):
+        return EXIT_BAD_PARAMETER
     install_stop_handlers()
     nodes: list[Node] = []  # as they are made; the recorder last
     recorder: Recorder | None = None

@@ -47,7 +47,6 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
@@ -55,6 +54,7 @@ from uw_arm_sim.graph.params import Declared, asks_for_help, refusal, refuse_und
 from uw_arm_sim.graph.params import usage as usage_text
 from uw_arm_sim.graph.qos import qos_for
 from uw_arm_sim.graph.runtime import EXIT_BAD_PARAMETER, fast_executor
+from uw_arm_sim.graph.runtime import init as runtime_init
 from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
@@ -492,7 +492,8 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
         print(usage())
         return 0
     profile = middleware.choose_profile()  # as run_node does for the other nodes
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not runtime_init("recorder", args):
+        return EXIT_BAD_PARAMETER
     node = None
     previous = {}
     # Handlers before the node exists: a signal that comes as soon as the

@@ -62,7 +62,8 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
         print(usage())
         return 0
     profile = middleware.choose_profile()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not init(name, args):
+        return EXIT_BAD_PARAMETER
     install_stop_handlers()
     node = None
     status = 1  # an exception that escapes
@@ -92,6 +93,19 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def init(name: str, args: list[str] | None) -> bool:
+    """rclpy.init of an executable's ROS arguments; False after one line on stderr
+    (``<name>: bad ROS arguments: ...``) when rcl cannot parse them (``-p x:=``, a
+    missing params file): the caller exits EXIT_BAD_PARAMETER."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as err:  # rclpy's RCLError: "failed to initialize rcl: ..."
+        text = str(err).removeprefix("failed to initialize rcl: ")
+        print(f"{name}: bad ROS arguments: {text.split(', at ')[0]}", file=sys.stderr)
+        return False
+    return True
 
 
 def _interrupt(signum: int, frame: object) -> None:
