@@ -223,7 +223,10 @@ def command_problems(text: str) -> list[str]:
                 if not (REPO / "launchers" / exe).exists()]
         for arg in RUN_SH.findall(code):
             if arg.startswith("-"):
-                if arg not in ("-h", "--help"):
+                # the options of run.sh's own `case`: `--name)` patterns
+                options = {"-h", *re.findall(r"^\s+(?:-h \| )?(--[a-z-]+)\)",
+                                             (REPO / "run.sh").read_text(), re.MULTILINE)}
+                if arg not in options:
                     out.append(f"./run.sh {arg}")
             elif re.fullmatch(r"[a-z]\w*", arg) and not (REPO / "config" / f"{arg}.yaml").exists():
                 out.append(f"./run.sh {arg} (no config/{arg}.yaml)")

@@ -273,6 +273,29 @@ def test_a_completed_rerun_replaces_the_bags_and_figures_and_keeps_the_old(tmp_p
         out.remove()
 
 
+def test_a_run_under_a_namespace_keeps_its_bags_and_figures_under_its_name(tmp_path, ros_env):
+    out = Outputs(tmp_path, _short(200))
+    token, log = uuid.uuid4().hex, tmp_path / "run.log"
+    run = start_run_sh(["--namespace", "port", str(out.scenario)],
+                       {**ros_env, TOKEN_VAR: token}, log)
+    try:
+        rc = run.wait(timeout=400)
+        text = log.read_text()
+        assert rc == 0, text
+        assert "[port.plant]" in text  # the node's name: /port/plant
+        for mode in ("adaptive_robust", "baseline"):
+            bag = out.bags / "port" / mode
+            # named as at the root: every tool reads it as any bag
+            assert topic_counts(bag) == dict.fromkeys(topics.GRAPH_TOPICS, 201), text
+            # the run's settings reached the namespaced nodes (the mode, the readers)
+            assert_bag_is_reference(bag, reference(mode, 200, out.scenario))
+        assert (out.figures() / "port" / "fig3_tracking_error.png").is_file()
+        assert out.leftovers() == [str(p.relative_to(REPO)) for p in (out.bags, out.figures())]
+    finally:
+        kill_leftovers(run, token)
+        out.remove()
+
+
 def test_a_run_made_to_diverge_is_a_failure_with_its_step_and_reason(tmp_path, ros_env):
     # The plant calls a joint speed beyond max_joint_speed divergence: 0.05 rad/s is
     # passed within the first steps of the paper case.
@@ -307,6 +330,7 @@ BAD_INPUT = {
     "unknown scenario": (["paper_cas"], "no scenario 'paper_cas'"),
     "extra arguments": (["paper_case", "baseline"], "one SCENARIO at most"),
     "unknown option": (["--bogus"], "unknown option --bogus"),
+    "bad namespace": (["--namespace", "/9lives"], "--namespace /9lives: not a ROS namespace"),
     "bad parameter": (["{bad_param}"], "m1 must be positive, got -3.0"),
     "bad arm file": (["{bad_arm}"], "links[0]"),
     "breaking wave": (["{breaking}"], "wave_amplitude 3.0 breaks"),
@@ -348,7 +372,7 @@ def test_help_prints_usage():
     result = subprocess.run(["bash", str(REPO / "run.sh"), "--help"], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.startswith("./run.sh [SCENARIO]")
+    assert result.stdout.startswith("./run.sh [--namespace NAME] [SCENARIO]")
     assert "exit status 2" in result.stdout and "--help" in result.stdout
     assert "[setup]" not in result.stderr  # answered before anything is set up
 
