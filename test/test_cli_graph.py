@@ -323,3 +323,36 @@ def test_each_verb_has_help(verb, ros_env):
     out = uwarm([verb, "--help"], ros_env)
     assert out.returncode == 0
     assert out.stdout.startswith(f"usage: uwarm {verb}")
+
+
+def test_the_graph_tools_take_a_namespace(launch, ros_env, tmp_path):
+    """echo and topics read a graph under /left, play replays a bag into /right, and
+    record's node runs under its namespace (as every verb's: -r __ns:=/NS)."""
+    from uw_arm_sim import cli
+
+    launch("plant", "-r", "__ns:=/left")  # offers /left/robot_description, latched
+    out = uwarm(["echo", "--namespace", "left", topics.ROBOT_DESCRIPTION, "--once", "-f",
+                 "--wait", "30"], ros_env)
+    assert out.returncode == 0 and "<robot" in out.stdout, out.stderr
+    listed = uwarm(["topics", "--namespace", "left", "--no-types"], ros_env).stdout.split()
+    assert f"/left{topics.JOINT_STATES}" in listed, listed
+    assert all(name.startswith("/left/") or name in cli.GLOBAL for name in listed), listed
+
+    bag = tmp_path / "bag"
+    t = bagio.TYPESTORE.types
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic(topics.ROBOT_DESCRIPTION, topics.LATCHED_TOPICS[topics.ROBOT_DESCRIPTION])
+        writer.write_message(topics.ROBOT_DESCRIPTION, 0, t["std_msgs/msg/String"](data="<arm/>"))
+    player = subprocess.Popen([*UWARM, "play", "--namespace", "right", str(bag)], env=ros_env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        out = uwarm(["echo", "--namespace", "/right", topics.ROBOT_DESCRIPTION, "--once",
+                     "--wait", "30"], ros_env)
+        assert out.returncode == 0 and "<arm/>" in out.stdout, out.stderr
+        assert player.wait(timeout=60) == 0, player.stderr.read() if player.stderr else ""
+    finally:
+        player.kill()
+    args = cli.build_parser().parse_args(["record", "--namespace", "left", "-o", "x"])
+    assert cli.ros_args_of(args) == ["-r", "__ns:=/left"]
+    bad = uwarm(["record", "--namespace", "9lives", "-o", tmp_path / "never"], ros_env)
+    assert bad.returncode == 1 and "--namespace '9lives' is not a ROS namespace" in bad.stderr

@@ -237,3 +237,30 @@ def test_run_sh_with_ros2_on_path_completes(tmp_path, env):
                 run.wait()
         shutil.rmtree(REPO / "bags" / name, ignore_errors=True)
         shutil.rmtree(REPO / "figures" / name, ignore_errors=True)
+
+
+@pytest.mark.parametrize("exe", ["plant", "controller", "ocean", "recorder", "composed"])
+def test_ros2_run_help_prints_the_usage_and_starts_no_node(exe, env):
+    out = ros2(["run", "uw_arm", exe, "--help"], env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f"usage: {exe}"), out.stdout[:300]
+    assert "range" in out.stdout
+
+
+def test_a_controller_alone_reads_joint_states_and_describes_its_parameters(processes, env):
+    start(processes, "controller")
+    until(lambda: ros2(["topic", "info", topics.JOINT_STATES, *SPIN], env),
+          lambda out: "Subscription count: 1" in out.stdout)
+    out = until(lambda: ros2(["param", "describe", "/controller", "eps", *SPIN], env),
+                lambda out: out.returncode == 0 and "Min value" in out.stdout)
+    assert "boundary layer of the robust term (28), rad/s; range > 0" in out.stdout, out.stdout
+    assert "Min value: 0.0" in out.stdout, out.stdout
+
+
+def test_a_namespace_moves_every_topic_of_a_node(processes, env):
+    start(processes, "plant", "-r", "__ns:=/left")
+    wanted = {f"/left{topic}" for topic in (topics.JOINT_STATES, topics.CLOCK,
+                                            topics.ROBOT_DESCRIPTION, topics.EFFORT_COMMANDS)}
+    out = until(lambda: ros2(["topic", "list", *SPIN], env),
+                lambda out: wanted <= set(out.stdout.splitlines()))
+    assert topics.JOINT_STATES not in out.stdout.splitlines()
