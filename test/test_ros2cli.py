@@ -152,10 +152,14 @@ def test_ros2_topic_pub_with_default_qos_is_answered(processes, env):
         state = ("{header: {stamp: {sec: 1}}, name: [joint1, joint2], position: [0.1, 0.2], "
                  "velocity: [0.0, 0.0]}")
 
-        def publish():  # -w 1: once the controller's reader has matched (it waits for echo)
+        # -w 1: once the controller's reader has matched (it reads from the start, and
+        # answers once its answer reaches echo); --keep-alive 3: the writer stays while a
+        # reader that matched it a moment after it saw the reader takes the sample (on the
+        # writer's next heartbeat), rather than leaving 0.1 s after it
+        def publish():
             return ros2(["topic", "pub", "--once", "-w", "1", "--max-wait-time-secs", "50",
-                         topics.JOINT_STATES, "sensor_msgs/msg/JointState", state], env,
-                        timeout=DEADLINE_S)
+                         "--keep-alive", "3", topics.JOINT_STATES, "sensor_msgs/msg/JointState",
+                         state], env, timeout=DEADLINE_S)
 
         assert publish().returncode == 0
         out, err = echo.communicate(timeout=DEADLINE_S)
@@ -179,7 +183,9 @@ def test_ros2_param_set_valid_invalid_and_read_only(graph, env):
     out = param(env, "set", "/controller", "eps", "0.02")
     assert "Set parameter successful" in out.stdout, out
     assert param(env, "get", "/controller", "eps").stdout == "Double value is: 0.02\n"
-    out = param(env, "set", "/controller", "eps", "-1.0")  # the law refuses it
+    out = param(env, "set", "/controller", "eps", "-1.0")  # beyond its descriptor's range
+    assert "Setting parameter failed: Parameter eps out of range Min: 0.0" in out.stderr, out
+    out = param(env, "set", "/controller", "eps", "0.0")  # in the range; the law refuses it
     assert "Setting parameter failed: eps must be positive" in out.stderr, out
     assert param(env, "get", "/controller", "eps").stdout == "Double value is: 0.02\n"
     for node, name, value in (("/plant", "m1", "-3.0"), ("/plant", "real_time_factor", "0.1"),

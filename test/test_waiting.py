@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
+from graph_harness import command
 from test_damaged_bags import write_bag
 
 pytestmark = pytest.mark.process
@@ -53,3 +54,32 @@ def test_a_plant_waiting_to_start_says_what_for(launch, tmp_path):
     for topic in ("/arm/effort_commands", "/ocean/current", "/ocean/wave_velocity"):
         assert f"no publisher on {topic}" in line, line
     assert "min_subscriptions" in line
+
+
+def test_a_plant_answered_by_a_users_publisher_names_the_reads_it_waits_for(launch, context,
+                                                                            tmp_path):
+    """As `composed --without controller` beside a `ros2 topic pub` of the commands: the
+    plant waits for the answering node to read /joint_states, and says so."""
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    from uw_arm_sim.graph import topics
+    from uw_arm_sim.graph.qos import graph_qos
+
+    user = Node("user_commands", context=context)
+    user.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, graph_qos())
+    log = tmp_path / "composed.log"
+    try:
+        with log.open("wb") as out:
+            composed = launch([*command("composed"), "--without", "controller", "recorder"],
+                              "-p", "plant:steps:=10", stdout=out, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 60
+        while "to start:" not in log.read_text():
+            assert composed.poll() is None, log.read_text()
+            assert time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        line = next(x for x in log.read_text().splitlines() if "to start:" in x)
+        assert "/user_commands reads no /joint_states" in line, line
+        assert "no publisher on" not in line, line  # the commands' and the ocean's are there
+    finally:
+        user.destroy_node()

@@ -30,9 +30,8 @@ from rosgraph_msgs.msg import Clock
 from uw_arm_sim.bag.introspect import message_class
 from uw_arm_sim.bag.playback import BagPlayback, play
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.runtime import WAIT_LOG_PERIOD_S  # how often a wait says so
 
-#: How often a player waiting for its readers says so, s.
-WAIT_LOG_PERIOD_S = 3.0
 #: How long ``uwarm play`` waits for its readers by default, s.
 DEFAULT_READER_WAIT_S = 30.0
 

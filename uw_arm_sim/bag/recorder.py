@@ -53,7 +53,11 @@ from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
 from uw_arm_sim.graph.params import Declared, asks_for_help, refusal, refuse_undeclared
 from uw_arm_sim.graph.params import usage as usage_text
 from uw_arm_sim.graph.qos import qos_for
-from uw_arm_sim.graph.runtime import EXIT_BAD_PARAMETER, fast_executor
+from uw_arm_sim.graph.runtime import (
+    EXIT_BAD_PARAMETER,
+    WAIT_LOG_PERIOD_S,
+    fast_executor,
+)
 from uw_arm_sim.graph.runtime import init as runtime_init
 from uw_arm_sim.graph.sim_clock import StepClock
 
@@ -193,12 +197,23 @@ class Recorder(Node):
         later = [t for t in wanted if t in PLANT_TOPICS]
         self.plant_topics_subscribed = not later  #: every topic it records is subscribed
 
+        since = [time.monotonic()] * 2  # [first, last said]
+
         def subscribe_plant_topics() -> None:
             if all(sub.get_publisher_count() > 0 for sub in answers):
                 self.subs += [self._subscribe(t) for t in later]
                 self.plant_topics_subscribed = True
                 timer.cancel()
                 self.destroy_timer(timer)
+                return
+            now = time.monotonic()
+            if now - since[1] >= WAIT_LOG_PERIOD_S:  # say what it waits for
+                since[1] = now
+                self.get_logger().info(
+                    f"waiting {now - since[0]:.0f} s for a publisher of "
+                    + ", ".join(s.topic_name for s in answers if not s.get_publisher_count())
+                    + " before reading the plant's topics (their answers first: a plant "
+                    "waiting for this recorder starts once it reads them)")
 
         timer = self.create_timer(0.01, subscribe_plant_topics,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -177,17 +177,32 @@ def spin_until(node: Node, stop: Callable[[], bool] = lambda: False) -> None:
         executor.shutdown()
 
 
+#: How often a node waiting to start says what for, s.
+WAIT_LOG_PERIOD_S = 3.0
+
+
 def when_matched(node: Node, needed: dict[Any, int], then: Callable[[], None],
                  period_s: float = 0.01) -> None:
     """Call ``then()`` (once) when each publisher of ``needed`` has matched its readers
     (:func:`uw_arm_sim.graph.qos.matched`): the graph's publishers are volatile, so a node
     takes its first input only when what it will publish in answer reaches every reader
     that needs it from the first message on (a peer, a recorder)."""
+    since = [time.monotonic()] * 2  # [first, last said]
+
     def check() -> None:
         if all(matched(node, pub, n) for pub, n in needed.items()):
             timer.cancel()
             node.destroy_timer(timer)
             then()
+            return
+        now = time.monotonic()
+        if now - since[1] >= WAIT_LOG_PERIOD_S:  # say what it waits for
+            since[1] = now
+            missing = [f"{pub.topic_name} has {pub.get_subscription_count()} of {n} readers"
+                       for pub, n in needed.items() if not matched(node, pub, n)]
+            node.get_logger().info(f"waiting {now - since[0]:.0f} s to answer: "
+                                   f"{'; '.join(missing)} (min_subscriptions sets the "
+                                   "readers needed)")
 
     # Wall time: on sim time (use_sim_time) the node's clock stands still until /clock.
     timer = node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))

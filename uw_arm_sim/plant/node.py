@@ -43,6 +43,7 @@ from uw_arm_sim.graph.params import (
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, matched
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
+    WAIT_LOG_PERIOD_S,
     Progress,
     TopicErrors,
     fast_executor,
@@ -470,10 +471,6 @@ class PlantNode(Node):
         wait_for_acks((self.pub_clock, self.pub_joints, self.pub_points, self.pub_actual,
                        self.pub_description, self.pub_robot_description), self.ack_timeout,
                       self.get_logger())
-
-
-#: How often a plant waiting to start says what for, s.
-WAIT_LOG_PERIOD_S = 3.0
 
 
 def log_what_step_0_waits_for(node: PlantNode) -> None:
