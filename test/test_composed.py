@@ -71,7 +71,9 @@ def test_a_refused_parameter_leaves_the_bag_as_it_was(tmp_path, ros_env):
         before = {p.name: p.read_bytes() for p in bag.iterdir()}
         status, out = run(processes, *composed_args(bag, "plant:steps:=-1"))
         assert status == 2, out
-        assert "composed: plant: bad parameter: steps must be >= 0, got -1" in out, out
+        # the descriptor's range refuses it first (rclpy), before RunParams would
+        assert "composed: plant: bad parameter: parameter 'steps' = -1: out of range (min 0)" \
+            in out, out
         assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
         status, out = run(processes, *composed_args(bag, "recorder:overwrite:=false"))
         assert status == 2, out

@@ -41,10 +41,11 @@ def test_help_prints_usage_and_parameters_and_starts_no_node(exe, ros_env, conte
 
 @pytest.mark.parametrize(("exe", "args", "words"), [
     ("plant", ["-p", "m1:=abc"], "parameter 'm1' takes a float, got 'abc' (a string)"),
-    ("ocean", ["-p", "min_subscriptions:=-1"], "parameter 'min_subscriptions' = -1"),
+    ("ocean", ["-p", "min_subscriptions:=-1"],
+     "parameter 'min_subscriptions' = -1: out of range (min 0, max 100)"),
     ("controller", ["-p", "K_D:=80.0"], "parameter 'K_D' takes a float array"),
     ("controller", ["-p", "K_D:=[80.0]"], "K_D must be 2 finite numbers, got [80.0]"),
-    ("controller", ["-p", "eps:=-1.0"], "parameter 'eps' = -1.0"),
+    ("controller", ["-p", "eps:=-1.0"], "parameter 'eps' = -1.0: out of range (min 0.0)"),
     ("recorder", ["-p", "take_period_s:=abc"], "parameter 'take_period_s' takes a float"),
     ("recorder", ["-p", "bag_path:=''"], "parameter 'bag_path' must be a non-empty path"),
     ("composed", ["-p", "plant:steps:=-3"], "composed: plant: bad parameter"),

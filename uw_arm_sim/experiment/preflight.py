@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     write its parameters for the graph under /NAMESPACE, with those values, to OUT and
     print OUT."""
     args = sys.argv[1:] if argv is None else argv
-    if len(args) not in (1,) and len(args) < 3:
+    if len(args) == 2 or not args:
         print("run.sh: expected one SCENARIO", file=sys.stderr)
         return 2
     try:

@@ -234,6 +234,11 @@ def refusal(err: ParameterException) -> str:
                           r"(\S+)", text, re.DOTALL)
     if ranged:
         value, reason, name = ranged.groups()
+        bounds = re.search(r"out of range\.? Min: ([^,]+), Max: ([^,]+),", reason)
+        if bounds:  # an unbounded side (inf, or the integers' 2**62) not named
+            low, high = bounds.groups()
+            said = [f"min {low}"] + ([f"max {high}"] if float(high) < 1e18 else [])
+            reason = f"out of range ({', '.join(said)})"
         return f"parameter '{name}' = {value}: {reason}"
     return " ".join(text.split())
 
