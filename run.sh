@@ -17,7 +17,9 @@
 #
 # The scenario is checked first (python -m uw_arm_sim.experiment.preflight): an
 # unknown name, a bad parameter or arm file is one line and exit status 2, before
-# any node starts.
+# any node starts. UWARM_MODES="adaptive_robust baseline true_model" runs those modes
+# instead of the two (adaptive and, for a described arm, true_model: the same law on
+# the arm's actual parameters, the floor).
 #
 # A re-run never costs a good bag: each run records into bags/<scenario>.new/<mode>
 # and only a run that completed replaces bags/<scenario>/<mode> (the old one is kept
@@ -80,7 +82,8 @@ cd "$(dirname "$0")"
 source scripts/setup_venv.sh
 
 scenario_arg=${1:-paper_case}
-params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg") || exit 2
+read -r -a modes <<< "${UWARM_MODES:-adaptive_robust baseline}"
+params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg" "${modes[@]}") || exit 2
 scenario=$(basename "$params" .yaml)
 # numba compiles the kernels the scenario's nodes call (cached: ~0.5 s after the first
 # time), so that no node's first step waits for the compiler while its peers time out
@@ -88,7 +91,6 @@ python -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_o
 from uw_arm_sim.model import kernels, paper_kernels; \
 kernels.warm_up() if arm_name_of(sys.argv[1]) else paper_kernels.warm_up()" "$params" \
     || { echo "[run] compiling the kernels failed" >&2; exit 1; }
-modes=(adaptive_robust baseline)
 sub=""         # the namespace's level in bags/
 ns_args=()     # the ROS arguments that put a node under the namespace
 if [ -n "$namespace" ]; then sub="$namespace/"; ns_args=(-r "__ns:=/$namespace"); fi
@@ -195,7 +197,7 @@ for mode in "${modes[@]}"; do
     pids=()
     # The run's settings in each node's own section of a copy of the scenario, named by
     # the node's full name (/NAME/plant): rcl's -p names no namespace.
-    run_params=$(python -m uw_arm_sim.experiment.preflight "$params" "$namespace" \
+    run_params=$(python -m uw_arm_sim.experiment.preflight --write "$params" "$namespace" \
         "$logs/$mode.yaml" controller:mode:="$mode" ocean:min_subscriptions:=2 \
         controller:min_subscriptions:=2 plant:min_subscriptions:=2) || exit 2
     # the recorder has no scenario file: -p without a node's name reaches its one node

@@ -54,12 +54,14 @@ def reference(name: str, mode: str, steps: int = STEPS) -> dict[str, np.ndarray]
 @pytest.mark.parametrize(("name", "mode"), [("three_link", "adaptive_robust"),
                                             ("vertical_two_link", "adaptive_robust"),
                                             ("vertical_two_link", "baseline"),
-                                            ("alpha5", "adaptive_robust")])
+                                            ("alpha5", "adaptive_robust"),
+                                            ("four_link", "adaptive_robust"),  # derived
+                                            ("paper_arm", "true_model")])  # cos-scaled
 def test_arm_graph_equals_the_n_link_reference(tmp_path, ros_env, name, mode):
     bag = tmp_path / mode
     run_graph(bag, mode, ros_env, STEPS, params=CONFIG / f"{name}.yaml", timeout=180.0)
     ref = reference(name, mode)
-    desc = load_description(name)
+    desc = load_description(arm_name_of(CONFIG / f"{name}.yaml"))
 
     counts = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}
     assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
@@ -168,6 +170,12 @@ def test_arm_scenarios_give_node_and_reference_the_same_law(context, name):
         # Exact: node and scenario both run nlink_controller on the file's numbers (V_f
         # among them) and a^(0) through linear_params.parameters: the same calls on the
         # same inputs in this process; a value taken from elsewhere would differ.
+        p_count = len(arm_loop.structure(sc).names)
+        if not expected.gamma_scale:  # () and ones give the same Gamma
+            expected = dataclasses.replace(expected, gamma_scale=(1.0,) * p_count)
+        if not expected.theta_min:  # () and infinite bounds: none
+            expected = dataclasses.replace(expected, theta_min=(-np.inf,) * p_count,
+                                           theta_max=(np.inf,) * p_count)
         assert node.params == expected
         assert node.description == sc.description
         assert_array_equal(node.a_hat, linear_params.parameters(

@@ -1,12 +1,13 @@
 """``./run.sh``'s check of its scenario before any node starts. ROS-free.
 
-``python -m uw_arm_sim.experiment.preflight SCENARIO`` resolves SCENARIO (a shipped name
-or a parameters file) and loads it as the nodes will, for every controller mode, arm
-file included; it prints the file's resolved path and exits 0, or prints one line
-naming what is wrong, as the user wrote it, and exits 2 (the nodes' status for a bad
-parameter). No traceback. A key in a node's section that the node does not declare is
-refused as the node would refuse it (uw_arm_sim.graph.param_names); a ``/**`` key that no
-node declares is a warning on stderr.
+``python -m uw_arm_sim.experiment.preflight SCENARIO [MODE...]`` resolves SCENARIO (a
+shipped name or a parameters file) and loads it as the nodes will, for every controller
+mode run.sh will run (default: :data:`MODES`), arm file included; it prints the file's
+resolved path and exits 0, or prints one line naming what is wrong, as the user wrote
+it, and exits 2 (the nodes' status for a bad parameter). No traceback. A key in a node's
+section that the node does not declare is refused as the node would refuse it
+(uw_arm_sim.graph.param_names); a ``/**`` key that no node declares is a warning on
+stderr.
 """
 from __future__ import annotations
 
@@ -86,8 +87,9 @@ def check_names(path: Path, arm: bool) -> list[str]:
             for key in sorted(shared - anyone)]
 
 
-def check(scenario: str) -> Path:
-    """The resolved parameters file of ``scenario``; ValueError/OSError naming the problem."""
+def check(scenario: str, modes: tuple[str, ...] = MODES) -> Path:
+    """The resolved parameters file of ``scenario``; ValueError/OSError naming the problem
+    (a mode the scenario's law does not have, e.g. true_model for the paper case)."""
     from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
     from uw_arm_sim.experiment.scenario import load_scenario, scenario_path
     from uw_arm_sim.model.sea import check_unbroken
@@ -95,7 +97,7 @@ def check(scenario: str) -> Path:
     path = scenario_path(scenario).resolve()
     for warning in check_names(path, bool(arm_name_of(path))):
         print(f"run.sh: scenario {scenario}: warning: {warning}", file=sys.stderr)
-    for mode in MODES:
+    for mode in modes:
         sc = load_arm_scenario(path, mode=mode) if arm_name_of(path) else \
             load_scenario(path, mode=mode)
         check_unbroken(sc.ocean)  # as the ocean node refuses it
@@ -131,17 +133,26 @@ def parse_overrides(assignments: list[str]) -> dict[str, dict[str, Any]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``SCENARIO``: print its file; ``SCENARIO NAMESPACE OUT [NODE:NAME:=VALUE ...]``:
-    write its parameters for the graph under /NAMESPACE, with those values, to OUT and
-    print OUT."""
+    """``SCENARIO [MODE ...]``: check it, print its file; ``--write SCENARIO NAMESPACE OUT
+    [NODE:NAME:=VALUE ...]``: write its parameters for the graph under /NAMESPACE (''
+    the root), with those values in the nodes' own sections, to OUT and print OUT."""
     args = sys.argv[1:] if argv is None else argv
-    if len(args) == 2 or not args:
+    if args[:1] == ["--write"]:  # SCENARIO is a file checked before: written, not checked
+        if len(args) < 4:
+            print("run.sh: expected --write SCENARIO NAMESPACE OUT", file=sys.stderr)
+            return 2
+        try:
+            print(write_in_namespace(Path(args[1]), args[2], Path(args[3]),
+                                     parse_overrides(args[4:])))
+        except (ValueError, OSError, yaml.YAMLError) as err:
+            print(f"run.sh: scenario {args[1]}: {_clean(err)}", file=sys.stderr)
+            return 2
+        return 0
+    if len(args) < 1:
         print("run.sh: expected one SCENARIO", file=sys.stderr)
         return 2
     try:
-        path = check(args[0])
-        print(path if len(args) == 1 else write_in_namespace(
-            path, args[1], Path(args[2]), parse_overrides(args[3:])))
+        print(check(args[0], tuple(args[1:]) or MODES))
     except (ValueError, OSError, KeyError, TypeError, yaml.YAMLError) as err:
         print(f"run.sh: scenario {args[0]}: {_clean(err)}", file=sys.stderr)
         return 2
