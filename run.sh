@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ./run.sh [--viz] [SCENARIO]      (./run.sh --help)
+# ./run.sh [--namespace NAME] [--viz] [SCENARIO]      (./run.sh --help)
 #
 # The paper's experiment through the node graph: the ocean, plant and controller
 # nodes (and a recorder) started one by one, as `ros2 run` would, for the
@@ -13,6 +13,11 @@
 # arm moving in the water (uwarm animate, from its bag alone). --viz also starts the viz
 # node with each run: /viz/markers, the arm's 3D scene for RViz and Foxglove (frame
 # world), recorded in the bag too (docs/see_it.md).
+#
+# --namespace NAME runs the graph under /NAME (every node with -r __ns:=/NAME: its
+# topics are /NAME/joint_states, /NAME/clock, ...), beside other graphs on the same
+# ROS domain; its bags go to bags/<scenario>/NAME/<mode> (and bags/<scenario>.new/NAME/
+# <mode> ... below alike), its figures to figures/<scenario>/NAME/.
 #
 # The scenario is checked first (python -m uw_arm_sim.experiment.preflight): an
 # unknown name, a bad parameter or arm file is one line and exit status 2, before
@@ -53,17 +58,26 @@ if [ -z "${_UWARM_RUN_SH_SIGNALS:-}" ] && [ ${#reset_signals[@]} -gt 0 ]; then
 fi
 unset _UWARM_RUN_SH_SIGNALS
 
+namespace=""
 viz=0
-positional=()
-for arg in "$@"; do
-    case "$arg" in
+while [ $# -gt 0 ]; do
+    case "$1" in
         -h | --help) usage; exit 0 ;;
-        --viz) viz=1 ;;
-        -*) echo "run.sh: unknown option $arg (./run.sh --help)" >&2; exit 2 ;;
-        *) positional+=("$arg") ;;
+        --namespace) [ $# -ge 2 ] || { echo "run.sh: --namespace needs a NAME" >&2; exit 2; }
+                     namespace=$2; shift 2 ;;
+        --namespace=*) namespace=${1#--namespace=}; shift ;;
+        --viz) viz=1; shift ;;
+        -*) echo "run.sh: unknown option $1 (./run.sh --help)" >&2; exit 2 ;;
+        *) break ;;
     esac
 done
-set -- ${positional[@]+"${positional[@]}"}
+# a ROS namespace: names of letters, digits and _ (none starting with a digit), / between
+ros_ns='^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$'
+if [ -n "$namespace" ] && ! [[ "$namespace" =~ $ros_ns ]]; then
+    echo "run.sh: --namespace $namespace: not a ROS namespace (names of letters, digits" \
+        "and _, / between them, no leading /)" >&2
+    exit 2
+fi
 if [ $# -gt 1 ]; then
     echo "run.sh: one SCENARIO at most, got $#: $* (./run.sh --help)" >&2
     exit 2
@@ -83,6 +97,9 @@ python -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_o
 from uw_arm_sim.model import kernels, paper_kernels; \
 kernels.warm_up() if arm_name_of(sys.argv[1]) else paper_kernels.warm_up()" "$params" \
     || { echo "[run] compiling the kernels failed" >&2; exit 1; }
+sub=""         # the namespace's level in bags/
+ns_args=()     # the ROS arguments that put a node under the namespace
+if [ -n "$namespace" ]; then sub="$namespace/"; ns_args=(-r "__ns:=/$namespace"); fi
 
 # Prefer the real ros2cli when it is there and finds this package.
 if command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix uw_arm >/dev/null 2>&1; then
@@ -153,10 +170,10 @@ on_signal() {  # on_signal INT|TERM: stop every node of the run, then exit 128 +
     if [ ${#pids[@]} -gt 0 ]; then stop "${pids[@]}" || true; fi
     if [ -n "$tailer" ]; then kill "$tailer" 2>/dev/null || true; fi
     echo "[run] every node stopped; no further run starts" >&2
-    if [ -n "$mode" ] && [ -d "bags/$scenario.new/$mode" ]; then
-        keep "bags/$scenario.new/$mode" "bags/$scenario.interrupted/$mode"
-        echo "[run] the interrupted run's bag: bags/$scenario.interrupted/$mode;" \
-            "$(previous_note "bags/$scenario/$mode")" >&2
+    if [ -n "$mode" ] && [ -d "bags/$scenario.new/$sub$mode" ]; then
+        keep "bags/$scenario.new/$sub$mode" "bags/$scenario.interrupted/$sub$mode"
+        echo "[run] the interrupted run's bag: bags/$scenario.interrupted/$sub$mode;" \
+            "$(previous_note "bags/$scenario/$sub$mode")" >&2
     fi
     if [ "$1" = TERM ]; then exit 143; fi
     exit 130
@@ -165,7 +182,7 @@ keep() {  # keep SRC DST: move the bag directory SRC to DST, replacing what was 
     rm -rf "$2"
     mkdir -p "$(dirname "$2")"
     mv "$1" "$2"
-    rmdir "$(dirname "$1")" 2>/dev/null || true
+    rmdir -p "$(dirname "$1")" 2>/dev/null || true  # bags/<scenario>.new[/NAME]
 }
 previous_note() {  # previous_note DIR: what is at DIR, for the messages above
     if [ -e "$1" ]; then echo "$1 (an earlier run's) is left as it was"; else echo "no $1"; fi
@@ -179,29 +196,33 @@ failed=0
 stopped=()   # LABEL=WHY for uwarm plot --stopped
 plot_bags=()
 for mode in "${modes[@]}"; do
-    bag_dir="bags/$scenario/$mode"
-    new="bags/$scenario.new/$mode"
+    bag_dir="bags/$scenario/$sub$mode"
+    new="bags/$scenario.new/$sub$mode"
     echo "[run] $scenario / $mode -> $bag_dir (recording into $new)" >&2
     rm -rf "$new"
     pids=()
+    # The run's settings in each node's own section of a copy of the scenario, named by
+    # the node's full name (/NAME/plant): rcl's -p names no namespace.
+    run_params=$(python -m uw_arm_sim.experiment.preflight --write "$params" "$namespace" \
+        "$logs/$mode.yaml" controller:mode:="$mode" ocean:min_subscriptions:=2 \
+        controller:min_subscriptions:=2 plant:min_subscriptions:=2) || exit 2
     viz_pid=""
     if [ "$viz" -eq 1 ]; then  # first: it takes longest to start, and no peer waits for it
-        start viz --ros-args -p use_sim_time:=true
+        start viz --ros-args "${ns_args[@]}" -p use_sim_time:=true
         viz_pid=$started
     fi
-    start recorder --ros-args -p recorder:bag_path:="$new" -p recorder:overwrite:=true
+    # the recorder has no scenario file: -p without a node's name reaches its one node
+    start recorder --ros-args "${ns_args[@]}" -p bag_path:="$new" -p overwrite:=true
     recorder=$started
-    start ocean --ros-args --params-file "$params" -p ocean:min_subscriptions:=2
+    start ocean --ros-args "${ns_args[@]}" --params-file "$run_params"
     ocean=$started
-    start controller --ros-args --params-file "$params" -p controller:mode:="$mode" \
-        -p controller:min_subscriptions:=2
+    start controller --ros-args "${ns_args[@]}" --params-file "$run_params"
     controller=$started
     peers=("$controller" "$ocean" ${viz_pid:+"$viz_pid"})
     # The plant's log is kept to say why a run stopped; tail shows it as it comes.
     plant_log="$logs/$mode.plant.log"
     : > "$plant_log"
-    start plant --ros-args --params-file "$params" -p plant:min_subscriptions:=2 \
-        > "$plant_log" 2>&1
+    start plant --ros-args "${ns_args[@]}" --params-file "$run_params" > "$plant_log" 2>&1
     plant=$started
     tail -n +1 -f --pid="$plant" "$plant_log" >&2 &
     tailer=$!
@@ -217,8 +238,8 @@ for mode in "${modes[@]}"; do
     if [ "$plant_rc" -eq 0 ] && [ "$peers_rc" -eq 0 ] && [ "$recorder_rc" -eq 0 ]; then
         kept=""
         if [ -e "$bag_dir" ]; then
-            keep "$bag_dir" "bags/$scenario.previous/$mode"
-            kept=" (the previous one kept as bags/$scenario.previous/$mode)"
+            keep "$bag_dir" "bags/$scenario.previous/$sub$mode"
+            kept=" (the previous one kept as bags/$scenario.previous/$sub$mode)"
         fi
         keep "$new" "$bag_dir"
         echo "[run] $mode: completed; bag $bag_dir$kept" >&2
@@ -233,7 +254,7 @@ for mode in "${modes[@]}"; do
         else
             why="$why (plant exit status $plant_rc)"
         fi
-        failed_bag="bags/$scenario.failed/$mode"
+        failed_bag="bags/$scenario.failed/$sub$mode"
         if [ -d "$new" ]; then keep "$new" "$failed_bag"; fi
         echo "[run] FAILED: $scenario / $mode stopped: $why" >&2
         echo "[run] its bag: $failed_bag; $(previous_note "$bag_dir")" >&2
@@ -243,7 +264,7 @@ for mode in "${modes[@]}"; do
 done
 mode=""
 
-figures="figures/$scenario"
+figures="figures/$scenario${namespace:+/$namespace}"
 if [ "$failed" -eq 0 ]; then out="$figures.new"; else out="$figures.failed"; fi
 rm -rf "$out"
 plot_rc=0
@@ -258,7 +279,7 @@ fi
 if [ "$failed" -eq 0 ]; then
     # the animation of the first run (adaptive_robust), beside its figures
     echo "[run] drawing the ${modes[0]} run's animation (uwarm animate)" >&2
-    if ! uwarm animate "bags/$scenario/${modes[0]}" --label "${modes[0]}" \
+    if ! uwarm animate "bags/$scenario/$sub${modes[0]}" --label "${modes[0]}" \
             --out "$out/animation.gif" >> "$logs/plot.out"; then
         cat "$logs/plot.out"
         echo "[run] uwarm animate failed; $(previous_note "$figures")" >&2

@@ -45,7 +45,7 @@ def _files(pattern: str) -> list[str]:
 
 data_files = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-    (f"share/{PACKAGE}", ["package.xml"]),
+    (f"share/{PACKAGE}", ["package.xml", "requirements-ros.txt"]),
     (f"share/{PACKAGE}/config", _files("config/*.yaml")),
     (f"share/{PACKAGE}/config/arms", _files("config/arms/*.yaml") + _files("config/arms/*.urdf")),
     (f"share/{PACKAGE}/msg_defs", _files("msg_defs/*.msg") + _files("msg_defs/*.md")),
@@ -63,7 +63,8 @@ setup(
     zip_safe=False,
     maintainer="uw_arm maintainers",
     maintainer_email="maintainer@example.com",
-    description="Simulation of an undersea two-link arm on ROS 2 Jazzy.",
+    description="Simulation of an undersea serial arm (the Kim and Choi paper's arm, or any arm "
+    "from an arm file or a URDF) on ROS 2 Jazzy.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
     entry_points={

@@ -4,8 +4,8 @@
 #   source scripts/setup_venv.sh
 #
 # 1. creates .venv (python3 -m venv) if it is missing or broken;
-# 2. installs requirements.txt into it when that file changed since the last install
-#    (its sha256 is kept in .venv/.requirements.sha256), with uv when it can be had
+# 2. installs requirements.txt (it includes requirements-ros.txt) when either changed since
+#    the last install (their sha256 is kept in .venv/.requirements.sha256), with uv when it can be had
 #    (several times faster than pip on a fresh machine), else with pip;
 # 3. installs this package (pip --no-deps --no-build-isolation --force-reinstall, from a
 #    clean build dir) when one of its files changed since the last install (their sha256
@@ -35,8 +35,9 @@ else
     python3 -m venv "$VENV" || { echo "[setup] venv: python3 -m venv failed" >&2; return 1; }
 fi
 
-# 2. requirements, only when requirements.txt changed
-_uw_sha=$(sha256sum "$_uw_root/requirements.txt" | cut -d' ' -f1) || return 1
+# 2. requirements, only when requirements.txt (or requirements-ros.txt, included) changed
+_uw_sha=$(cat "$_uw_root/requirements.txt" "$_uw_root/requirements-ros.txt" | sha256sum \
+              | cut -d' ' -f1) || return 1
 if [ "$(cat "$VENV/.requirements.sha256" 2>/dev/null)" = "$_uw_sha" ]; then
     echo "[setup] requirements: unchanged, skipped" >&2
 else

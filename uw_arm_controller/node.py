@@ -25,7 +25,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from uw_arm_controller import law, nlink
 from uw_arm_controller.law_model import NLinkLaw, PaperLaw
-from uw_arm_sim.graph import cdr, convert, topics
+from uw_arm_sim.graph import cdr, convert, params, topics
 from uw_arm_sim.graph.params import (
     dataclass_names,
     declare_arm,
@@ -93,25 +93,36 @@ class ControllerNode(Node):
             if self.description is not None else None
 
         qos = graph_qos()
-        self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS, qos)
-        self.pub_estimates = self.create_publisher(Float64MultiArray, topics.ESTIMATES, qos)
-        self.pub_desired = self.create_publisher(JointState, topics.DESIRED_JOINT_STATES, qos)
+        self.pub_effort = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.EFFORT_COMMANDS), qos)
+        self.pub_estimates = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.ESTIMATES), qos)
+        self.pub_desired = self.create_publisher(
+            JointState, topics.relative(topics.DESIRED_JOINT_STATES), qos)
         self.pack_effort = cdr.vector_packer(self.effort_label)
         self.pack_estimates = cdr.vector_packer(self.estimates_label)
         self.pack_desired = cdr.JointStatePacker(self.joint_names)
         self.joint_layout = cdr.JointStateReader(self.joint_names)
-        self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_arm_description,
-                                 latched_qos())
+        self.create_subscription(String, topics.relative(topics.ARM_DESCRIPTION),
+                                 self.on_arm_description, latched_qos())
         self.a_hat = a_hat0
-        # /joint_states is taken once the answers reach the plant (and a recorder).
-        when_matched(self, {pub: readers_needed(pub.topic_name, self.min_subscriptions)
-                            for pub in (self.pub_effort, self.pub_estimates, self.pub_desired)},
-                     self.subscribe_inputs)
+        # /joint_states is read from the start (ros2 topic info shows the reader), and
+        # answered once the answers reach the plant (and a recorder): what comes before
+        # is held until then. Serialized in and out (uw_arm_sim.graph.cdr).
+        #: states that came before the answers were matched; None once they are
+        self.held_states: list[bytes] | None = []
+        self.create_subscription(JointState, topics.relative(topics.JOINT_STATES),
+                                 self.on_joint_states, peer_qos(), raw=True)
+        answers = {topics.EFFORT_COMMANDS: self.pub_effort, topics.ESTIMATES: self.pub_estimates,
+                   topics.DESIRED_JOINT_STATES: self.pub_desired}
+        when_matched(self, {pub: readers_needed(topic, self.min_subscriptions)
+                            for topic, pub in answers.items()}, self.start_answering)
 
-    def subscribe_inputs(self) -> None:
-        # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
-                                 peer_qos(), raw=True)
+    def start_answering(self) -> None:
+        """The answers reach every reader they need: answer the states held meanwhile."""
+        held, self.held_states = self.held_states or [], None
+        for data in held:
+            self.on_joint_states(data)
 
     def on_arm_description(self, msg: String) -> None:
         """The plant's arm: a controller for another arm must not command it."""
@@ -132,6 +143,9 @@ class ControllerNode(Node):
         self.get_logger().error(self.mismatch)
 
     def on_joint_states(self, data: bytes) -> None:
+        if self.held_states is not None:  # not answering yet (start_answering)
+            self.held_states.append(data)
+            return
         if self.mismatch:
             self.input_error(topics.JOINT_STATES, f"not answered: {self.mismatch}")
             return
@@ -274,5 +288,20 @@ _VECTOR_GAINS = ("K", "K_D", "gamma_scale", "theta_min", "theta_max")
 _EMPTY_IS = {"gamma_scale": 1.0, "theta_min": -np.inf, "theta_max": np.inf}
 
 
+def usage() -> str:
+    """``controller --help``: what the controller is, and every parameter it declares."""
+    nlink_fields = ", ".join(dataclass_names(nlink.NLinkControllerParams))
+    return params.usage("controller", __doc__.split("\n\n")[0], [
+        ("the controller's own parameters",
+         [params.arm_declaration("law"), params.MIN_SUBSCRIPTIONS]),
+        ("the run (RunParams)", params.dataclass_declarations(
+            RunParams, exclude=("steps", "initial_q", "initial_dq"), read_only=True)),
+        ("the paper case's law, with arm_description '' (ControllerParams; live: from the "
+         "next step on)", params.dataclass_declarations(law.ControllerParams)),
+    ]) + ("\nWith arm_description set, the n-link law's parameters in place of "
+          f"ControllerParams': {nlink_fields} (NLinkControllerParams: one entry a joint; the "
+          "gains' defaults derived for the arm and dt: nlink.default_gains).")
+
+
 def main(args=None) -> int:
-    return run_node("controller", ControllerNode, args)
+    return run_node("controller", ControllerNode, args, usage=usage)

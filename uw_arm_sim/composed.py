@@ -28,37 +28,54 @@ from collections import Counter
 from collections.abc import Iterable
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from uw_arm_controller.node import ControllerNode
+from uw_arm_controller.node import usage as controller_usage
 from uw_arm_sim.bag.recorder import Recorder
+from uw_arm_sim.bag.recorder import usage as recorder_usage
 from uw_arm_sim.graph import middleware, realtime, teardown, topics
+from uw_arm_sim.graph.params import refusal
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,
     fast_executor,
     install_stop_handlers,
     stop_requested,
 )
+from uw_arm_sim.graph.runtime import init as runtime_init  # rclpy.init, or a refusal
 from uw_arm_sim.plant import node as plant_node
 from uw_ocean_env.node import OceanNode
+from uw_ocean_env.node import usage as ocean_usage
 
 NAME = "composed"  #: its real-time options: UWARM_<OPTION>_COMPOSED (graph.realtime)
 PEERS = {"ocean": OceanNode, "controller": ControllerNode}  #: the nodes --without may leave out
+#: each node's --help
+USAGES = {"ocean": ocean_usage, "controller": controller_usage, "plant": plant_node.usage,
+          "recorder": recorder_usage}
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """composed's own arguments (those before ``--ros-args``); exits 2 on a bad one."""
     parser = argparse.ArgumentParser(
         prog=NAME, description="ocean, plant, controller and recorder in one process; "
-        "ROS arguments follow --ros-args (parameters as -p <node>:<name>:=<value>)")
+        "ROS arguments follow --ros-args (parameters as -p <node>:<name>:=<value>, "
+        "-r __ns:=/NAME puts all four under /NAME)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="exit status: the plant's (0 done, 3 peer lost, 4 diverged), 2 a refused "
+        "parameter or argument\n\nthe nodes' parameters, as each one's --help gives them:\n\n"
+        + "\n\n".join(f"--- {name} ---\n{usage()}" for name, usage in USAGES.items()))
     parser.add_argument("--without", nargs="+", default=[], metavar="NODE",
                         choices=[*PEERS, "recorder"],
                         help="leave these out, for a node of your own in another process "
                         f"(of: {', '.join([*PEERS, 'recorder'])})")
-    return parser.parse_args(remove_ros_args(argv)[1:])
+    try:
+        own = remove_ros_args(argv)[1:]
+    except RuntimeError as err:  # rclpy's RCLInvalidROSArgsError: rcl could not parse them
+        parser.exit(2, f"{NAME}: bad ROS arguments: {str(err).split(', at ')[0]}\n")
+    return parser.parse_args(own)
 
 
 def matched_in_process(nodes: Iterable[Node]) -> bool:
@@ -66,13 +83,15 @@ def matched_in_process(nodes: Iterable[Node]) -> bool:
     nodes = list(nodes)
     readers = Counter(s.topic_name for n in nodes for s in n.subscriptions)
     return all(p.get_subscription_count() >= readers[p.topic_name]
-               for n in nodes for p in n.publishers if p.topic_name in topics.GRAPH_TOPICS)
+               for n in nodes for p in n.publishers
+               if topics.of_namespace(p.topic_name, n.get_namespace()) in topics.GRAPH_TOPICS)
 
 
 def main(args: list[str] | None = None) -> int:
     without = set(parse_args(sys.argv if args is None else args).without)
     profile = middleware.choose_profile()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not runtime_init(NAME, args):
+        return EXIT_BAD_PARAMETER
     install_stop_handlers()
     nodes: list[Node] = []  # as they are made; the recorder last
     recorder: Recorder | None = None
@@ -107,10 +126,11 @@ def main(args: list[str] | None = None) -> int:
         status = plant.exit_status if plant.done else plant_node.interrupted(plant)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = plant_node.interrupted(plant)
-    except (ValueError, FileExistsError) as err:
+    except (ValueError, FileExistsError, ParameterException) as err:
         if not making:
             raise
-        print(f"{NAME}: {making}: bad parameter: {err}", file=sys.stderr)
+        text = refusal(err) if isinstance(err, ParameterException) else err
+        print(f"{NAME}: {making}: bad parameter: {text}", file=sys.stderr)
         status = EXIT_BAD_PARAMETER
     finally:
         if recorder is not None:

@@ -30,9 +30,8 @@ from rosgraph_msgs.msg import Clock
 from uw_arm_sim.bag.introspect import message_class
 from uw_arm_sim.bag.playback import BagPlayback, play
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.runtime import WAIT_LOG_PERIOD_S  # how often a wait says so
 
-#: How often a player waiting for its readers says so, s.
-WAIT_LOG_PERIOD_S = 3.0
 #: How long ``uwarm play`` waits for its readers by default, s.
 DEFAULT_READER_WAIT_S = 30.0
 
@@ -75,9 +74,12 @@ class Player(Node):
                 msg_cls = message_class(topic.msgtype)
             except ValueError as err:
                 raise ValueError(f"{name}: {err}") from None
-            self.pubs[name] = self.create_publisher(msg_cls, name, qos_profile(topic.qos))
+            # relative: a bag of any graph replays into the player's namespace
+            self.pubs[name] = self.create_publisher(msg_cls, topics.relative(name),
+                                                    qos_profile(topic.qos))
         self.clock_pub = (
-            self.create_publisher(Clock, topics.CLOCK, qos_profile(playback.clock_qos))
+            self.create_publisher(
+                Clock, topics.relative(topics.CLOCK), qos_profile(playback.clock_qos))
             if clock
             else None
         )

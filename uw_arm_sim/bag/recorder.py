@@ -43,16 +43,23 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
-from uw_arm_sim.graph import middleware, realtime, teardown, topics
-from uw_arm_sim.graph.params import UnknownParameterError, refuse_undeclared
+from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
+from uw_arm_sim.graph.params import Declared, asks_for_help, refusal, refuse_undeclared
+from uw_arm_sim.graph.params import usage as usage_text
 from uw_arm_sim.graph.qos import qos_for
-from uw_arm_sim.graph.runtime import fast_executor, take_waiting
+from uw_arm_sim.graph.runtime import (
+    EXIT_BAD_PARAMETER,
+    WAIT_LOG_PERIOD_S,
+    fast_executor,
+    take_waiting,
+)
+from uw_arm_sim.graph.runtime import init as runtime_init
 from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
@@ -96,6 +103,36 @@ def _seconds(description: str, low: float, high: float,
 #: read-only.
 LIVE_PARAMETERS = ("drain_quiet_s", "drain_linger_s", "drain_timeout_s", "take_period_s")
 
+#: Every parameter the recorder declares.
+OWN: dict[str, Declared] = {d[0]: d for d in (
+    ("bag_path", "", ParameterDescriptor(
+        description="the bag directory to write (required; read-only: set at start)",
+        read_only=True)),
+    ("topics", list(topics.RECORDED_TOPICS), ParameterDescriptor(
+        description="the topics to record, as the graph names them at the root; each is "
+        "read in the recorder's namespace (read-only: set at start)", read_only=True)),
+    ("overwrite", True, ParameterDescriptor(
+        description="replace an existing bag (read-only: set at start)", read_only=True)),
+    ("flush_period_s", 1.0, _seconds(
+        "the longest data loss if the recorder is killed, s (read-only: set at start)",
+        0.01, 60.0, read_only=True)),
+    ("drain_quiet_s", 0.3, _seconds("the quiet time that ends the drain at a stop, s (live)",
+                                    0.01, 10.0)),
+    ("drain_linger_s", 3.5, _seconds(
+        "the quiet time that ends the drain while graph publishers are still matched (longer "
+        "than their heartbeat period, so lost samples are repaired), s (live)", 0.01, 60.0)),
+    ("drain_timeout_s", 10.0, _seconds("the longest drain, s (live)", 0.1, 600.0)),
+    ("take_period_s", 0.05, _seconds(
+        "the time between takes while recording: each takes what came meanwhile (0: each "
+        "message as it comes), s (live)", 0.0, 1.0)),
+)}
+
+
+def usage() -> str:
+    """``recorder --help``: what the recorder is, and every parameter it declares."""
+    return usage_text("recorder", __doc__.split("\n\n")[0],
+                      [("the recorder's parameters", list(OWN.values()))])
+
 
 class Recorder(Node):
     """Records the graph topics to a bag; close with :meth:`drain_and_close`."""
@@ -103,42 +140,11 @@ class Recorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
         self.step_clock = StepClock(self)  # on sim time, from the /clock it records
-        bag_path = self.declare_parameter(
-            "bag_path",
-            "",
-            ParameterDescriptor(description="bag directory to write (required)", read_only=True),
-        ).value
-        wanted = self.declare_parameter(
-            "topics",
-            list(topics.RECORDED_TOPICS),
-            ParameterDescriptor(description="topics to record", read_only=True),
-        ).value
-        overwrite = self.declare_parameter(
-            "overwrite",
-            True,
-            ParameterDescriptor(description="replace an existing bag", read_only=True),
-        ).value
-        flush_period = self.declare_parameter(
-            "flush_period_s", 1.0, _seconds("longest data loss if killed", 0.01, 60.0,
-                                            read_only=True)
-        ).value
-        self.drain_quiet_s = self.declare_parameter(
-            "drain_quiet_s", 0.3, _seconds("quiet time that ends the drain", 0.01, 10.0)
-        ).value
-        self.drain_linger_s = self.declare_parameter(
-            "drain_linger_s", 3.5, _seconds(
-                "quiet time that ends the drain while graph publishers are still matched "
-                "(longer than their heartbeat period, so lost samples are repaired)",
-                0.01, 60.0)
-        ).value
-        self.drain_timeout_s = self.declare_parameter(
-            "drain_timeout_s", 10.0, _seconds("longest drain", 0.1, 600.0)
-        ).value
-        self.take_period_s = self.declare_parameter(
-            "take_period_s", 0.05, _seconds(
-                "time between takes while recording: each takes what came meanwhile "
-                "(0: each message as it comes)", 0.0, 1.0)
-        ).value
+        bag_path, wanted, overwrite, flush_period = (
+            self.declare_parameter(*OWN[name]).value
+            for name in ("bag_path", "topics", "overwrite", "flush_period_s"))
+        for name in LIVE_PARAMETERS:
+            setattr(self, name, self.declare_parameter(*OWN[name]).value)
 
         self.add_post_set_parameters_callback(self.on_parameters_set)
         refuse_undeclared(self)  # before the bag is touched
@@ -188,9 +194,11 @@ class Recorder(Node):
         # it is lost to the bag. The plant's topics are subscribed to only once every
         # peer that answers the plant has been matched, so a plant that waits for this
         # recorder (min_subscriptions 2) starts after that.
-        answers = [s for s in self.subs if s.topic_name in ANSWER_TOPICS]
+        answers = [s for s in self.subs if self.graph_topic(s) in ANSWER_TOPICS]
         later = [t for t in wanted if t in PLANT_TOPICS]
         self.plant_topics_subscribed = not later  #: every topic it records is subscribed
+
+        since = [time.monotonic()] * 2  # [first, last said]
 
         def subscribe_plant_topics() -> None:
             if all(sub.get_publisher_count() > 0 for sub in answers):
@@ -198,6 +206,15 @@ class Recorder(Node):
                 self.plant_topics_subscribed = True
                 timer.cancel()
                 self.destroy_timer(timer)
+                return
+            now = time.monotonic()
+            if now - since[1] >= WAIT_LOG_PERIOD_S:  # say what it waits for
+                since[1] = now
+                self.get_logger().info(
+                    f"waiting {now - since[0]:.0f} s for a publisher of "
+                    + ", ".join(s.topic_name for s in answers if not s.get_publisher_count())
+                    + " before reading the plant's topics (their answers first: a plant "
+                    "waiting for this recorder starts once it reads them)")
 
         timer = self.create_timer(0.01, subscribe_plant_topics,
                                   clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -209,9 +226,15 @@ class Recorder(Node):
     def _subscribe(self, topic: str) -> Any:
         events = SubscriptionEventCallbacks(
             message_lost=lambda info: self.on_message_lost(topic, info))
-        return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]), topic,
-                                        self._callback(topic), qos_for(topic), raw=True,
-                                        event_callbacks=events)
+        # Relative: the recorder records its own namespace's graph (its bag names the
+        # topics as at the root, graph_topic)
+        return self.create_subscription(message_class(topics.RECORDED_TOPICS[topic]),
+                                        topics.relative(topic), self._callback(topic),
+                                        qos_for(topic), raw=True, event_callbacks=events)
+
+    def graph_topic(self, sub: Any) -> str:
+        """The graph's name (as at the root, as the bag names it) of a subscription's topic."""
+        return topics.of_namespace(sub.topic_name, self.get_namespace())
 
     def on_message_lost(self, topic: str, info: Any) -> None:
         """The middleware says messages of ``topic`` will never come (a writer gave them
@@ -284,8 +307,15 @@ class Recorder(Node):
     def on_event(self, data: bytes) -> None:
         """A parameter event at the latest sim time received, as ``ros2 bag record
         --use-sim-time`` logs it: its own stamp is in the clock of whichever node sent it,
-        and a node not on sim time (a tool, a probe) stamps wall time."""
+        and a node not on sim time (a tool, a probe) stamps wall time. /parameter_events
+        is global: only the events of nodes in this recorder's namespace are its graph's."""
         self.took()
+        try:
+            node = cdr.parameter_event_node(data)
+        except ValueError:
+            node = ""  # not one to sort by namespace: recorded, as before
+        if node and node.rpartition("/")[0] != self.get_namespace().rstrip("/"):
+            return  # another graph's node (another namespace)
         self.bag.write(topics.PARAMETER_EVENTS, self.clock_ns[-1] if self.clock_ns else 0, data)
 
     def on_latest_time(self, topic: str, data: bytes) -> None:
@@ -307,7 +337,8 @@ class Recorder(Node):
         the first message, for both), else /clock's values (one answer per step)."""
         if topic in ANSWERED_WITH_DESIRED and not self.controller_timed:
             self.controller_timed = True
-            if self.desired_ns or self.count_publishers(topics.DESIRED_JOINT_STATES):
+            if self.desired_ns or self.count_publishers(
+                    topics.relative(topics.DESIRED_JOINT_STATES)):
                 for answer in set(ANSWERED_WITH_DESIRED) & set(self.base):
                     self.base[answer] = self.desired_ns
         return self.base[topic]
@@ -363,7 +394,7 @@ class Recorder(Node):
         its history along. /parameter_events is not counted: every node,
         this one too, publishes it for as long as it exists.
         """
-        graph = [s for s in self.subs if s.topic_name in topics.GRAPH_TOPICS]
+        graph = [s for s in self.subs if self.graph_topic(s) in topics.GRAPH_TOPICS]
         if any(sub.get_publisher_count() for sub in graph):
             return max(self.drain_quiet_s, self.drain_linger_s)
         return self.drain_quiet_s
@@ -466,13 +497,17 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | None = None) -> int:
-    """Record until SIGINT/SIGTERM, then drain and close; 1 on bad parameters, 2 on a
-    parameter it does not declare."""
+    """Record until SIGINT/SIGTERM, then drain and close; 2 on a parameter refused at
+    start (one it does not declare, a wrong type or value, a bag it may not replace)."""
     # rclpy's own signal handlers would shut the context down at once, and
     # nothing in flight could be drained: the recorder handles signals itself
     # (a flag, checked between callbacks, so no write is cut in half).
+    if asks_for_help(sys.argv if args is None else args):  # no node started
+        print(usage())
+        return 0
     profile = middleware.choose_profile()  # as run_node does for the other nodes
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not runtime_init("recorder", args):
+        return EXIT_BAD_PARAMETER
     node = None
     previous = {}
     # Handlers before the node exists: a signal that comes as soon as the
@@ -485,13 +520,11 @@ def main(args: list[str] | None = None, parameter_overrides: list[Parameter] | N
     try:
         try:
             node = Recorder(parameter_overrides=parameter_overrides or [])
-        except UnknownParameterError as err:  # as every node refuses one: exit 2
-            print(f"recorder: {err}", file=sys.stderr)
-            status = 2
-            return status
-        except (ValueError, FileExistsError) as err:
-            rclpy.logging.get_logger("recorder").error(str(err))
-            status = 1
+        except (ValueError, FileExistsError, ParameterException) as err:
+            # a refused parameter, as every node refuses one: one line, exit 2
+            text = refusal(err) if isinstance(err, ParameterException) else err
+            print(f"recorder: {text}", file=sys.stderr)
+            status = EXIT_BAD_PARAMETER
             return status
         if early_stop:
             node.request_stop()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -108,8 +109,45 @@ def _clean(err: BaseException) -> str:
     return text.splitlines()[0] if isinstance(err, yaml.YAMLError) else " ".join(text.split())
 
 
+def write_in_namespace(path: Path, namespace: str, out: Path,
+                       overrides: dict[str, dict[str, Any]] | None = None) -> Path:
+    """``path``'s parameters for the graph under ``namespace`` with ``overrides`` (node ->
+    values), written to ``out`` (param_names.in_namespace)."""
+    data = yaml.safe_load(path.read_text()) or {}
+    out.write_text(yaml.safe_dump(param_names.in_namespace(data, namespace, overrides),
+                                  sort_keys=False))
+    return out
+
+
+def parse_overrides(assignments: list[str]) -> dict[str, dict[str, Any]]:
+    """``node:name:=value`` (as -p takes them; the value read as YAML, as rcl reads it)
+    -> node -> {name: value}; ValueError naming a malformed one."""
+    out: dict[str, dict[str, Any]] = {}
+    for text in assignments:
+        target, eq, value = text.partition(":=")
+        node, colon, name = target.partition(":")
+        if not (eq and colon and node and name):
+            raise ValueError(f"expected NODE:NAME:=VALUE, got {text!r}")
+        out.setdefault(node, {})[name] = yaml.safe_load(value)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``SCENARIO [MODE ...]``: check it, print its file; ``--write SCENARIO NAMESPACE OUT
+    [NODE:NAME:=VALUE ...]``: write its parameters for the graph under /NAMESPACE (''
+    the root), with those values in the nodes' own sections, to OUT and print OUT."""
     args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["--write"]:  # SCENARIO is a file checked before: written, not checked
+        if len(args) < 4:
+            print("run.sh: expected --write SCENARIO NAMESPACE OUT", file=sys.stderr)
+            return 2
+        try:
+            print(write_in_namespace(Path(args[1]), args[2], Path(args[3]),
+                                     parse_overrides(args[4:])))
+        except (ValueError, OSError, yaml.YAMLError) as err:
+            print(f"run.sh: scenario {args[1]}: {_clean(err)}", file=sys.stderr)
+            return 2
+        return 0
     if len(args) < 1:
         print("run.sh: expected one SCENARIO", file=sys.stderr)
         return 2

@@ -41,13 +41,35 @@ def is_wildcard(section: str) -> bool:
 
 
 def matches(section: str, node: str) -> bool:
-    """Whether a parameters file's section applies to ``node`` (of the root namespace)."""
+    """Whether a parameters file's section applies to ``node``: its fully qualified name,
+    or a name of the root namespace."""
+    fqn = node if node.startswith("/") else f"/{node}"
     name = section if section.startswith("/") else f"/{section}"
     if not is_wildcard(name):
-        return name == f"/{node}"
+        return name == fqn
     # rcl: ** any run of namespace levels, * one name
     pattern = name.replace("/**", "/*")
-    return fnmatch.fnmatchcase(f"/{node}", pattern)
+    return fnmatch.fnmatchcase(fqn, pattern)
+
+
+def in_namespace(data: Any, namespace: str,
+                 overrides: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """A parameters file's mapping for a graph under ``namespace`` ('' or '/': the root):
+    each node's own section (``plant``, ``/plant``) named by the node's full name there
+    (``/left/plant``), as rcl applies a section to that name alone; wildcard sections as
+    they are. ``overrides``: node -> values set in its own section, in place of ``-p``
+    (which names no namespace and, given without a node, may lose to the file's own
+    section)."""
+    prefix = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    out: dict[str, Any] = {}
+    for section, body in (data if isinstance(data, Mapping) else {}).items():
+        key = str(section)
+        out[key if is_wildcard(key) else f"{prefix}/{key.lstrip('/')}"] = body
+    for node, values in (overrides or {}).items():
+        body = dict(out.get(f"{prefix}/{node}") or {})
+        body["ros__parameters"] = {**(body.get("ros__parameters") or {}), **values}
+        out[f"{prefix}/{node}"] = body
+    return out
 
 
 def section_keys(data: Any, node: str) -> tuple[set[str], set[str]]:

@@ -14,12 +14,13 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from uw_arm_sim.graph import middleware, realtime, teardown
-from uw_arm_sim.graph.params import UnknownParameterError
+from uw_arm_sim.graph.params import UnknownParameterError, asks_for_help, refusal
 from uw_arm_sim.graph.qos import matched
 
 #: After SIGINT or SIGTERM a node has this long to end cleanly (wait for acks, destroy
@@ -42,7 +43,8 @@ def spin(node: Node) -> int:
 def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
              refused: str | None = None, spin: Callable[[N], int] = spin,
              interrupted: Callable[[N | None], int] = lambda node: 0,
-             close: Callable[[N], None] = lambda node: None) -> int:
+             close: Callable[[N], None] = lambda node: None,
+             usage: Callable[[], str] | None = None) -> int:
     """The ``main`` of every node (ros2/demos' shape): init, make, spin, clean up.
 
     Before rclpy.init the process's Fast DDS profile is chosen (graph.middleware). ``make``
@@ -54,9 +56,14 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
     ``interrupted(node)``. Then ``close``,
     the wait for acknowledgements (``node.wait_for_acks()``), destroy and shutdown, in
     that order, whatever happened; destroy and shutdown within teardown.TEARDOWN_S.
+    ``-h``/``--help`` before ``--ros-args``: ``usage()`` printed, 0, no node started.
     """
+    if usage is not None and asks_for_help(sys.argv if args is None else args):
+        print(usage())
+        return 0
     profile = middleware.choose_profile()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not init(name, args):
+        return EXIT_BAD_PARAMETER
     install_stop_handlers()
     node = None
     status = 1  # an exception that escapes
@@ -69,10 +76,11 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
             status = interrupted(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         status = interrupted(node)
-    except ValueError as err:
+    except (ValueError, ParameterException) as err:
         # an unknown key reads as the node names it: "<node>: unknown parameter ..."
         prefix = name if isinstance(err, UnknownParameterError) else refused or name
-        print(f"{prefix}: {err}", file=sys.stderr)
+        text = refusal(err) if isinstance(err, ParameterException) else err
+        print(f"{prefix}: {text}", file=sys.stderr)
         status = EXIT_BAD_PARAMETER
     finally:
         if node is not None:
@@ -85,6 +93,19 @@ def run_node(name: str, make: Callable[[], N], args: list[str] | None = None, *,
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def init(name: str, args: list[str] | None) -> bool:
+    """rclpy.init of an executable's ROS arguments; False after one line on stderr
+    (``<name>: bad ROS arguments: ...``) when rcl cannot parse them (``-p x:=``, a
+    missing params file): the caller exits EXIT_BAD_PARAMETER."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as err:  # rclpy's RCLError: "failed to initialize rcl: ..."
+        text = str(err).removeprefix("failed to initialize rcl: ")
+        print(f"{name}: bad ROS arguments: {text.split(', at ')[0]}", file=sys.stderr)
+        return False
+    return True
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -156,17 +177,32 @@ def spin_until(node: Node, stop: Callable[[], bool] = lambda: False) -> None:
         executor.shutdown()
 
 
+#: How often a node waiting to start says what for, s.
+WAIT_LOG_PERIOD_S = 3.0
+
+
 def when_matched(node: Node, needed: dict[Any, int], then: Callable[[], None],
                  period_s: float = 0.01) -> None:
     """Call ``then()`` (once) when each publisher of ``needed`` has matched its readers
     (:func:`uw_arm_sim.graph.qos.matched`): the graph's publishers are volatile, so a node
     takes its first input only when what it will publish in answer reaches every reader
     that needs it from the first message on (a peer, a recorder)."""
+    since = [time.monotonic()] * 2  # [first, last said]
+
     def check() -> None:
         if all(matched(node, pub, n) for pub, n in needed.items()):
             timer.cancel()
             node.destroy_timer(timer)
             then()
+            return
+        now = time.monotonic()
+        if now - since[1] >= WAIT_LOG_PERIOD_S:  # say what it waits for
+            since[1] = now
+            missing = [f"{pub.topic_name} has {pub.get_subscription_count()} of {n} readers"
+                       for pub, n in needed.items() if not matched(node, pub, n)]
+            node.get_logger().info(f"waiting {now - since[0]:.0f} s to answer: "
+                                   f"{'; '.join(missing)} (min_subscriptions sets the "
+                                   "readers needed)")
 
     # Wall time: on sim time (use_sim_time) the node's clock stands still until /clock.
     timer = node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -19,7 +19,6 @@ configured safe action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections import deque
 
@@ -31,11 +30,20 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from uw_arm_sim.graph import cdr, convert, topics
-from uw_arm_sim.graph.params import declare_arm, declare_dataclass, refuse_undeclared
+from uw_arm_sim.graph import cdr, convert, params, topics
+from uw_arm_sim.graph.params import (
+    Declared,
+    dataclass_declarations,
+    dataclass_from_node,
+    dataclass_names,
+    declare_arm,
+    declare_dataclass,
+    refuse_undeclared,
+)
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, matched
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
+    WAIT_LOG_PERIOD_S,
     Progress,
     TopicErrors,
     fast_executor,
@@ -63,6 +71,26 @@ ANSWERS = {topics.EFFORT_COMMANDS: (topics.JOINT_STATES,),
 #: safe action after that while answers still in flight drain.
 RESUME_SETTLE_STEPS = 10
 
+#: The plant's parameters beside its dataclasses' (declared in PlantNode.__init__).
+OWN: dict[str, Declared] = {d[0]: d for d in (
+    ("joint_stops", False, ParameterDescriptor(
+        description="true: the joints' position limits stop them (the arm file's "
+        "joint_stops too); a bool (read-only: set at start)", read_only=True)),
+    ("min_subscriptions", 1, ParameterDescriptor(
+        description="readers each of /joint_states and /plant/hydro_points must have before "
+        "step 0 (one fewer on /clock and /plant/actual_parameters): 1 the peers alone, 2 "
+        "with a recorder; a count (read-only: set at start)", read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])),
+    ("ack_timeout", 5.0, ParameterDescriptor(
+        description="wall time to wait at the end until every reader has the last "
+        "messages, s (live)",
+        floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0)])),
+    ("input_mode", "answer", ParameterDescriptor(
+        description="'answer' (the peers answer each step) or 'queue' (re-simulation from "
+        "a recording: the k-th message of each input is step k's) (read-only: set at "
+        "start)", read_only=True)),
+)}
+
 #: Exit statuses of main().
 EXIT_DONE, EXIT_ERROR, EXIT_PEER_LOST, EXIT_DIVERGED = 0, 1, 3, 4  # 2: EXIT_BAD_PARAMETER
 
@@ -75,9 +103,7 @@ class PlantNode(Node):
         self.step_clock = StepClock(self)  # on sim time, the node is at the step it published
         self.input_error = TopicErrors(self.get_logger())
         desc = declare_arm(self, "plant")
-        stops = self.declare_parameter("joint_stops", False, ParameterDescriptor(
-            description="the joints' position limits stop them (the arm file's "
-            "joint_stops too; read-only: set at start)", read_only=True)).value
+        stops = self.declare_parameter(*OWN["joint_stops"]).value
         if stops and (desc is None or all(link.position_limits is None for link in desc.links)):
             arm = "the paper case's arm" if desc is None else f"arm {desc.name!r}"
             raise ValueError(f"joint_stops: {arm} has no joint with position limits to stop at")
@@ -96,42 +122,35 @@ class PlantNode(Node):
         self.period = self.run.dt / self.sup.real_time_factor
         # Readers each of /joint_states and /plant/hydro_points must have before
         # step 0: 1 for the peers alone, 2 with a recorder.
-        self.min_subscriptions = self.declare_parameter(
-            "min_subscriptions", 1, ParameterDescriptor(
-                description="readers each of /joint_states and /plant/hydro_points must "
-                "have before step 0: 1 the peers alone, 2 with a recorder", read_only=True,
-                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])).value
+        self.min_subscriptions = self.declare_parameter(*OWN["min_subscriptions"]).value
         # Live: the wait for acknowledgements at the end takes the value set last.
-        self.ack_timeout = self.declare_parameter("ack_timeout", 5.0, ParameterDescriptor(
-            description="s to wait at the end until every reader has the last messages",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0)])).value
+        self.ack_timeout = self.declare_parameter(*OWN["ack_timeout"]).value
         self.add_post_set_parameters_callback(self.on_parameters_set)
         # "answer": peers answer the step just published (a second message for a step
         # is refused). "queue": re-simulation from a recording: the k-th message of
         # each input topic is step k's, whenever it comes, before step 0 too.
-        self.input_mode = self.declare_parameter(
-            "input_mode", "answer", ParameterDescriptor(
-                description="'answer' (the peers answer each step) or 'queue' "
-                "(re-simulation from a recording)", read_only=True)).value
+        self.input_mode = self.declare_parameter(*OWN["input_mode"]).value
         if self.input_mode not in ("answer", "queue"):
             raise ValueError(f"input_mode must be 'answer' or 'queue', got {self.input_mode!r}")
         refuse_undeclared(self)  # every parameter is declared: any other one is a mistake
 
         qos = graph_qos()
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos)
-        self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos)
-        self.pub_points = self.create_publisher(Float64MultiArray, topics.HYDRO_POINTS, qos)
+        self.pub_clock = self.create_publisher(Clock, topics.relative(topics.CLOCK), qos)
+        self.pub_joints = self.create_publisher(
+            JointState, topics.relative(topics.JOINT_STATES), qos)
+        self.pub_points = self.create_publisher(
+            Float64MultiArray, topics.relative(topics.HYDRO_POINTS), qos)
         self.pub_actual = self.create_publisher(
-            Float64MultiArray, topics.ACTUAL_PARAMETERS, qos)
+            Float64MultiArray, topics.relative(topics.ACTUAL_PARAMETERS), qos)
         # Offered in the paper case too (with no message), so that the controller's
         # reader of it is no "subscriber without publisher" (ros2 doctor).
         self.pub_description = self.create_publisher(
-            String, topics.ARM_DESCRIPTION, latched_qos())
+            String, topics.relative(topics.ARM_DESCRIPTION), latched_qos())
         if self.model.description is not None:  # latched: once, for any reader, any time
             self.pub_description.publish(String(data=description_yaml(self.model.description)))
         # The arm as ROS describes arms, as robot_state_publisher offers it (latched).
         self.pub_robot_description = self.create_publisher(
-            String, topics.ROBOT_DESCRIPTION, latched_qos())
+            String, topics.relative(topics.ROBOT_DESCRIPTION), latched_qos())
         self.pub_robot_description.publish(String(data=self.model.urdf()))
         # Step 0 waits until each publisher has matched these readers and every one of its
         # topic discovered (qos.matched): the topics are volatile. /clock's readers (the
@@ -145,7 +164,8 @@ class PlantNode(Node):
         # Serialized in and out (uw_arm_sim.graph.cdr): no message objects on the hot path.
         self.subs = {
             topic: self.create_subscription(
-                Float64MultiArray, topic, lambda data, topic=topic: self.on_input(topic, data),
+                Float64MultiArray, topics.relative(topic),
+                lambda data, topic=topic: self.on_input(topic, data),
                 qos, raw=True)
             for topic in INPUTS
         }
@@ -224,7 +244,7 @@ class PlantNode(Node):
         """Publish step 0 once the peers (and a recorder, if asked for) have matched."""
         if not all(matched(self, pub, n) for pub, n in self.readers_needed.items()):
             return
-        if self.input_mode == "answer" and not self.answerers_listen():
+        if self.input_mode == "answer" and self.answerers_not_listening():
             return
         if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
@@ -238,19 +258,22 @@ class PlantNode(Node):
         self.publish_step()
         self.step_queued()
 
-    def answerers_listen(self) -> bool:
-        """Every node that publishes an input reads what it answers (the topics are
-        volatile: a peer that has not matched step 0 would never answer it). Peers
-        subscribe once their own answers are matched (controller, ocean: when_matched)."""
-        def nodes(infos: list) -> set[tuple[str, str]]:
-            return {(i.node_name, i.node_namespace) for i in infos}
+    def answerers_not_listening(self) -> list[str]:
+        """Each node that publishes an input but does not read yet what it answers, as
+        ``<node> reads no <topic>``: the topics are volatile, so a peer that has not
+        matched step 0 would never answer it. Empty: every answering node listens."""
+        def nodes(infos: list) -> set[str]:
+            return {"/".join((i.node_namespace.rstrip("/"), i.node_name)) for i in infos}
 
+        ns = self.get_namespace()
+        missing = []
         for topic, answered in ANSWERS.items():
-            writers = nodes(self.get_publishers_info_by_topic(topic))
+            writers = nodes(self.get_publishers_info_by_topic(self.subs[topic].topic_name))
             for read in answered:
-                if not writers <= nodes(self.get_subscriptions_info_by_topic(read)):
-                    return False
-        return True
+                resolved = topics.in_namespace(read, ns)
+                missing += [f"{writer} reads no {resolved}" for writer in sorted(
+                    writers - nodes(self.get_subscriptions_info_by_topic(resolved)))]
+        return list(dict.fromkeys(missing))
 
     # -- inputs -------------------------------------------------------------------------
 
@@ -450,35 +473,37 @@ class PlantNode(Node):
                       self.get_logger())
 
 
-#: How often a plant waiting to start says what for, s.
-WAIT_LOG_PERIOD_S = 3.0
-
-
 def log_what_step_0_waits_for(node: PlantNode) -> None:
-    """While step 0 waits, log every WAIT_LOG_PERIOD_S which readers (min_subscriptions on
-    /joint_states and /plant/hydro_points) and which input publishers are missing."""
+    """While step 0 waits, log every WAIT_LOG_PERIOD_S what it waits for: the readers
+    (min_subscriptions on /joint_states and /plant/hydro_points, one fewer on /clock and
+    /plant/actual_parameters), the input publishers and, in answer mode, the answering
+    nodes' reads of what they answer (PlantNode.answerers_not_listening)."""
     now = time.monotonic()
     since = node.__dict__.setdefault("_waiting_log", [now, now])  # [first, last said]
     if node.started or now - since[1] < WAIT_LOG_PERIOD_S:
         return
     since[1] = now
-    missing = [f"{p.topic_name} has {p.get_subscription_count()} of {node.min_subscriptions} "
-               "readers" for p in (node.pub_joints, node.pub_points)
-               if p.get_subscription_count() < node.min_subscriptions]
-    missing += [f"no publisher on {topic}" for topic, sub in node.subs.items()
+    missing = [f"{p.topic_name} has {p.get_subscription_count()} of {n} readers"
+               for p, n in node.readers_needed.items() if not matched(node, p, n)]
+    missing += [f"no publisher on {sub.topic_name}" for sub in node.subs.values()
                 if sub.get_publisher_count() < 1]
+    if node.input_mode == "answer":
+        missing += node.answerers_not_listening()
     node.get_logger().info(f"waiting {now - since[0]:.0f} s to start: {'; '.join(missing)} "
                            "(min_subscriptions sets the readers needed)")
 
 
+def run_declarations(n: int) -> list[Declared]:
+    """RunParams's parameters, initial_q and initial_dq of n zeros by default."""
+    return [(name, [0.0] * n if name.startswith("initial_") else default, d)
+            for name, default, d in dataclass_declarations(RunParams, read_only=True)]
+
+
 def declare_run(node: Node, n: int) -> RunParams:
     """RunParams from the node's parameters, initial_q and initial_dq of n zeros by default."""
-    run = declare_dataclass(node, RunParams, exclude=("initial_q", "initial_dq"), read_only=True)
-    initial = {name: tuple(float(v) for v in node.declare_parameter(
-        name, [0.0] * n, ParameterDescriptor(
-            description=f"RunParams.{name} (read-only: set at start)", read_only=True)).value)
-        for name in ("initial_q", "initial_dq")}
-    return dataclasses.replace(run, **initial)
+    for declared in run_declarations(n):
+        node.declare_parameter(*declared)
+    return dataclass_from_node(node, RunParams, dataclass_names(RunParams))
 
 
 def run_steps(node: PlantNode, executor: Executor) -> None:
@@ -508,6 +533,19 @@ def interrupted(node: PlantNode | None) -> int:
     return EXIT_DONE
 
 
+def usage() -> str:
+    """``plant --help``: what the plant is, and every parameter it declares."""
+    return params.usage("plant", __doc__.split("\n\n")[0], [
+        ("the plant's own parameters", [params.arm_declaration("plant"), *OWN.values()]),
+        ("the run (RunParams)", run_declarations(2)),
+        ("supervision (SupervisionParams)", params.dataclass_declarations(
+            SupervisionParams, read_only=True)),
+        ("the paper case's arm, with arm_description '' (ArmParams)",
+         params.dataclass_declarations(paper_arm.ArmParams, read_only=True)),
+    ])
+
+
 def main(args=None) -> int:
     return run_node("plant", PlantNode, args, refused="plant: bad parameter", spin=_spin,
-                    interrupted=interrupted, close=lambda node: node.progress.close())
+                    interrupted=interrupted, close=lambda node: node.progress.close(),
+                    usage=usage)
