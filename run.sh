@@ -91,9 +91,10 @@ scenario_arg=${1:-paper_case}
 read -r -a modes <<< "${UWARM_MODES:-adaptive_robust baseline}"
 params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg" "${modes[@]}") || exit 2
 scenario=$(basename "$params" .yaml)
-# numba compiles the kernels the scenario's nodes call (cached: ~0.5 s after the first
-# time), so that no node's first step waits for the compiler while its peers time out
-python -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_of; \
+# numba compiles the kernels the scenario's nodes call, in the installed package they run
+# (-P; cached: ~0.5 s after the first time), so that no node's first step waits for the
+# compiler while its peers time out
+python -P -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_of; \
 from uw_arm_sim.model import kernels, paper_kernels; \
 kernels.warm_up() if arm_name_of(sys.argv[1]) else paper_kernels.warm_up()" "$params" \
     || { echo "[run] compiling the kernels failed" >&2; exit 1; }

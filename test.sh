@@ -49,9 +49,14 @@ else
     echo "[test] mypy: none of the [tool.mypy] files exist yet, skipped" >&2
 fi
 
-"$VENV/bin/python" -c "from uw_arm_sim.model import kernels; \
-print(f'[test] kernels compiled or loaded in {kernels.warm_up():.1f} s')" >&2 \
-    || failed+=("kernels warm-up")
+# numba's caches: the tree's modules (what this directory's pytest imports) and the
+# installed ones (what the executables run, python -P)
+for where in "-c" "-P -c"; do
+    # shellcheck disable=SC2086
+    "$VENV/bin/python" $where "from uw_arm_sim.model import kernels; \
+print(f'[test] kernels of {kernels.__file__} compiled or loaded in {kernels.warm_up():.1f} s')" \
+        >&2 || failed+=("kernels warm-up")
+done
 
 echo "[test] pytest -q ${workers[*]} ${selection[*]}${*:+ $*} (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)" >&2
 "$VENV/bin/python" -m pytest -q "${workers[@]}" "${selection[@]}" "$@" \

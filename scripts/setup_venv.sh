@@ -5,8 +5,8 @@
 #
 # 1. creates .venv (python3 -m venv) if it is missing or broken;
 # 2. installs requirements.txt (it includes requirements-ros.txt) when either changed since
-#    the last install (their sha256 is kept in .venv/.requirements.sha256), with uv when it can be had
-#    (several times faster than pip on a fresh machine), else with pip;
+#    the last install (their sha256 is kept in .venv/.requirements.sha256), with uv when
+#    it can be had (several times faster than pip on a fresh machine), else with pip;
 # 3. installs this package (pip --no-deps --no-build-isolation --force-reinstall, from a
 #    clean build dir) when one of its files changed since the last install (their sha256
 #    is kept in .venv/.package.sha256), so what is installed matches the tree; the
