@@ -83,11 +83,11 @@ source scripts/setup_venv.sh
 
 scenario_arg=${1:-paper_case}
 read -r -a modes <<< "${UWARM_MODES:-adaptive_robust baseline}"
-params=$(python -m uw_arm_sim.experiment.preflight "$scenario_arg" "${modes[@]}") || exit 2
+params=$(python -P -m uw_arm_sim.experiment.preflight "$scenario_arg" "${modes[@]}") || exit 2
 scenario=$(basename "$params" .yaml)
 # numba compiles the kernels the scenario's nodes call (cached: ~0.5 s after the first
 # time), so that no node's first step waits for the compiler while its peers time out
-python -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_of; \
+python -P -c "import sys; from uw_arm_sim.experiment.arm_scenario import arm_name_of; \
 from uw_arm_sim.model import kernels, paper_kernels; \
 kernels.warm_up() if arm_name_of(sys.argv[1]) else paper_kernels.warm_up()" "$params" \
     || { echo "[run] compiling the kernels failed" >&2; exit 1; }
@@ -197,7 +197,7 @@ for mode in "${modes[@]}"; do
     pids=()
     # The run's settings in each node's own section of a copy of the scenario, named by
     # the node's full name (/NAME/plant): rcl's -p names no namespace.
-    run_params=$(python -m uw_arm_sim.experiment.preflight --write "$params" "$namespace" \
+    run_params=$(python -P -m uw_arm_sim.experiment.preflight --write "$params" "$namespace" \
         "$logs/$mode.yaml" controller:mode:="$mode" ocean:min_subscriptions:=2 \
         controller:min_subscriptions:=2 plant:min_subscriptions:=2) || exit 2
     # the recorder has no scenario file: -p without a node's name reaches its one node
