@@ -33,6 +33,8 @@ INVALID: dict[str, Any] = {"mode": "no_such_mode", "dispersion": "no_such_rule",
 def valid_value(name: str, value: Any) -> Any:
     if name in VALID:
         return VALID[name]
+    if name in ("theta_min", "theta_max") and value:  # the box widened stays a box
+        return [v + (1.0 if name == "theta_max" else -1.0) for v in value]
     if isinstance(value, bool):
         return not value
     if isinstance(value, float):
