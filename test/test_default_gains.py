@@ -151,6 +151,7 @@ def test_seeded_random_arms_learn_on_default_gains(seed):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # minutes of CPU: 40 arms, four modes, 3 s each, one core
 def test_forty_random_arms_run_3_s_on_default_gains_and_learn():
     """Issue 23.2's acceptance: no arm diverges in any mode; adaptive_robust over baseline
     at most RATIO in the median and above 1 on none (the table is printed: pytest -s)."""
