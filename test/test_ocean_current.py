@@ -246,6 +246,7 @@ def _feed(node, k: int, dt_ns: int = 1_000_000) -> np.ndarray:
 
     sent: list = []
     node.pub_current = SimpleNamespace(publish=sent.append)
+    node.answering = True  # as once its answers' readers matched (the node is not spun)
     clock = Clock()
     clock.clock = convert.stamp_from_ns(k * dt_ns, type(clock.clock))
     node.on_clock(serialize_message(clock))
