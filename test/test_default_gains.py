@@ -109,8 +109,8 @@ def ratio(r, i: int = 0) -> float:
 
 
 def test_the_issues_four_link_arm_tracks_and_learns_and_the_old_gains_diverged():
-    """Issue 23.1, 23.2 on four_link: adaptive_robust within 10 mm RMS (measured 1.12),
-    at most RATIO of the baseline's (measured 0.75), true_model the floor of all."""
+    """Issue 23.1, 23.2 on four_link: adaptive_robust within 10 mm RMS (measured 1.16),
+    at most RATIO of the baseline's (measured 0.77), true_model the floor of all."""
     r = modes_of(load_description("four_link"))
     assert r.diverged == (None,) * 4, r.diverged
     rms = dict(zip(r.modes, r.rms[0], strict=True))
@@ -140,9 +140,9 @@ def test_the_shipped_four_link_scenario_is_the_default_gains():
 @pytest.mark.parametrize("seed", [0, 6, 13])
 def test_seeded_random_arms_learn_on_default_gains(seed):
     """Three of the 40 arms (6, 4 and 6 links; horizontal lumped twice, vertical strip): no
-    mode diverges, the adaptation beats the baseline by RATIO (measured 0.50, 0.77, 0.72),
+    mode diverges, the adaptation beats the baseline by RATIO (measured 0.50, 0.79, 0.71),
     true_model is the floor, and the estimates (in their box) stay within 10 times the
-    true parameters' size (measured 0.9, 2.3, 0.9)."""
+    true parameters' size (measured 0.7, 1.2, 0.8)."""
     r = modes_of(random_arm(seed))
     assert r.diverged == (None,) * 4, r.diverged
     assert ratio(r) <= RATIO
@@ -151,6 +151,7 @@ def test_seeded_random_arms_learn_on_default_gains(seed):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # 5 min on a loaded 2-core machine (4 modes x 40 arms x 3 s)
 def test_forty_random_arms_run_3_s_on_default_gains_and_learn():
     """Issue 23.2's acceptance: no arm diverges in any mode; adaptive_robust over baseline
     at most RATIO in the median and above 1 on none (the table is printed: pytest -s)."""
