@@ -58,7 +58,7 @@ def rows(label: str, n: int, r: Tracking) -> list[str]:
     out = []
     for i, end in enumerate(r.ends):
         cells = [f"{1e3 * r.rms[i, m]:.3g} / {1e3 * r.max[i, m]:.3g}"
-                 if r.diverged[m] is None else f"diverged at step {r.diverged[m]}"
+                 if np.isfinite(r.rms[i, m]) else f"diverged at step {r.diverged[m]}"
                  for m in range(len(r.modes))]
         ar, b, t = (r.rms[i, r.modes.index(m)] for m in ("adaptive_robust", "baseline",
                                                           "true_model"))
