@@ -23,6 +23,8 @@ LAUNCHERS = {
     "plant": "uw_arm_sim.plant.node",
     "controller": "uw_arm_controller.node",
     "recorder": "uw_arm_sim.bag.recorder",
+    "composed": "uw_arm_sim.composed",
+    "viz": "uw_arm_sim.viz.node",
 }
 
 EXEC_DEPENDS = {
@@ -72,6 +74,8 @@ def test_launcher_installed_and_executable(name: str) -> None:
     assert f"from {LAUNCHERS[name]} import main" in text
     # the venv's interpreter, <prefix>/lib/uw_arm/../../bin/python, with python3 as fallback
     assert '"$here/../../bin/python"' in text
+    # the installed package, not a source tree in the current directory; $UW_ARM_PYTHON
+    assert '"$py" -P -c' in text and "UW_ARM_PYTHON" in text and "has no module" in text
     assert (LIB / ".." / ".." / "bin" / "python").resolve() == Path(sys.executable).resolve()
 
 
@@ -199,3 +203,8 @@ def test_a_colcon_workspace_builds_and_runs_the_package(tmp_path, ros_env) -> No
     counts = {t["name"]: t["count"] for t in bagio.bag_info(bag)["topics"]}
     assert {t: counts.get(t) for t in topics.GRAPH_TOPICS} == dict.fromkeys(
         topics.GRAPH_TOPICS, 301)
+
+
+def test_every_launcher_is_checked_here() -> None:
+    tree = Path(__file__).resolve().parents[1]
+    assert sorted(p.name for p in (tree / "launchers").iterdir()) == sorted(LAUNCHERS)
