@@ -15,6 +15,7 @@ no ROS.
 """
 from __future__ import annotations
 
+import faulthandler
 import multiprocessing.util
 import os
 import subprocess
@@ -65,6 +66,24 @@ DOMAINS = DomainPool(_BASE)
 def _program(args: Any) -> str:
     first = args if isinstance(args, str | bytes | os.PathLike) else next(iter(args), "")
     return os.path.basename(os.fsdecode(first).split()[0]) if first else ""
+
+
+#: seconds before a test's deadline (pytest-timeout) at which every thread's stack is dumped
+STACKS_BEFORE_S = 5.0
+
+
+def pytest_timeout_set_timer(item: pytest.Item, settings: Any) -> None:
+    """Before pytest-timeout fails a hung test (its signal method shows only the main
+    thread), dump every thread's stack to the run's stderr, at that test's own deadline."""
+    from _pytest.faulthandler import fault_handler_stderr_fd_key
+
+    if settings.timeout and settings.timeout > 2 * STACKS_BEFORE_S:
+        faulthandler.dump_traceback_later(settings.timeout - STACKS_BEFORE_S,
+                                          file=item.config.stash[fault_handler_stderr_fd_key])
+
+
+def pytest_timeout_cancel_timer(item: pytest.Item) -> None:
+    faulthandler.cancel_dump_traceback_later()
 
 
 @pytest.fixture(autouse=True)

@@ -75,10 +75,9 @@ def test_an_unmarked_test_that_starts_a_process_fails_naming_it(tmp_path: Path) 
 def test_a_test_that_hangs_fails_at_its_deadline_with_its_stacks(tmp_path: Path) -> None:
     timeout = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["pytest"][
         "ini_options"]["timeout"]
-    stacks_at = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["pytest"][
-        "ini_options"]["faulthandler_timeout"]
-    assert 60 <= stacks_at < timeout <= 600  # stacks first, then the deadline
-    # the same settings with 1 and 2 s, so that this test does not wait for the real ones
+    assert 60 <= timeout <= 600  # a deadline, longer than the longest process test
+    # the same settings with a 12 s deadline (stacks at 7 s), so that this test does not
+    # wait for the real one
     out = run_pytest(tmp_path, """
         import threading
         import time
@@ -90,7 +89,7 @@ def test_a_test_that_hangs_fails_at_its_deadline_with_its_stacks(tmp_path: Path)
 
         def test_after_it():
             time.sleep(0)
-    """, "-q", "-o", "timeout=2", "-o", "faulthandler_timeout=1")
+    """, "-q", "-o", "timeout=12")
     assert out.returncode == 1, out.stdout + out.stderr
     assert "1 failed, 1 passed" in out.stdout  # the run went on after the hang
     assert "Timeout" in out.stdout and "test_hangs" in out.stdout
