@@ -33,7 +33,7 @@ RULES: dict[str, tuple[str, ...]] = {
     CONTROLLER: (MODEL, GRAPH, CONTROLLER),
     OCEAN: (MODEL, GRAPH, OCEAN),
     EXPERIMENT: (MODEL, GRAPH, BAG, EXPERIMENT, CONTROLLER, OCEAN),
-    VIZ: (MODEL, GRAPH, BAG, EXPERIMENT, VIZ),
+    VIZ: (MODEL, GRAPH, BAG, EXPERIMENT, CONTROLLER, OCEAN, VIZ),
     "uw_arm_sim.cli": ("uw_arm_sim", CONTROLLER, OCEAN),
     "uw_arm_sim.composed": ("uw_arm_sim", CONTROLLER, OCEAN),
     "uw_arm_sim": ("uw_arm_sim",),  # the package's own __init__

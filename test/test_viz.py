@@ -16,6 +16,7 @@ from numpy.testing import assert_allclose
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from viz_bags import pinocchio_points, simulate, write_run_bag
 
@@ -26,8 +27,7 @@ from uw_arm_sim.viz.node import VizNode, marker_array
 
 STEPS = 60
 SAMPLED = (0, 17, 31, 60)
-FED = (topics.JOINT_STATES, topics.DESIRED_JOINT_STATES, topics.HYDRO_POINTS,
-       topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
+FED = (topics.JOINT_STATES,)  # the only per-step topic the viz node reads
 
 
 def raw_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
@@ -115,6 +115,14 @@ def test_recorded_markers_are_the_arm_pinocchio_puts_at_each_step(scenario, tmp_
             a, b = (np.array([pt.x, pt.y, pt.z]) for pt in m.points)
             assert_allclose(a, p, rtol=0, atol=1e-12)
             assert_allclose(np.cross(b - a, v), 0.0, rtol=0, atol=1e-12)
+        # the desired path, computed from the controller's parameters, ends where the
+        # controller's desired joint states of this step put the end effector
+        desired = deserialize_message(source[topics.DESIRED_JOINT_STATES][k][1], JointState)
+        assert convert.ns_from_stamp(desired.header.stamp) == source[topics.JOINT_STATES][k][0]
+        (path,) = by_ns["desired_path"]
+        assert_allclose([path.points[-1].x, path.points[-1].y, path.points[-1].z],
+                        scene.end_effector(np.asarray(desired.position), arm),
+                        rtol=0, atol=1e-9)
         (surface,) = by_ns["surface"]
         tri = np.array([[p.x, p.y, p.z] for p in surface.points])
         ocean = simulate(scenario, 1)[3]  # the run's, as its /parameter_events say

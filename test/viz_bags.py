@@ -1,6 +1,7 @@
 """Bags of short closed-loop runs made in this process (the one-process references and
 the project's bag writer), holding what the plant, ocean and controller publish and the
-ocean's parameters on /parameter_events, for the tests of the views (no node started)."""
+ocean's and the controller's parameters on /parameter_events, for the tests of the views
+(no node started)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uw_arm_controller.nlink import NLinkControllerParams
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment import arm_loop, closed_loop
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
@@ -38,15 +40,26 @@ def _value(v: object) -> object:
     return T["rcl_interfaces/msg/ParameterValue"](**kw)
 
 
-def ocean_event(ocean: OceanParams) -> object:
-    """The ocean node's declarations, as rclpy publishes them on /parameter_events."""
+def parameter_event(node: str, params: object) -> object:
+    """The declarations of node ``node``'s parameters, the fields of the dataclass
+    ``params``, as rclpy publishes them on /parameter_events."""
     params = [T["rcl_interfaces/msg/Parameter"](name=f.name, value=_value(
-        tuple(float(x) for x in getattr(ocean, f.name)) if f.name == "current"
-        else getattr(ocean, f.name)))
-        for f in dataclasses.fields(OceanParams)]
+        tuple(float(x) for x in getattr(params, f.name))
+        if isinstance(getattr(params, f.name), tuple) else getattr(params, f.name)))
+        for f in dataclasses.fields(params)]
     return T["rcl_interfaces/msg/ParameterEvent"](
-        stamp=convert.stamp_from_ns(0, T["builtin_interfaces/msg/Time"]), node="/ocean",
+        stamp=convert.stamp_from_ns(0, T["builtin_interfaces/msg/Time"]), node=f"/{node}",
         new_parameters=params, changed_parameters=[], deleted_parameters=[])
+
+
+def scenario_controller(scenario: str) -> NLinkControllerParams | None:
+    """The n-link controller's parameters of an arm scenario (None for the paper case)."""
+    path = scenario_path(scenario)
+    try:
+        load_scenario(path)
+    except ValueError:
+        return load_arm_scenario(path).controller
+    return None
 
 
 def simulate(scenario: str, steps: int) -> tuple[dict[str, np.ndarray], dict[str, str],
@@ -81,7 +94,10 @@ def write_run_bag(path: Path, scenario: str, steps: int) -> dict[str, np.ndarray
         bag.add_topic(PARAMETER_EVENTS, topics.RECORDED_TOPICS[PARAMETER_EVENTS])
         for topic, text in latched.items():
             bag.write_message(topic, 0, T["std_msgs/msg/String"](data=text))
-        bag.write_message(PARAMETER_EVENTS, 0, ocean_event(ocean))
+        bag.write_message(PARAMETER_EVENTS, 0, parameter_event("ocean", ocean))
+        controller = scenario_controller(scenario)
+        if controller is not None:
+            bag.write_message(PARAMETER_EVENTS, 0, parameter_event("controller", controller))
         for k in range(len(run["t"])):
             ns = k * dt_ns
             stamp = convert.stamp_from_ns(ns, T["builtin_interfaces/msg/Time"])

@@ -1,14 +1,17 @@
 """The viz node: the running arm as a visualization_msgs/MarkerArray RViz and Foxglove draw.
 
-It reads the plant's and the ocean's topics with best-effort, keep-last-1 readers (a
+It reads one per-step topic, /joint_states, with a best-effort, keep-last-1 reader (a
 reader that never holds a writer back: lockstep does not wait for it) that nothing
-spins: ``rate`` times a second of wall time it takes the newest message of each, as
-serialized bytes, and publishes on /viz/markers, in the
-``world`` frame and stamped with the latest /joint_states stamp (sim time), the scene of
-uw_arm_sim.viz.markers: the links as cylinders of their radii, the joints, the desired
-end-effector path and the actual trail over the last ``trail`` s of sim time, the water
-velocity arrows at the hydro points and the surface patch of the ocean's wave (its
-parameters read from /parameter_events). TF is not published: tf2_msgs is not on PyPI.
+spins: ``rate`` times a second of wall time it takes the newest message, as serialized
+bytes, and publishes on /viz/markers, in the ``world`` frame and stamped with that
+message's stamp (sim time), the scene of uw_arm_sim.viz.markers. The rest it computes
+from q and the stamp (every further reader would cost the graph CPU on each step): the
+links as cylinders of their radii and the joints, the actual trail over the last
+``trail`` s of sim time, the desired end-effector path over the same span from the
+controller's trajectory, the water velocity arrows at the hydro points and the surface
+patch of the ocean's wave (the ocean's and the controller's parameters read from
+/parameter_events; a Gauss-Markov current drawn as its mean). TF is not published:
+tf2_msgs is not on PyPI.
 """
 
 from __future__ import annotations
@@ -83,14 +86,14 @@ class VizNode(Node):
             read_only=True)).value)
         self.latest: dict[str, bytes] = {}
         self.ocean_values: dict[str, Any] = {}
+        self.controller_values: dict[str, Any] = {}
         self.arm: scene.Arm | None = None
         self.described = False
         self.last_stamp_ns: int | None = None
         self.trail: deque[tuple[int, np.ndarray]] = deque()
-        self.desired: deque[tuple[int, np.ndarray]] = deque()
         self.speed = 0.0  # the largest water speed seen, m/s: the arrows' scale
-        # The per-step topics' readers sit on a node no executor spins: no wake-up per
-        # message; each tick takes the newest each holds (take_latest).
+        # The per-step readers sit on a node no executor spins: no wake-up per message;
+        # each tick takes the newest each holds (take_latest).
         self.readers = Node("_viz_readers", context=self.context)
         self.subs = [self.readers.create_subscription(_TYPES[topic], topic, self._keep(topic),
                                                       LATEST, raw=True)
@@ -127,6 +130,7 @@ class VizNode(Node):
 
     def on_event(self, msg: ParameterEvent) -> None:
         scene.apply_parameter_event(self.ocean_values, msg)
+        scene.apply_parameter_event(self.controller_values, msg, "controller")
 
     def _arm(self, n: int) -> scene.Arm | None:
         if self.arm is None and n == len(topics.JOINT_NAMES):
@@ -149,19 +153,14 @@ class VizNode(Node):
         ns = convert.ns_from_stamp(state.header.stamp)
         t = ns / 1e9
         self._remember(self.trail, ns, scene.end_effector(q, arm))
-        desired = self.latest.get(topics.DESIRED_JOINT_STATES)
-        if desired is not None:
-            dstate = deserialize_message(desired, JointState)
-            qd = joint_positions(dstate, names)
-            if qd is not None:
-                self._remember(self.desired, convert.ns_from_stamp(dstate.header.stamp),
-                               scene.end_effector(qd, arm))
-        water = self._water()
-        if water is not None:
-            self.speed = max(self.speed, float(np.max(np.linalg.norm(water[1], axis=-1))))
+        ocean = scene.ocean_of(self.ocean_values)
+        water = scene.water_at(q, arm, t, ocean)
+        self.speed = max(self.speed, float(np.max(np.linalg.norm(water[1], axis=-1))))
+        times = np.linspace(self.trail[0][0] / 1e9, t, PATH_POINTS)
+        qd = scene.desired_joints(times, arm, self.described, self.controller_values)
         specs = markers.scene_markers(
-            q, arm, t, scene.ocean_of(self.ocean_values),
-            desired_path=np.array([p for _, p in self.desired]) if self.desired else None,
+            q, arm, t, ocean,
+            desired_path=None if qd is None else scene.end_effector(qd, arm),
             trail=np.array([p for _, p in self.trail]), water=water,
             water_scale=markers.arrow_scale(arm, self.speed))
         return specs, state.header.stamp
@@ -173,17 +172,6 @@ class VizNode(Node):
             points.append((ns, p))
         while points and points[-1][0] - points[0][0] > self.trail_s * 1e9:
             points.popleft()
-
-    def _water(self) -> tuple[np.ndarray, np.ndarray] | None:
-        raw = [self.latest.get(t) for t in (topics.HYDRO_POINTS, topics.OCEAN_CURRENT,
-                                            topics.OCEAN_WAVE_VELOCITY)]
-        if any(r is None for r in raw):
-            return None
-        points, current, wave = (convert.points_from_multiarray(
-            deserialize_message(r, Float64MultiArray)) for r in raw)
-        if not (points.shape == current.shape == wave.shape):
-            return None
-        return points, current + wave
 
     def tick(self) -> None:
         self.take_latest()
@@ -241,15 +229,17 @@ class LiveNode(VizNode):
                                  state.effort)
         if values is not None and len(values) == len(self.estimate_names):
             self.channels.log_estimates(ns, self.estimate_names, values)
-        desired = dict(self.desired)
-        if ns in desired and self.trail:
-            self.channels.log_error(ns, float(np.linalg.norm(self.trail[-1][1] - desired[ns])))
+        qd = scene.desired_joints(ns / 1e9, self.arm, self.described, self.controller_values)
+        if qd is not None and self.trail:
+            self.channels.log_error(ns, float(np.linalg.norm(
+                self.trail[-1][1] - scene.end_effector(qd, self.arm))))
         self.channels.log_scene(ns, specs)
 
 
-_TYPES = {topics.JOINT_STATES: JointState, topics.DESIRED_JOINT_STATES: JointState,
-          topics.HYDRO_POINTS: Float64MultiArray, topics.OCEAN_CURRENT: Float64MultiArray,
-          topics.OCEAN_WAVE_VELOCITY: Float64MultiArray}
+#: the per-step topics read: only /joint_states (each reader costs lockstep CPU)
+_TYPES = {topics.JOINT_STATES: JointState}
+#: points of the desired path drawn over the trail's span
+PATH_POINTS = 100
 
 
 def main(args: list[str] | None = None) -> int:

@@ -9,6 +9,7 @@ bridge (uw_arm_sim.viz.live).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uw_arm_controller import law, nlink
 from uw_arm_sim.model import dynamics
 from uw_arm_sim.model.arm import ArmDescription, ArmModel, model_from_description
 from uw_arm_sim.model.arm_files import description_from_yaml, reach
@@ -24,6 +26,7 @@ from uw_arm_sim.model.config import coerce_fields
 from uw_arm_sim.model.paper_arm import PAPER_ARM
 from uw_arm_sim.model.sea import OceanParams, angular_frequency, wave_number
 from uw_arm_sim.model.urdf import paper_description_of
+from uw_ocean_env import ocean
 
 Array = NDArray[np.float64]
 
@@ -126,6 +129,36 @@ def apply_parameter_event(values: dict[str, Any], event: Any, node: str = "ocean
 def ocean_of(values: Mapping[str, Any]) -> OceanParams:
     """The ocean of the ocean node's parameters (name -> value); missing ones default."""
     return coerce_fields(OceanParams, dict(values))
+
+
+def water_at(q: ArrayLike, arm: Arm, t: float, p: OceanParams) -> tuple[Array, Array]:
+    """(points, velocity) the ocean gives the plant at (q, t): the arm's hydro points
+    (P, 3), m, and current + wave there (P, 3), m/s; a Gauss-Markov current as its mean."""
+    points = dynamics.hydro_points(q, arm.model)
+    return points, ocean.current_velocity(points, t, p) + ocean.wave_velocity(points, t, p)
+
+
+def desired_joints(t: ArrayLike, arm: Arm, described: bool,
+                   controller: Mapping[str, Any]) -> Array | None:
+    """qd at the times t (..., n), rad: the paper law's trajectory for the paper case (no
+    arm description), else the n-link law's of the controller node's parameters (name ->
+    value); None while those are unknown."""
+    if not described:
+        return law.desired_trajectory(t)[0]
+    fields = [f.name for f in dataclasses.fields(nlink.NLinkControllerParams)]
+    if not all(name in controller for name in ("K", "K_D", "amplitude")):
+        return None
+    got: dict[str, Any] = {
+        name: tuple(float(v) for v in controller[name])
+        if isinstance(controller[name], list) else controller[name]
+        for name in fields if name in controller}
+    try:
+        params = nlink.NLinkControllerParams(**got)
+    except (TypeError, ValueError):
+        return None
+    if np.shape(params.K)[-1] != arm.model.dof:
+        return None
+    return nlink.desired_trajectory(t, params)[0]
 
 
 def surface_elevation(x: ArrayLike, y: ArrayLike, t: float, p: OceanParams) -> Array:
