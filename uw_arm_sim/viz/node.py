@@ -24,6 +24,7 @@ from geometry_msgs.msg import Point
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -35,6 +36,8 @@ from uw_arm_sim.graph.qos import latched_qos, qos_for
 from uw_arm_sim.graph.runtime import run_node, take_waiting, wait_for_acks
 from uw_arm_sim.viz import markers, scene
 
+#: use_sim_time off, whatever the command line says (no /clock reader)
+WALL_TIME = Parameter("use_sim_time", value=False)
 #: A reader that keeps only the newest message and acknowledges nothing.
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                     reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -75,7 +78,10 @@ class VizNode(Node):
     """Publishes the arm's scene for RViz and Foxglove at a wall-time rate."""
 
     def __init__(self, name: str = "viz", **kwargs: Any) -> None:
+        # Sim time would subscribe to /clock, a message every step; the node stamps with
+        # /joint_states' stamps and ticks on wall time, so it needs no clock of sim time.
         super().__init__(name, **kwargs)
+        self.set_parameters([WALL_TIME])
         rate = self.declare_parameter("rate", 30.0, ParameterDescriptor(
             description="markers published per second of wall time, Hz",
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=1000.0)],
@@ -95,6 +101,7 @@ class VizNode(Node):
         # The per-step readers sit on a node no executor spins: no wake-up per message;
         # each tick takes the newest each holds (take_latest).
         self.readers = Node("_viz_readers", context=self.context)
+        self.readers.set_parameters([WALL_TIME])
         self.subs = [self.readers.create_subscription(_TYPES[topic], topic, self._keep(topic),
                                                       LATEST, raw=True)
                      for topic in _TYPES]
@@ -196,8 +203,6 @@ class LiveNode(VizNode):
     what = "the scene and the latest states to Foxglove"
 
     def __init__(self, make_channels: Any, rate: float = 30.0, **kwargs: Any) -> None:
-        from rclpy.parameter import Parameter
-
         super().__init__("uwarm_live", parameter_overrides=[Parameter("rate", value=rate)],
                          **kwargs)
         self.make_channels = make_channels
