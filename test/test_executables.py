@@ -1,4 +1,4 @@
-"""What every installed executable (plant, controller, ocean, recorder, composed) says
+"""What every installed executable (plant, controller, ocean, recorder, composed, viz) says
 before it runs: ``--help`` (its usage and every parameter with its default and range,
 exit 0, no node started: nothing on the domain), a start-up parameter of the wrong type
 or out of range (one line, exit 2, no traceback), and the inputs a node reads from the
@@ -15,7 +15,7 @@ from uw_arm_sim.graph import topics
 
 pytestmark = pytest.mark.process
 
-EXECUTABLES = ("plant", "controller", "ocean", "recorder", "composed")
+EXECUTABLES = ("plant", "controller", "ocean", "recorder", "composed", "viz")
 
 
 @pytest.mark.parametrize("exe", EXECUTABLES)
@@ -28,13 +28,13 @@ def test_help_prints_usage_and_parameters_and_starts_no_node(exe, ros_env, conte
                              text=True, timeout=60)
         assert out.returncode == 0, out.stderr
         assert out.stdout.startswith(f"usage: {exe}"), out.stdout[:200]
-        assert "min_subscriptions" in out.stdout or exe == "recorder"
+        assert "min_subscriptions" in out.stdout or exe in ("recorder", "viz")
         assert "take_period_s" in out.stdout or exe not in ("recorder", "composed")
         assert "range" in out.stdout  # e.g. eps > 0, min_subscriptions 0 to 100
         assert out.stderr == "" or exe == "composed", out.stderr  # no node's log lines
         # nothing of it ever joined the domain
         names = {n for n, _ in probe.get_node_names_and_namespaces()}
-        assert not names & {"plant", "controller", "ocean", "recorder"}, names
+        assert not names & {"plant", "controller", "ocean", "recorder", "viz"}, names
     finally:
         probe.destroy_node()
 
@@ -51,9 +51,10 @@ def test_help_prints_usage_and_parameters_and_starts_no_node(exe, ros_env, conte
     ("composed", ["-p", "plant:steps:=-3"], "composed: plant: bad parameter"),
     ("plant", ["-p", "steps:="], "plant: bad ROS arguments: Couldn't parse parameter"),
     ("composed", ["--params-file", "/no/such.yaml"], "composed: bad ROS arguments"),
+    ("viz", ["-p", "rate:=0.0"], "parameter 'rate' = 0.0: out of range (min 0.1, max 1000"),
 ], ids=["plant-type", "ocean-range", "controller-scalar-array", "controller-length",
         "controller-eps", "recorder-type", "recorder-bag", "composed", "plant-rcl-args",
-        "composed-rcl-args"])
+        "composed-rcl-args", "viz-range"])
 def test_a_bad_start_up_parameter_is_one_line_and_exit_2(exe, args, words, ros_env):
     out = subprocess.run([*command(exe), "--ros-args", *args], env=ros_env,
                          capture_output=True, text=True, timeout=60)

@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import convert, params, topics
 from uw_arm_sim.graph.qos import latched_qos, qos_for
 from uw_arm_sim.graph.runtime import run_node, take_waiting, wait_for_acks
 from uw_arm_sim.viz import markers, scene
@@ -74,6 +74,17 @@ def joint_positions(msg: Any, names: tuple[str, ...]) -> np.ndarray | None:
     return values[[got.index(j) for j in names]]
 
 
+#: the node's parameters, as declared (name, default, descriptor)
+RATE: params.Declared = ("rate", 30.0, ParameterDescriptor(
+    description="markers published per second of wall time, Hz",
+    floating_point_range=[FloatingPointRange(from_value=0.1, to_value=1000.0)],
+    read_only=True))
+TRAIL: params.Declared = ("trail", 3.0, ParameterDescriptor(
+    description="sim time the desired path and the actual trail span, s",
+    floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
+    read_only=True))
+
+
 class VizNode(Node):
     """Publishes the arm's scene for RViz and Foxglove at a wall-time rate."""
 
@@ -82,14 +93,8 @@ class VizNode(Node):
         # /joint_states' stamps and ticks on wall time, so it needs no clock of sim time.
         super().__init__(name, **kwargs)
         self.set_parameters([WALL_TIME])
-        rate = self.declare_parameter("rate", 30.0, ParameterDescriptor(
-            description="markers published per second of wall time, Hz",
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=1000.0)],
-            read_only=True)).value
-        self.trail_s = float(self.declare_parameter("trail", 3.0, ParameterDescriptor(
-            description="sim time the desired path and the actual trail span, s",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)],
-            read_only=True)).value)
+        rate = self.declare_parameter(*RATE).value
+        self.trail_s = float(self.declare_parameter(*TRAIL).value)
         self.latest: dict[str, bytes] = {}
         self.ocean_values: dict[str, Any] = {}
         self.controller_values: dict[str, Any] = {}
@@ -102,14 +107,15 @@ class VizNode(Node):
         # each tick takes the newest each holds (take_latest).
         self.readers = Node("_viz_readers", context=self.context)
         self.readers.set_parameters([WALL_TIME])
-        self.subs = [self.readers.create_subscription(_TYPES[topic], topic, self._keep(topic),
-                                                      LATEST, raw=True)
+        # relative names: under -r __ns:=/NAME the node follows that namespace's graph
+        self.subs = [self.readers.create_subscription(_TYPES[topic], topics.relative(topic),
+                                                      self._keep(topic), LATEST, raw=True)
                      for topic in _TYPES]
-        self.create_subscription(String, topics.ARM_DESCRIPTION, self.on_description,
-                                 latched_qos())
+        self.create_subscription(String, topics.relative(topics.ARM_DESCRIPTION),
+                                 self.on_description, latched_qos())
         self.create_subscription(ParameterEvent, topics.PARAMETER_EVENTS, self.on_event,
                                  qos_for(topics.PARAMETER_EVENTS))
-        self.pub = self.create_publisher(MarkerArray, topics.VIZ_MARKERS, 10)
+        self.pub = self.create_publisher(MarkerArray, topics.relative(topics.VIZ_MARKERS), 10)
         self.timer = self.create_timer(1.0 / rate, self.tick,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"publishing {self.what} at {rate:g} Hz of wall time")
@@ -208,8 +214,8 @@ class LiveNode(VizNode):
         self.make_channels = make_channels
         self.channels: Any = None
         self.subs.append(self.readers.create_subscription(
-            Float64MultiArray, topics.ESTIMATES, self._keep(topics.ESTIMATES), LATEST,
-            raw=True))
+            Float64MultiArray, topics.relative(topics.ESTIMATES), self._keep(topics.ESTIMATES),
+            LATEST, raw=True))
 
     def tick(self) -> None:
         self.take_latest()
@@ -247,5 +253,11 @@ _TYPES = {topics.JOINT_STATES: JointState}
 PATH_POINTS = 100
 
 
+def usage() -> str:
+    """``viz --help``: what the node is, and every parameter it declares."""
+    return params.usage("viz", __doc__.split("\n\n")[0], [("the viz node's parameters",
+                                                            [RATE, TRAIL])])
+
+
 def main(args: list[str] | None = None) -> int:
-    return run_node("viz", VizNode, args)
+    return run_node("viz", VizNode, args, usage=usage)
