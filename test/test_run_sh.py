@@ -398,7 +398,7 @@ def test_help_prints_usage():
     result = subprocess.run(["bash", str(REPO / "run.sh"), "--help"], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.startswith("./run.sh [--namespace NAME] [SCENARIO]")
+    assert result.stdout.startswith("./run.sh [--namespace NAME] [--viz] [SCENARIO]")
     assert "exit status 2" in result.stdout and "--help" in result.stdout
     assert "[setup]" not in result.stderr  # answered before anything is set up
 
