@@ -18,7 +18,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from viz_bags import pinocchio_points, simulate, write_run_bag
+from viz_bags import pinocchio_configuration, pinocchio_points, simulate, write_run_bag
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
@@ -44,11 +44,7 @@ def pinocchio_frames(urdf_text: str, q: np.ndarray) -> list[tuple[np.ndarray, np
 
     model = pin.buildModelFromXML(urdf_text)
     data = model.createData()
-    config = []
-    for j in range(1, model.njoints):
-        config += [np.cos(q[j - 1]), np.sin(q[j - 1])] if model.joints[j].nq == 2 \
-            else [q[j - 1]]
-    pin.forwardKinematics(model, data, np.array(config))
+    pin.forwardKinematics(model, data, pinocchio_configuration(model, q))
     return [(data.oMi[j].translation.copy(), data.oMi[j].rotation.copy())
             for j in range(1, model.njoints)]
 

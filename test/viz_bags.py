@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -115,6 +116,15 @@ def write_run_bag(path: Path, scenario: str, steps: int) -> dict[str, np.ndarray
     return run
 
 
+def pinocchio_configuration(model: Any, q: np.ndarray) -> np.ndarray:
+    """Pinocchio's configuration of joint angles q: (cos, sin) for a continuous joint."""
+    config: list[float] = []
+    for j in range(1, model.njoints):
+        config += [np.cos(q[j - 1]), np.sin(q[j - 1])] if model.joints[j].nq == 2 \
+            else [q[j - 1]]
+    return np.array(config)
+
+
 def pinocchio_points(urdf_text: str, q: np.ndarray) -> np.ndarray:
     """The joints' world positions and the arm's tip, (n + 1, 3), m, by Pinocchio on the
     URDF the plant publishes (its tip frame ``tip``, or ``uw_arm_tip`` added to an arm's
@@ -123,11 +133,7 @@ def pinocchio_points(urdf_text: str, q: np.ndarray) -> np.ndarray:
 
     model = pin.buildModelFromXML(urdf_text)
     data = model.createData()
-    config = []
-    for j in range(1, model.njoints):
-        config += [np.cos(q[j - 1]), np.sin(q[j - 1])] if model.joints[j].nq == 2 \
-            else [q[j - 1]]
-    pin.framesForwardKinematics(model, data, np.array(config))
+    pin.framesForwardKinematics(model, data, pinocchio_configuration(model, q))
     tip = urdf.TIP_LINK if model.existFrame(urdf.TIP_LINK) else urdf.ADDED_TIP
     joints = [data.oMi[j].translation for j in range(1, model.njoints)]
     return np.array([*joints, data.oMf[model.getFrameId(tip)].translation])
