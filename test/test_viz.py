@@ -160,12 +160,14 @@ def test_a_step_already_published_is_not_published_again(tmp_path, context):
 @pytest.mark.process
 def test_a_graph_run_with_the_viz_node_records_the_arm_where_pinocchio_puts_it(
         tmp_path, ros_env, launch):
-    """The node graph with viz (as ./run.sh --viz starts it): its recorder's bag holds
+    """The node graph with viz (as ./run.sh --viz starts it), all under /left (a namespace
+    moves viz with its graph; test_run_sh runs it at the root): its recorder's bag holds
     /viz/markers whose joints are Pinocchio's at the step each is stamped with."""
     from graph_harness import Graph
 
-    launch("viz", "-p", "use_sim_time:=true", "-p", "rate:=50.0", params=None)
-    graph = Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=800)
+    launch("viz", "-p", "use_sim_time:=true", "-p", "rate:=50.0", "-r", "__ns:=/left",
+           params=None)
+    graph = Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=800, namespace="left")
     with graph:
         assert not any(graph.finish().values())
     arrays = bagio.bag_arrays(graph.bag)
