@@ -3,8 +3,8 @@
 1. Every test gets a ROS domain of its own. A node left over from one test would keep
    publishing to the next one on the same domain (and the latched topics,
    /robot_description and /plant/arm_description, would hand it their message).
-   test.sh gives the run a domain; each test here takes the next one in a block of its
-   own, one block per pytest-xdist worker.
+   Each pytest process (each xdist worker) locks a block of domains no other test run
+   on the machine holds, and lends each test the one least recently used.
 2. A test that starts a process is marked ``process`` (``pytestmark =
    pytest.mark.process`` in its module, or on the test). An unmarked test that starts
    one fails, naming the command, so ``./test.sh --quick`` (``-m "not process and not
@@ -26,10 +26,40 @@ from typing import Any
 
 import pytest
 
-# Fast DDS maps domains 0..232 to ports; blocks of 16 from 100 give 8 blocks. A run takes
-# the block of its ROS_DOMAIN_ID, each xdist worker the next one.
+# Fast DDS maps domains 0..232 to ports; blocks of 16 from 100 give 8 blocks (run.sh's
+# graphs take 1..100, scripts/setup_venv.sh). Each pytest process (an xdist worker, or a
+# run alone) holds one block under an exclusive lock for its life, so test runs of other
+# trees on the same machine never share a domain; the lock goes with the process.
+BLOCKS, BLOCK_SIZE, FIRST_DOMAIN = 8, 16, 100
+BLOCK_WAIT_S = 600.0
 _WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
-_BASE = 100 + ((int(os.environ.get("ROS_DOMAIN_ID", "0")) + _WORKER) % 8) * 16
+
+
+def _claim_block() -> tuple[int, Any]:
+    """(first domain of a block no other test process holds, its open lock file)."""
+    import fcntl
+    import tempfile
+
+    locks = Path(tempfile.gettempdir()) / "uw_arm_test_domains"
+    locks.mkdir(exist_ok=True)
+    first = (int(os.environ.get("ROS_DOMAIN_ID", "0")) + _WORKER) % BLOCKS
+    deadline = time.monotonic() + BLOCK_WAIT_S
+    while True:
+        for i in range(BLOCKS):
+            block = (first + i) % BLOCKS
+            f = open(locks / f"block-{block}.lock", "w")
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                f.close()
+                continue
+            return FIRST_DOMAIN + block * BLOCK_SIZE, f
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"all {BLOCKS} blocks of test domains in {locks} are held by "
+                               f"other test runs for {BLOCK_WAIT_S:.0f} s")
+        time.sleep(1.0)
+
+
 # A SIGKILLed participant stays matched until its lease ends (Fast DDS: 20 s), so a
 # domain that had processes is handed out again only this long after its test ended.
 LEASE_S = 25.0
@@ -38,14 +68,21 @@ HELPER_PROGRAMS = {"fc-list", "fc-match"}
 
 
 class DomainPool:
-    """The run's block of domains, each lent to one test at a time, least recently first."""
+    """A block of domains, each lent to one test at a time, least recently first. The
+    block is claimed at the first loan, so an xdist controller, which runs no test,
+    holds none."""
 
-    def __init__(self, base: int, size: int = 16) -> None:
-        #: free domain -> when it may be lent again (monotonic s)
-        self.free = {d: 0.0 for d in range(base, base + size)}
+    def __init__(self, size: int = BLOCK_SIZE) -> None:
+        self.size = size
+        #: free domain -> when it may be lent again (monotonic s); None until claimed
+        self.free: dict[int, float] | None = None
         self.had_processes: set[int] = set()
+        self._lock: Any = None
 
     def take(self) -> int:
+        if self.free is None:
+            base, self._lock = _claim_block()
+            self.free = {d: 0.0 for d in range(base, base + self.size)}
         domain = min(self.free, key=self.free.__getitem__)
         ready_at = self.free.pop(domain)
         # Waits only when the last 16 tests that started processes took under LEASE_S.
@@ -55,12 +92,13 @@ class DomainPool:
 
     def give_back(self, domain: int) -> None:
         """In-process nodes leave nothing behind; processes may have been SIGKILLed."""
+        assert self.free is not None, "give_back before take"
         killed = domain in self.had_processes
         self.had_processes.discard(domain)
         self.free[domain] = time.monotonic() + LEASE_S if killed else 0.0
 
 
-DOMAINS = DomainPool(_BASE)
+DOMAINS = DomainPool()
 
 
 def _program(args: Any) -> str:

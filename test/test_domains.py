@@ -21,6 +21,28 @@ def second_domain_id():
     conftest.DOMAINS.give_back(domain)
 
 
+def test_a_block_of_domains_held_by_one_test_process_is_not_lent_to_another():
+    """conftest's block lock: a second claim, as a test run of another tree on the same
+    machine makes, gets a block of its own, until it lets go."""
+    import conftest
+
+    conftest.DOMAINS.give_back(conftest.DOMAINS.take())  # this process's block, held
+    claims = [conftest._claim_block() for _ in range(2)]
+    try:
+        firsts = {min(conftest.DOMAINS.free), *(first for first, _ in claims)}
+        assert len(firsts) == 3, firsts
+        assert all(d % conftest.BLOCK_SIZE == conftest.FIRST_DOMAIN % conftest.BLOCK_SIZE
+                   and conftest.FIRST_DOMAIN <= d <= 232 - conftest.BLOCK_SIZE + 1
+                   for d in firsts), firsts
+        claims.pop()[1].close()  # let go: claimable again, the held ones still not
+        again, lock = conftest._claim_block()
+        lock.close()
+        assert again not in {min(conftest.DOMAINS.free), claims[0][0]}, again
+    finally:
+        for _, lock in claims:
+            lock.close()
+
+
 def test_two_graphs_on_two_domains_side_by_side_do_not_cross(
         tmp_path, ros_env, domain_id, second_domain_id):
     runs = {"adaptive_robust": domain_id, "baseline": second_domain_id}
