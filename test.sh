@@ -4,7 +4,8 @@
 # Sets up .venv (scripts/setup_venv.sh), lints (ruff), type-checks the pure core (mypy),
 # compiles the numba kernels once (cached after the first run), then runs the tests.
 #
-#   ./test.sh            every test, process tests too, two at a time (pytest-xdist)
+#   ./test.sh            every test, process tests too, two at a time (pytest-xdist);
+#                        the slowest fifteen are named at the end
 #   ./test.sh --quick    every test that starts no process, the slow ones left out:
 #                        the pure core and the in-process node tests (-m "not process
 #                        and not slow"), for the loop after each change
@@ -16,7 +17,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 selection=()
-workers=(-n 2)
+workers=(-n 2 --durations=15)  # the 15 slowest printed at the end: where the time goes
 if [ "${1:-}" = "--quick" ]; then
     shift
     selection=(-m "not process and not slow")
