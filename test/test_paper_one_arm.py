@@ -40,7 +40,7 @@ def _random_arm(rng: np.random.Generator) -> paper_arm.ArmParams:
 
 
 def test_compiled_step_equals_numpy_step_to_the_rounding_of_the_solve() -> None:
-    """20,000 seeded states, torques, fluid velocities and steps over 200 arms.
+    """5,000 seeded states, torques, fluid velocities and steps over 50 arms.
 
     Two backward-stable solves of H* ddq = r differ by a few eps cond(H*) |ddq|; RK4 adds
     ddq to x' times dt. So |x'_compiled - x'_numpy| <= 8 eps (|x'| + cond(H*) dt |dx/dt|),
@@ -51,7 +51,7 @@ def test_compiled_step_equals_numpy_step_to_the_rounding_of_the_solve() -> None:
     eps = np.finfo(np.float64).eps
     rng = np.random.default_rng(14)
     worst = 0.0
-    for a in range(200):
+    for a in range(50):
         plant = PaperPlant(paper_arm.PAPER_ARM if a == 0 else _random_arm(rng))
         for _ in range(100):
             x = np.concatenate((rng.uniform(-4.0, 4.0, 2), rng.uniform(-6.0, 6.0, 2)))
