@@ -49,18 +49,11 @@ import threading
 import time
 from pathlib import Path
 
+from uw_arm_sim.graph import middleware
+from uw_arm_sim.harness.lockstep import PARAMS, Graph
+from uw_arm_sim.harness.processes import Processes, cpu_seconds, thread_stats
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "test"))
-
-from graph_harness import (  # noqa: E402  (the tests' process-graph harness)
-    PARAMS,
-    Graph,
-    Processes,
-    cpu_seconds,
-    thread_stats,
-)
-
-from uw_arm_sim.graph import middleware  # noqa: E402
 
 PLANT_STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant\]: (peers matched|finished)")
 

@@ -28,13 +28,10 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "test"))
-sys.path.insert(0, str(REPO / "benchmarks"))
+from lockstep import bench_env, lockstep_run  # benchmarks/lockstep.py, beside this script
 
-from graph_harness import Graph  # noqa: E402  (the tests' process-graph harness)
-from lockstep import bench_env, lockstep_run  # noqa: E402
-from test_netns import HOSTS, Netns, discovery_env, netns_unavailable  # noqa: E402
+from uw_arm_sim.harness.lockstep import Graph
+from uw_arm_sim.harness.netns import HOSTS, Netns, discovery_env, netns_unavailable
 
 
 def localhost_crosses(tmp: Path, net: Netns, domain: int, wait_s: float = 15.0) -> bool:

@@ -18,14 +18,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(REPO / "benchmarks"), str(REPO / "test")]
+from lockstep import bench_env, lockstep_run  # benchmarks/lockstep.py, beside this script
 
-from graph_harness import LIB  # noqa: E402
-from lockstep import bench_env, lockstep_run  # noqa: E402
-
-from uw_arm_sim.bag import bagio  # noqa: E402
-from uw_arm_sim.graph import topics  # noqa: E402
+from uw_arm_sim.bag import bagio
+from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.processes import LIB
 
 
 def run(tmp: Path, domain: int, steps: int, viz_rate: float | None) -> tuple[float, int]:

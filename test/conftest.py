@@ -156,13 +156,13 @@ PAPER_PARAMS = Path(__file__).resolve().parent.parent / "config" / "paper_case.y
 
 @pytest.fixture
 def launch(ros_env: dict[str, str]):
-    """Start installed executables as processes on the test's domain (graph_harness);
+    """Start installed executables as processes on the test's domain (uw_arm_sim.harness);
     whatever still runs at the end is Ctrl-C'd, then killed, group by group.
 
     ``launch("plant", "-p", "plant:steps:=10")`` runs ``lib/uw_arm/plant --ros-args
     --params-file config/paper_case.yaml -p plant:steps:=10``.
     """
-    from graph_harness import Processes
+    from uw_arm_sim.harness.processes import Processes
 
     processes = Processes(ros_env)
 

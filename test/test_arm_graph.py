@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from graph_harness import interrupt, run_graph, signal_group
 from numpy.testing import assert_allclose, assert_array_equal
 
 from uw_arm_controller import nlink
@@ -28,6 +27,8 @@ from uw_arm_sim.experiment import arm_loop, figures
 from uw_arm_sim.experiment.arm_scenario import arm_name_of, load_arm_scenario
 from uw_arm_sim.experiment.scenario import node_sections
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.lockstep import run_graph
+from uw_arm_sim.harness.processes import interrupt, signal_group
 from uw_arm_sim.model import linear_params, urdf
 from uw_arm_sim.model.arm_files import description_from_yaml, description_yaml, load_description
 from uw_arm_sim.model.sea import OceanParams

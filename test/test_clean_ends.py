@@ -9,9 +9,10 @@ import subprocess
 import time
 
 import pytest
-from graph_harness import PARAMS, STEPS, Graph, Processes, ros2
 
 from uw_arm_sim.bag import bagio
+from uw_arm_sim.harness.lockstep import PARAMS, STEPS, Graph
+from uw_arm_sim.harness.processes import Processes, ros2
 
 pytestmark = pytest.mark.process
 

@@ -98,7 +98,7 @@ def test_topics_lists_names_and_types_of_another_process(publisher, ros_env):
 
 
 def test_topics_lists_a_live_graph_the_same_way_on_every_call(tmp_path, ros_env):
-    from graph_harness import Graph
+    from uw_arm_sim.harness.lockstep import Graph
 
     wanted = [f"{t} [{m}]" for t, m in sorted({**topics.GRAPH_TOPICS,
                                                 **topics.LATCHED_TOPICS}.items())]

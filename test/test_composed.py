@@ -12,20 +12,14 @@ import subprocess
 import time
 
 import pytest
-from graph_harness import (
-    PARAMS,
-    PEER_TIMEOUT_S,
-    Processes,
-    assert_bag_is_reference,
-    reference,
-    ros2,
-    topic_counts,
-)
+from graph_harness import assert_bag_is_reference
 from test_clean_ends import assert_clean
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.bag.recorder import SHORT_SLACK
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.lockstep import PARAMS, PEER_TIMEOUT_S, reference, topic_counts
+from uw_arm_sim.harness.processes import Processes, ros2
 
 pytestmark = pytest.mark.process
 

@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from graph_harness import STEPS, Graph, assert_bag_is_reference, reference, topic_counts
+from graph_harness import assert_bag_is_reference
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.lockstep import STEPS, Graph, reference, topic_counts
 
 pytestmark = pytest.mark.process
 

@@ -9,9 +9,9 @@ import subprocess
 import time
 
 import pytest
-from graph_harness import command
 
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.processes import command
 
 pytestmark = pytest.mark.process
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from graph_harness import Graph, assert_bag_is_reference, reference, topic_counts
+from graph_harness import assert_bag_is_reference
 from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
@@ -31,6 +31,7 @@ from std_msgs.msg import Float64MultiArray
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.harness.lockstep import Graph, reference, topic_counts
 
 pytestmark = pytest.mark.process
 

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_harness import PARAMS, run_graph
 from mcap.reader import make_reader
 from numpy.testing import assert_allclose, assert_array_equal
 
@@ -20,6 +19,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment.closed_loop import simulate
 from uw_arm_sim.experiment.scenario import load_scenario
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.lockstep import PARAMS, run_graph
 from uw_arm_sim.model import paper_arm, urdf
 
 pytestmark = pytest.mark.process

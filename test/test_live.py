@@ -165,7 +165,8 @@ def test_uwarm_live_serves_the_running_graph(tmp_path, ros_env):
     import subprocess
     import sys
 
-    from graph_harness import Graph, Processes
+    from uw_arm_sim.harness.lockstep import Graph
+    from uw_arm_sim.harness.processes import Processes
 
     port = free_port()
     processes = Processes(ros_env)

@@ -22,9 +22,10 @@ import sys
 import time
 
 import pytest
-from graph_harness import Graph, thread_stats
 
 from uw_arm_sim.graph import middleware
+from uw_arm_sim.harness.lockstep import Graph
+from uw_arm_sim.harness.processes import thread_stats
 
 ROUNDS = 300
 ACKS = 3  # single samples timed to their acknowledgement

@@ -10,16 +10,20 @@ even parse as a paper-case state; a crossed parameter event names its node).
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_harness import REPO, Graph, assert_bag_is_reference, reference, topic_counts
+from graph_harness import assert_bag_is_reference
 from numpy.testing import assert_allclose, assert_array_equal
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment import arm_loop
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
 from uw_arm_sim.graph import param_names, topics
+from uw_arm_sim.harness.lockstep import Graph, reference, topic_counts
+
+REPO = Path(__file__).resolve().parent.parent
 
 CONFIG = REPO / "config"
 #: the arm_loop.simulate keys of what bag_arrays reads (graph_harness.REFERENCE_KEYS's)

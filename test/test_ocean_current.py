@@ -14,7 +14,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from graph_harness import interrupt
 from numpy.testing import assert_allclose, assert_array_equal
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -24,6 +23,7 @@ from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment.closed_loop import simulate
 from uw_arm_sim.experiment.scenario import Scenario, load_scenario
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.harness.processes import interrupt
 from uw_ocean_env import ocean
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_harness import interrupt
 from numpy.testing import assert_allclose
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.processes import interrupt
 from uw_arm_sim.plant.node import EXIT_DIVERGED, EXIT_DONE, EXIT_PEER_LOST
 
 pytestmark = pytest.mark.process

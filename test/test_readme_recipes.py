@@ -16,10 +16,13 @@ from pathlib import Path
 
 import pytest
 from conftest import DOMAINS
-from graph_harness import REPO, Processes, run_graph, topic_counts
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.lockstep import run_graph, topic_counts
+from uw_arm_sim.harness.processes import Processes
+
+REPO = Path(__file__).resolve().parent.parent
 
 pytestmark = pytest.mark.process
 

@@ -5,11 +5,11 @@ import subprocess
 
 import numpy as np
 import pytest
-from graph_harness import interrupt
 from rclpy.parameter import Parameter
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.harness.processes import interrupt
 from uw_arm_sim.plant.node import EXIT_DONE
 
 pytestmark = pytest.mark.process

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_harness import PARAMS, Processes, run_graph
 from numpy.testing import assert_array_equal
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -27,6 +26,8 @@ from uw_arm_sim.bag.playback import BagPlayback
 from uw_arm_sim.bag.player import Player
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.graph.qos import graph_qos
+from uw_arm_sim.harness.lockstep import PARAMS, run_graph
+from uw_arm_sim.harness.processes import Processes
 
 pytestmark = pytest.mark.process
 

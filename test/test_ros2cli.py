@@ -20,9 +20,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from graph_harness import PARAMS, REPO, Processes, signal_group
 
 from uw_arm_sim.graph import topics
+from uw_arm_sim.harness.lockstep import PARAMS
+from uw_arm_sim.harness.processes import Processes, signal_group
+
+REPO = Path(__file__).resolve().parent.parent
 
 pytestmark = [
     pytest.mark.process,

@@ -24,22 +24,15 @@ import uuid
 from pathlib import Path
 
 import pytest
-from graph_harness import (
-    PARAMS,
-    Processes,
-    assert_bag_is_reference,
-    patient,
-    reference,
-    ros2,
-    signal_group,
-    topic_counts,
-)
+from graph_harness import assert_bag_is_reference
 from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.harness.lockstep import PARAMS, patient, reference, topic_counts
+from uw_arm_sim.harness.processes import Processes, ros2, signal_group
 
 pytestmark = pytest.mark.process
 

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_harness import patient
 from numpy.testing import assert_allclose
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.experiment import arm_loop
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario
+from uw_arm_sim.harness.lockstep import patient
 
 pytestmark = pytest.mark.process
 

@@ -162,7 +162,7 @@ def test_a_graph_run_with_the_viz_node_records_the_arm_where_pinocchio_puts_it(
         tmp_path, ros_env, launch):
     """The node graph with viz (as ./run.sh --viz starts it): its recorder's bag holds
     /viz/markers whose joints are Pinocchio's at the step each is stamped with."""
-    from graph_harness import Graph
+    from uw_arm_sim.harness.lockstep import Graph
 
     launch("viz", "-p", "use_sim_time:=true", "-p", "rate:=50.0", params=None)
     graph = Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=800)

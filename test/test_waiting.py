@@ -8,8 +8,9 @@ import time
 from pathlib import Path
 
 import pytest
-from graph_harness import command
 from test_damaged_bags import write_bag
+
+from uw_arm_sim.harness.processes import command
 
 pytestmark = pytest.mark.process
 
