@@ -40,8 +40,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim.bag import bagio
-from uw_arm_sim.bag.recorder import message_class
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.convert import message_class
 from uw_arm_sim.graph.qos import graph_qos
 
 LIB = Path(sys.prefix) / "lib" / "uw_arm"

@@ -3,11 +3,11 @@
 Every repo path, module (``uw_arm_sim.x.y``, ``nlink.default_gains``), ``python -m``
 module, ``uwarm VERB --flag``, ``ros2 run uw_arm EXE``, ``./run.sh SCENARIO`` and
 benchmark flag that README.md, docs/*.md and msg_defs/CONTRACT.md cite exists; and the
-README's topic table and QoS statement are uw_arm_sim/graph/topics.py's and qos.py's.
+README's topic table and QoS statement are uw_arm_sim/graph/topics.py's and qos_policy.py's.
 
 Pure: no rclpy. Modules are found with importlib.util.find_spec (which imports packages,
 whose __init__ is a docstring, never a module), and their names are read from their
-source; qos.py imports rclpy, so its profiles and qos_for are read from its syntax tree.
+source.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from uw_arm_sim.graph import topics
+from uw_arm_sim.graph import qos_policy, topics
 
 REPO = Path(__file__).resolve().parent.parent
 README = REPO / "README.md"
@@ -33,7 +33,7 @@ TOP_FILES = ("run.sh", "test.sh", "pyproject.toml", "package.xml", "setup.py", "
              "requirements.txt", "README.md")
 #: a dotted word ending so is a file name, not a module's attribute
 EXTENSIONS = {"py", "md", "yaml", "yml", "xml", "urdf", "png", "csv", "mcap", "msg", "txt",
-              "toml", "sh", "cfg", "prof", "log", "orig", "json"}
+              "toml", "sh", "cfg", "prof", "log", "orig", "json", "gif"}
 
 FENCE = re.compile(r"^[ \t]*```[^\n]*\n(.*?)^[ \t]*```", re.S | re.M)
 SPAN = re.compile(r"`([^`\n]+)`")
@@ -277,62 +277,11 @@ def test_the_checks_find_what_does_not_exist() -> None:
 
 # --- the README's topic table and QoS ----------------------------------------------------
 
-QOS_PY = REPO / "uw_arm_sim" / "graph" / "qos.py"
-
-
-def _value(node: ast.expr) -> object:
-    """A QoSProfile keyword's value: a constant, topics.NAME, or an enum member's name."""
-    if isinstance(node, ast.Constant):
-        return node.value
-    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-        return getattr(topics, node.attr) if node.value.id == "topics" else node.attr
-    raise AssertionError(f"qos.py: a QoSProfile value this test cannot read: {ast.dump(node)}")
-
-
-@functools.cache
-def qos_source() -> tuple[dict[str, dict[str, object]], list[tuple[str, object, str]], str]:
-    """qos.py's profiles (function -> QoSProfile keywords), qos_for's rules (op, topic or
-    topics, what it returns) and its default."""
-    tree = ast.parse(QOS_PY.read_text())
-    functions = {f.name: f for f in tree.body if isinstance(f, ast.FunctionDef)}
-    profiles = {}
-    for name, function in functions.items():
-        for call in ast.walk(function):
-            if isinstance(call, ast.Call) and getattr(call.func, "id", "") == "QoSProfile":
-                profiles[name] = {kw.arg: _value(kw.value) for kw in call.keywords if kw.arg}
-
-    def returned(stmt: ast.stmt) -> str:
-        assert isinstance(stmt, ast.Return) and stmt.value is not None, ast.dump(stmt)
-        value = stmt.value
-        return value.func.id if isinstance(value, ast.Call) and isinstance(value.func, ast.Name) \
-            else value.id if isinstance(value, ast.Name) else ast.dump(value)
-
-    rules, default = [], ""
-    for stmt in functions["qos_for"].body:
-        if isinstance(stmt, ast.If):
-            test = stmt.test
-            assert isinstance(test, ast.Compare) and len(test.ops) == 1, ast.dump(test)
-            op = {ast.Eq: "==", ast.In: "in"}[type(test.ops[0])]
-            rules.append((op, _value(test.comparators[0]), returned(stmt.body[0])))
-        elif isinstance(stmt, ast.Return):
-            default = returned(stmt)
-    return profiles, rules, default
-
-
-def profile_of(topic: str) -> str:
-    """The qos.py function whose profile ``qos_for(topic)`` returns."""
-    _, rules, default = qos_source()
-    for op, value, result in rules:
-        if (op == "==" and topic == value) or (op == "in" and topic in value):  # type: ignore
-            return result
-    return default
-
-
-def qos_text(profile: dict[str, object]) -> str:
-    """A profile as the README writes it: "reliable, volatile, keep last 10000"."""
-    words = [str(profile[k]).lower().replace("_", " ") for k in ("reliability", "durability",
-                                                                 "history")]
-    return f"{words[0]}, {words[1]}, {words[2]} {profile['depth']}"
+def qos_text(policy: qos_policy.QosPolicy) -> str:
+    """A policy as the README writes it: "reliable, volatile, keep last 10000"."""
+    return (f"{'reliable' if policy.reliable else 'best effort'}, "
+            f"{'transient local' if policy.transient_local else 'volatile'}, "
+            f"keep last {policy.depth}")
 
 
 def normal(text: str) -> str:
@@ -355,30 +304,28 @@ def readme_topic_table() -> list[dict[str, str]]:
 
 
 def test_the_readme_topic_table_is_the_topic_contract_in_code() -> None:
-    profiles, _, _ = qos_source()
     rows = {normal(row["topic"]): row for row in readme_topic_table()}
     contract = {**topics.GRAPH_TOPICS, **topics.LATCHED_TOPICS}
     assert sorted(rows) == sorted(contract)
     for topic, msgtype in contract.items():
         row = rows[topic]
         assert normal(row["type"]) == normal(msgtype), topic
-        assert normal(row["qos"]) == normal(qos_text(profiles[profile_of(topic)])), topic
+        assert normal(row["qos"]) == normal(qos_text(qos_policy.offered(topic))), topic
 
 
 def test_the_readme_states_the_graph_qos() -> None:
-    profiles, _, _ = qos_source()
     text = " ".join(README.read_text().split())
     graph = re.search(r"per-step topics are (\w+) and ([\w -]+?), keep last with depth "
                       r"([\d,]+)", text)
     assert graph, "the README's sentence on the per-step topics' QoS"
-    per_step = profiles[profile_of(topics.JOINT_STATES)]
+    per_step = qos_policy.offered(topics.JOINT_STATES)
     assert normal(f"{graph[1]}, {graph[2]}, keep last {graph[3]}") == normal(
         qos_text(per_step))
     peer = re.search(r"at depth (\d+) \(`uw_arm_sim\.graph\.qos\.peer_qos`, (\w+), ([\w -]+)\)",
                      text)
     assert peer, "the README's sentence on the controller's /joint_states reader"
     assert normal(f"{peer[2]}, {peer[3]}, keep last {peer[1]}") == normal(
-        qos_text(profiles["peer_qos"]))
+        qos_text(qos_policy.PEER))
 
 
 def test_the_readme_says_transient_local_only_of_the_latched_topics() -> None:

@@ -18,12 +18,12 @@ from rclpy.qos import (
 from rosbags.interfaces import QosDurability, QosReliability
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from uw_arm_sim.bag.introspect import choose_qos, full_topic_name
 
-from uw_arm_sim.bag import bagio, msg_text
+from uw_arm_sim.bag import bagio
 from uw_arm_sim.bag.playback import BagPlayback, offered_qos, play
 from uw_arm_sim.bag.player import qos_profile
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import convert, msg_text, topics
+from uw_arm_sim.graph.introspect import choose_qos, full_topic_name
 
 T = bagio.TYPESTORE.types
 

@@ -25,8 +25,9 @@ from std_msgs.msg import Float64MultiArray
 
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.bag import recorder as recorder_module
-from uw_arm_sim.bag.recorder import Recorder, message_class
+from uw_arm_sim.bag.recorder import Recorder
 from uw_arm_sim.graph import convert, middleware, topics
+from uw_arm_sim.graph.convert import message_class
 from uw_arm_sim.graph.qos import graph_qos
 from uw_arm_sim.graph.runtime import fast_executor
 

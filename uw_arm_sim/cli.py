@@ -157,7 +157,7 @@ def setup_repair(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_topics(args: argparse.Namespace) -> int:
-    from uw_arm_sim.bag import introspect
+    from uw_arm_sim.graph import introspect
 
     with introspect.graph_node(ros_args_of(args)) as node:
         rows = introspect.discover_topics(node, args.wait, args.include_hidden_topics,
@@ -191,7 +191,8 @@ def setup_topics(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_echo(args: argparse.Namespace) -> int:
-    from uw_arm_sim.bag import introspect, msg_text
+    from uw_arm_sim.graph import introspect, msg_text
+    from uw_arm_sim.graph.convert import message_class
 
     topic = topics.in_namespace(introspect.full_topic_name(args.topic), args.namespace)
     length = None if args.full_length else args.truncate_length
@@ -208,7 +209,7 @@ def cmd_echo(args: argparse.Namespace) -> int:
             qos = introspect.choose_qos(
                 publishers, args.qos_reliability, args.qos_durability, args.qos_depth
             )
-            introspect.echo(node, topic, introspect.message_class(msgtype), qos, write,
+            introspect.echo(node, topic, message_class(msgtype), qos, write,
                             once=args.once, timeout_s=args.timeout, count=args.count)
     except KeyboardInterrupt:
         pass

@@ -32,7 +32,8 @@ from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
 from uw_arm_sim.bag import integrity
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import convert, qos_policy, topics
+from uw_arm_sim.graph.qos_policy import QosPolicy
 
 #: The message definitions the graph uses are those of ROS 2 Jazzy.
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -46,14 +47,15 @@ _BAG_FILE_NAMES = ("metadata.yaml", "metadata.yaml.tmp")
 _BAG_FILE_SUFFIXES = (".mcap", ".db3", ".zstd", ".orig")
 
 
-def contract_qos(depth: int = topics.QOS_DEPTH, latched: bool = False) -> Qos:
-    """The graph's QoS as rosbags Qos: reliable, keep last ``depth``, volatile (the
-    per-step topics) or, ``latched``, transient local, as uw_arm_sim.graph.qos offers them."""
+def contract_qos(policy: QosPolicy = qos_policy.GRAPH) -> Qos:
+    """The graph's QoS ``policy`` (uw_arm_sim.graph.qos_policy; the per-step topics' by
+    default) as rosbags Qos, with rmw's infinite durations as ros2 bag record writes them."""
     return Qos(
         history=QosHistory.KEEP_LAST,
-        depth=depth,
-        reliability=QosReliability.RELIABLE,
-        durability=QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+        depth=policy.depth,
+        reliability=QosReliability.RELIABLE if policy.reliable else QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL if policy.transient_local
+        else QosDurability.VOLATILE,
         deadline=_INFINITE,
         lifespan=_INFINITE,
         liveliness=QosLiveliness.AUTOMATIC,
@@ -63,8 +65,8 @@ def contract_qos(depth: int = topics.QOS_DEPTH, latched: bool = False) -> Qos:
 
 
 def offered_qos(topic: str) -> Qos:
-    """What the graph offers on ``topic``: depth 1 for the latched topics, else the contract's."""
-    return contract_qos(1, latched=True) if topic in topics.LATCHED_TOPICS else contract_qos()
+    """What the graph offers on ``topic`` (qos_policy.offered) as rosbags Qos."""
+    return contract_qos(qos_policy.offered(topic))
 
 
 def _remove_bag_dir(path: Path) -> None:

@@ -27,9 +27,9 @@ from rclpy.qos import (
 from rosbags.interfaces import Qos, QosTime
 from rosgraph_msgs.msg import Clock
 
-from uw_arm_sim.bag.introspect import message_class
 from uw_arm_sim.bag.playback import BagPlayback, play
 from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph.convert import message_class
 from uw_arm_sim.graph.runtime import WAIT_LOG_PERIOD_S  # how often a wait says so
 
 #: How long ``uwarm play`` waits for its readers by default, s.
@@ -174,7 +174,7 @@ def main(
     """
     from rclpy.signals import SignalHandlerOptions
 
-    from uw_arm_sim.bag.introspect import check_seconds
+    from uw_arm_sim.graph.introspect import check_seconds
     from uw_arm_sim.graph.runtime import install_sigterm
 
     if not 0.0 < rate < float("inf"):

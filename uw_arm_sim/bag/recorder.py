@@ -31,7 +31,6 @@ whole graph CPU (benchmarks/lockstep.py). 0 takes each message as it comes.
 
 from __future__ import annotations
 
-import importlib
 import signal
 import sys
 import time
@@ -50,6 +49,7 @@ from rclpy.parameter import Parameter
 
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
+from uw_arm_sim.graph.convert import message_class
 from uw_arm_sim.graph.params import Declared, asks_for_help, refusal, refuse_undeclared
 from uw_arm_sim.graph.params import usage as usage_text
 from uw_arm_sim.graph.qos import qos_for
@@ -82,12 +82,6 @@ STAMPED_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES
 #: The controller's stampless topics: the n-th message answers the state that the n-th
 #: /controller/desired_joint_states is stamped with (CONTRACT.md, Recordings).
 ANSWERED_WITH_DESIRED = (topics.EFFORT_COMMANDS, topics.ESTIMATES)
-
-
-def message_class(msgtype: str) -> type:
-    """The rclpy class of 'pkg/msg/Name'."""
-    package, _, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def _seconds(description: str, low: float, high: float,

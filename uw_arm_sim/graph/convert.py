@@ -56,6 +56,19 @@ def vector_label(msg: Any) -> str:
 _NS_PER_S = 1_000_000_000
 
 
+def message_class(msgtype: str) -> type:
+    """The rclpy class of a ROS message type, 'pkg/msg/Name' (or 'pkg/Name', as a
+    rosidl class names its fields' types); ValueError if it is not installed here."""
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        parts.insert(1, "msg")
+    try:
+        package, kind, name = parts
+        return getattr(importlib.import_module(f"{package}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise ValueError(f"message type {msgtype!r} is not installed here") from None
+
+
 def _is_rclpy(msg_cls: Any) -> bool:
     # rosidl-generated Python classes describe their fields in this attribute;
     # rosbags dataclasses do not have it.
@@ -67,9 +80,7 @@ def _field_class(msg_cls: Any, field: str) -> Any:
     if _is_rclpy(msg_cls):
         # e.g. 'std_msgs/MultiArrayLayout' or 'sequence<std_msgs/MultiArrayDimension>'
         spec = msg_cls._fields_and_field_types[field]
-        spec = spec.removeprefix("sequence<").removesuffix(">")
-        package, name = spec.split("/")
-        return getattr(importlib.import_module(f"{package}.msg"), name)
+        return message_class(spec.removeprefix("sequence<").removesuffix(">"))
     # rosbags: annotations are names defined in the module that made the class,
     # e.g. 'std_msgs__msg__MultiArrayLayout' or 'list[std_msgs__msg__...]'.
     spec = msg_cls.__dataclass_fields__[field].type

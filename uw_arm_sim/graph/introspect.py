@@ -12,7 +12,6 @@ the per-step topics are volatile), over the ``sensor_data`` profile.
 from __future__ import annotations
 
 import copy
-import importlib
 import os
 import sys
 import time
@@ -178,15 +177,6 @@ def choose_qos(
         DurabilityPolicy.TRANSIENT_LOCAL if all_transient else DurabilityPolicy.VOLATILE
     )
     return profile
-
-
-def message_class(msgtype: str) -> type:
-    """The rclpy class of 'pkg/msg/Name'; ValueError if it is not installed."""
-    try:
-        package, kind, name = msgtype.split("/")
-        return getattr(importlib.import_module(f"{package}.{kind}"), name)
-    except (ValueError, ImportError, AttributeError):
-        raise ValueError(f"message type {msgtype!r} is not installed here") from None
 
 
 def echo(

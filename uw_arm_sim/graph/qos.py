@@ -20,55 +20,56 @@ from rclpy.qos import (
     qos_profile_parameter_events,
 )
 
-from uw_arm_sim.graph import topics
+from uw_arm_sim.graph import qos_policy, topics
+from uw_arm_sim.graph.qos_policy import QosPolicy
 
 #: Topics that only a recorder reads in the graph (no peer answers them).
 RECORDED_ONLY = (topics.ACTUAL_PARAMETERS, topics.ESTIMATES, topics.DESIRED_JOINT_STATES)
 
 
+def profile(policy: QosPolicy) -> QoSProfile:
+    """The rclpy profile of ``policy`` (qos_policy): keep last, reliable or best effort,
+    volatile or transient local."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=policy.depth,
+        reliability=ReliabilityPolicy.RELIABLE if policy.reliable
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if policy.transient_local
+        else DurabilityPolicy.VOLATILE,
+    )
+
+
 def graph_qos() -> QoSProfile:
-    """Reliable, volatile, keep-last topics.QOS_DEPTH.
+    """Reliable, volatile, keep-last topics.QOS_DEPTH (qos_policy.GRAPH).
 
     The depth is a slow reader's margin (a reliable keep-last writer drops its oldest
     unacknowledged sample when full), not a history: a volatile writer forgets a sample
     once every reader has acknowledged it, and a reader that matches late gets nothing
     older than its match.
     """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=topics.QOS_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return profile(qos_policy.GRAPH)
 
 
 def peer_qos() -> QoSProfile:
-    """What the controller reads /joint_states with: reliable, volatile, depth 1.
+    """What the controller reads /joint_states with: reliable, volatile, depth 1
+    (qos_policy.PEER).
 
     In lockstep one state at most is ever unanswered; in real time a late controller
     answers the newest state, not a queue of old ones. A controller started in place of
     a dead one hears the plant's next state (the plant steps on under its safe action).
     """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return profile(qos_policy.PEER)
 
 
 def latched_qos() -> QoSProfile:
-    """One message per run (topics.LATCHED_TOPICS): reliable, transient-local, depth 1.
+    """One message per run (topics.LATCHED_TOPICS): reliable, transient-local, depth 1
+    (qos_policy.LATCHED).
 
     As robot_state_publisher offers /robot_description: a reader that matches at any
     time, before or after the message was published, gets it.
     """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    return profile(qos_policy.LATCHED)
 
 
 def qos_for(topic: str) -> QoSProfile:
@@ -76,9 +77,7 @@ def qos_for(topic: str) -> QoSProfile:
     parameter events."""
     if topic == topics.PARAMETER_EVENTS:
         return qos_profile_parameter_events
-    if topic in topics.LATCHED_TOPICS:
-        return latched_qos()
-    return graph_qos()
+    return profile(qos_policy.offered(topic))
 
 
 def readers_needed(topic: str, min_subscriptions: int) -> int:
