@@ -37,11 +37,12 @@ MALLOC_ENV = {"MALLOC_TRIM_THRESHOLD_": str(1 << 30), "MALLOC_TOP_PAD_": str(1 <
 
 
 def batch(n: int, seed: int = 7):  # -> (Scenario, x0)
-    from uw_arm_sim.experiment import sweep
     from uw_arm_sim.experiment.scenario import initial_states, stack_scenarios
+    from uw_arm_sim.experiment.sweep.parameters import DEFAULT_RANGES
+    from uw_arm_sim.experiment.sweep.spec import SweepSpec, scenario_for
 
-    spec = sweep.SweepSpec.monte_carlo(sweep.DEFAULT_RANGES, samples=n, seed=seed)
-    scenarios = [sweep.scenario_for(point, "adaptive_robust") for point in spec.points()]
+    spec = SweepSpec.monte_carlo(DEFAULT_RANGES, samples=n, seed=seed)
+    scenarios = [scenario_for(point, "adaptive_robust") for point in spec.points()]
     return stack_scenarios(scenarios), initial_states(scenarios)
 
 
@@ -58,7 +59,7 @@ def worker(n: int, steps: int, chunks: int) -> dict[str, float]:
     if n == 1:  # one arm, unbatched: the single-arm path (float arithmetic), as a node runs it
         x0 = x0[0]
     if chunks > 1:
-        from uw_arm_sim.experiment.sweep import split_batch
+        from uw_arm_sim.experiment.sweep.run import split_batch
         parts = split_batch(sc, x0, chunks)
     else:
         parts = [(sc, x0)]

@@ -121,8 +121,9 @@ def main() -> int:
 def closed_loop_rates(sizes: list[int], steps: int) -> None:
     """The whole closed loop (arm_loop.steps: the fluid, the law, RK4) as a sweep runs
     it: B runs of each arm, differing in K, stepped together."""
-    from uw_arm_sim.experiment import arm_loop, sweep
+    from uw_arm_sim.experiment import arm_loop
     from uw_arm_sim.experiment.arm_scenario import stack_arm_scenarios
+    from uw_arm_sim.experiment.sweep.spec import arm_scenario_for
 
     print(f"closed loop, {steps} steps (uwarm sweep's path), arm-steps/s:")
     print(f"{'arm':18s}" + "".join(f" {'B=' + str(b):>10s}" for b in sizes))
@@ -130,7 +131,7 @@ def closed_loop_rates(sizes: list[int], steps: int) -> None:
         base = load_arm_scenario(scenario_path(name))
         row = f"{name:18s}"
         for size in sizes:
-            runs = [sweep.arm_scenario_for({"K": 5.0 + i / size}, "adaptive_robust", base, steps)
+            runs = [arm_scenario_for({"K": 5.0 + i / size}, "adaptive_robust", base, steps)
                     for i in range(size)]
             x0 = np.stack([arm_loop.initial_state(sc) for sc in runs])
             sc = stack_arm_scenarios(runs)

@@ -1,8 +1,8 @@
-"""uw_arm_sim.graph.runtime: the progress line, input errors per topic, the shutdown's ack wait."""
+"""uw_arm_sim.graph.progress's line as the plant draws it; uw_arm_sim.graph.runtime: input
+errors per topic, the shutdown's ack wait."""
 from __future__ import annotations
 
 import io
-import logging
 import os
 import signal
 import subprocess
@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from uw_arm_sim.graph import runtime
+from uw_arm_sim.graph.progress import Progress
 
 
 class Terminal(io.StringIO):
@@ -19,41 +20,48 @@ class Terminal(io.StringIO):
         return True
 
 
-def test_progress_line_updates_in_place_on_a_terminal(monkeypatch):
+def plant_progress(stream: io.StringIO, steps: int, clock) -> Progress:
+    """The plant node's line (plant/node.py): steps, sim time, on a terminal only."""
+    return Progress(steps, "plant", unit="steps", stream=stream, period=None, redraw=0.25,
+                    clock=clock, sim_dt=0.001, started=False)
+
+
+def test_progress_line_updates_in_place_on_a_terminal():
     screen = Terminal()
-    monkeypatch.setattr(runtime.sys, "stderr", screen)
-    clock = iter(range(100))
-    monkeypatch.setattr(runtime.time, "monotonic", lambda: float(next(clock)))
-    progress = runtime.Progress(logging.getLogger("plant"), steps=3000, dt=0.001)
+    now = [0.0]
+    progress = plant_progress(screen, 3000, lambda: now[0])
+    assert screen.getvalue() == ""  # nothing before the first step
     for k in (0, 1000, 2000, 3000):
-        progress.update(k)
+        progress.reach(k)
+        now[0] += 1.0
     progress.close()
     text = screen.getvalue()
     lines = text.split("\r")[1:]
-    assert len(lines) == 3 and text.endswith("\n") and text.count("\n") == 1
-    assert "t =    3.000 s  step 3000/3000" in lines[-1]
-    assert "x real time" in lines[-1]
+    assert len(lines) == 4 and text.endswith("\n") and text.count("\n") == 1
+    assert "3000/3000 steps, 3.0 s, t = 3.000 s, 1.00x real time" in lines[-1], lines[-1]
 
 
-def test_progress_is_quiet_when_not_on_a_terminal(monkeypatch):
+def test_progress_is_quiet_when_not_on_a_terminal():
     piped = io.StringIO()
-    monkeypatch.setattr(runtime.sys, "stderr", piped)
-    progress = runtime.Progress(logging.getLogger("plant"), steps=10, dt=0.001)
+    now = [0.0]
+    progress = plant_progress(piped, 10, lambda: now[0])
     for k in range(11):
-        progress.update(k)
+        progress.reach(k)
+        now[0] += 100.0
     progress.close()
     assert piped.getvalue() == ""
 
 
-@pytest.mark.parametrize("period", [0.25])
-def test_progress_is_rate_limited(monkeypatch, period):
+@pytest.mark.parametrize("redraw", [0.25])
+def test_progress_is_rate_limited(redraw):
     screen = Terminal()
-    monkeypatch.setattr(runtime.sys, "stderr", screen)
-    monkeypatch.setattr(runtime.time, "monotonic", lambda: 5.0)  # no time passes
-    progress = runtime.Progress(logging.getLogger("plant"), steps=100, dt=0.001, period=period)
+    progress = Progress(100, "plant", unit="steps", stream=screen, period=None, redraw=redraw,
+                        clock=lambda: 5.0, started=False)  # no time passes
     for k in range(1, 100):
-        progress.update(k)
-    assert screen.getvalue().count("\r") == 1  # the first update only, none after
+        progress.reach(k)
+    assert screen.getvalue().count("\r") == 1  # the first report only, none after
+    progress.reach(100)
+    assert screen.getvalue().count("\r") == 2  # the last one always
 
 
 class Errors:
@@ -117,6 +125,7 @@ def test_shutdown_says_nothing_when_every_reader_acknowledged():
 HUNG_SHUTDOWN = """
 import threading
 from uw_arm_sim.graph import runtime
+from uw_arm_sim.graph.progress import Progress
 runtime.SHUTDOWN_GRACE_S = 1.0
 runtime.install_sigterm()
 runtime.install_sigterm()  # once is enough: one watchdog

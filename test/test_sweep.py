@@ -13,11 +13,16 @@ from numpy.testing import assert_allclose
 
 from uw_arm_controller import law
 from uw_arm_sim import cli
-from uw_arm_sim.experiment import closed_loop, sweep
+from uw_arm_sim.experiment import closed_loop
 from uw_arm_sim.experiment.scenario import Scenario
+from uw_arm_sim.experiment.sweep.parameters import PARAMETERS
+from uw_arm_sim.experiment.sweep.report import write_csv
+from uw_arm_sim.experiment.sweep.run import run_sweep
+from uw_arm_sim.experiment.sweep.spec import ESTIMATES, SweepSpec, scenario_for
+from uw_arm_sim.graph.progress import Progress
 from uw_arm_sim.model import paper_arm
 
-SMALL = sweep.SweepSpec(grid={"K": (6.0, 12.0)},
+SMALL = SweepSpec(grid={"K": (6.0, 12.0)},
                         ranges={"current_speed": (0.0, 1.0), "drag_scale": (0.5, 2.0)},
                         samples=2, seed=3, steps=60, batch_size=3)
 
@@ -37,14 +42,14 @@ def test_paper_values_give_the_paper_case() -> None:
              "added_mass_scale": 1.0, "drag_scale": 1.0}
     # Exact: the scales are 1.0 and the current (0.5 cos 0, 0.5 sin 0, 0) is exact; V_f is
     # fluid_speed_bound of the same numbers as the default's, the same numpy operations.
-    assert sweep.scenario_for(paper, "adaptive_robust") == Scenario()
-    assert sweep.scenario_for({"K": 10.0}, "baseline").controller == law.ControllerParams(
+    assert scenario_for(paper, "adaptive_robust") == Scenario()
+    assert scenario_for({"K": 10.0}, "baseline").controller == law.ControllerParams(
         mode="baseline")
 
 
 def test_scenario_for_sets_each_parameter() -> None:
     """Each swept name lands where PARAMETERS says; V_f follows the sea (MODEL.md 5)."""
-    sc = sweep.scenario_for({"K": 7.0, "K_D": 30.0, "Gamma_scale": 2.0, "current_speed": 0.8,
+    sc = scenario_for({"K": 7.0, "K_D": 30.0, "Gamma_scale": 2.0, "current_speed": 0.8,
                              "current_direction": math.pi / 2, "wave_amplitude": 0.2,
                              "wave_length": 20.0, "added_mass_scale": 0.5,
                              "drag_scale": 3.0}, "adaptive", steps=5)
@@ -63,7 +68,7 @@ def test_scenario_for_sets_each_parameter() -> None:
     assert_allclose(sc.controller.fluid_speed_bound,
                     0.8 + ocean.wave_speed_amplitude(sc.ocean, -5.0), rtol=1e-15)
     with pytest.raises(ValueError, match="unknown"):
-        sweep.scenario_for({"gain": 1.0}, "adaptive")
+        scenario_for({"gain": 1.0}, "adaptive")
 
 
 def test_points_grid_times_seeded_draws() -> None:
@@ -73,8 +78,8 @@ def test_points_grid_times_seeded_draws() -> None:
     assert [p["K"] for p in points] == [6.0, 6.0, 12.0, 12.0]
     for p in points:
         assert 0.0 <= p["current_speed"] <= 1.0 and 0.5 <= p["drag_scale"] <= 2.0
-    assert sweep.SweepSpec(**{**SMALL.__dict__}).points() == points
-    other = sweep.SweepSpec(ranges=SMALL.ranges, grid=SMALL.grid, samples=2, seed=4)
+    assert SweepSpec(**{**SMALL.__dict__}).points() == points
+    other = SweepSpec(ranges=SMALL.ranges, grid=SMALL.grid, samples=2, seed=4)
     assert other.points() != points
     assert len({p["current_speed"] for p in points}) == 4  # distinct draws
 
@@ -82,26 +87,26 @@ def test_points_grid_times_seeded_draws() -> None:
 def test_rows_equal_direct_runs() -> None:
     """Each row's RMS and max error and final estimates equal a direct closed_loop.simulate
     of its scenario, to 1e-12 (the batch changes nothing)."""
-    rows = sweep.run_sweep(SMALL)
+    rows = run_sweep(SMALL)
     points = SMALL.points()
     assert [r["run"] for r in rows] == list(range(2 * len(points)))
     for row in rows:
         point = points[row["run"] // 2]
         assert row["mode"] == SMALL.modes[row["run"] % 2]
-        sc = sweep.scenario_for(point, row["mode"], steps=SMALL.steps)
+        sc = scenario_for(point, row["mode"], steps=SMALL.steps)
         rms, worst = _direct_rms(sc)
         # Errors are O(1e-3) m; measured difference 2e-19 (a sum / n here, np.mean there).
         assert_allclose(row["rms_error_m"], rms, rtol=0, atol=1e-12)
         assert_allclose(row["max_error_m"], worst, rtol=0, atol=1e-12)
         final = closed_loop.simulate(sc)["a_hat"][-1]
-        assert_allclose([row[f"a_hat_{n}"] for n in sweep.ESTIMATES], final, rtol=0, atol=1e-12)
+        assert_allclose([row[f"a_hat_{n}"] for n in ESTIMATES], final, rtol=0, atol=1e-12)
         assert row["finite"]
 
 
 def test_batch_size_does_not_change_the_numbers() -> None:
     """One run per batch and three per batch give the same table (to 1e-12; measured: equal)."""
-    one = sweep.run_sweep(sweep.SweepSpec(**{**SMALL.__dict__, "batch_size": 1}))
-    three = sweep.run_sweep(SMALL)
+    one = run_sweep(SweepSpec(**{**SMALL.__dict__, "batch_size": 1}))
+    three = run_sweep(SMALL)
     for a, b in zip(one, three, strict=True):
         assert a["run"] == b["run"]
         assert_allclose(a["rms_error_m"], b["rms_error_m"], rtol=0, atol=1e-12)
@@ -111,11 +116,11 @@ def test_batch_size_does_not_change_the_numbers() -> None:
 @pytest.mark.process
 def test_local_and_dask_schedulers_write_the_same_table(tmp_path: Path) -> None:
     """The same sweep through the local scheduler and a dask LocalCluster: identical CSV."""
-    local = sweep.run_sweep(SMALL, scheduler="local")
-    dask_rows = sweep.run_sweep(SMALL, scheduler="dask", workers=2)
-    a = sweep.write_csv(local, SMALL, tmp_path / "local.csv").read_bytes()
-    b = sweep.write_csv(dask_rows, SMALL, tmp_path / "dask.csv").read_bytes()
-    # Bits held equal on any machine: both schedulers run the same batches (sweep.batches)
+    local = run_sweep(SMALL, scheduler="local")
+    dask_rows = run_sweep(SMALL, scheduler="dask", workers=2)
+    a = write_csv(local, SMALL, tmp_path / "local.csv").read_bytes()
+    b = write_csv(dask_rows, SMALL, tmp_path / "dask.csv").read_bytes()
+    # Bits held equal on any machine: both schedulers run the same batches (sweep.run.batches)
     # through the same compiled batch loop on this machine, which calls no BLAS, so a
     # worker's process or thread count changes no operation or its order.
     assert a == b
@@ -128,8 +133,8 @@ def test_adaptive_robust_beats_baseline_across_currents() -> None:
     """Over 1.5 s of the paper trajectory, at every current speed of a small grid, the
     adaptive-robust controller tracks better than the baseline (Fig. 3 holds beyond the
     paper's sea)."""
-    spec = sweep.SweepSpec(grid={"current_speed": (0.0, 0.5, 1.0)}, steps=1500)
-    rows = sweep.run_sweep(spec)
+    spec = SweepSpec(grid={"current_speed": (0.0, 0.5, 1.0)}, steps=1500)
+    rows = run_sweep(spec)
     by_mode = {m: [r["rms_error_m"] for r in rows if r["mode"] == m] for m in spec.modes}
     # Measured ratios 0.80, 0.80, 0.81 at 1.5 s (0.61 over the paper's 3 s).
     assert all(a < 0.9 * b for a, b in zip(by_mode["adaptive_robust"], by_mode["baseline"],
@@ -166,7 +171,7 @@ def test_progress_is_one_line_on_a_terminal() -> None:
             return True
 
     tty = Tty()
-    bar = sweep.Progress(4, "sweep", stream=tty)
+    bar = Progress(4, "sweep", stream=tty)
     for _ in range(4):
         bar.update()
     assert "\n" not in tty.getvalue() and tty.getvalue().count("\r") == 5
@@ -174,7 +179,7 @@ def test_progress_is_one_line_on_a_terminal() -> None:
     bar.close()
     assert tty.getvalue().endswith("\n")
     quiet = io.StringIO()
-    bar = sweep.Progress(4, "sweep", stream=quiet)
+    bar = Progress(4, "sweep", stream=quiet)
     bar.update(4)
     bar.close()
     assert quiet.getvalue() == ""  # a short sweep, not on a terminal: nothing
@@ -184,7 +189,7 @@ def test_a_long_sweep_shows_progress_off_a_terminal_too() -> None:
     """In a log or a pipe: one line every period, counting the runs of the batch in hand."""
     now = [0.0]
     log = io.StringIO()
-    bar = sweep.Progress(512, "sweep", stream=log, period=10.0, clock=lambda: now[0])
+    bar = Progress(512, "sweep", stream=log, period=10.0, clock=lambda: now[0])
     for t, part in ((4.0, 100.0), (11.0, 200.0), (15.0, 256.0)):
         now[0] = t
         bar.partial(part)
@@ -226,5 +231,5 @@ def test_sweep_help_lists_the_parameters(capsys) -> None:
     with pytest.raises(SystemExit):
         cli.main(["sweep", "--help"])
     out = capsys.readouterr().out
-    for name in sweep.PARAMETERS:
+    for name in PARAMETERS:
         assert f"\n  {name} " in out, name

@@ -10,9 +10,11 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from uw_arm_sim import cli
-from uw_arm_sim.experiment import arm_loop, sweep
+from uw_arm_sim.experiment import arm_loop
 from uw_arm_sim.experiment.arm_scenario import load_arm_scenario, stack_arm_scenarios
 from uw_arm_sim.experiment.scenario import load_scenario
+from uw_arm_sim.experiment.sweep.run import batches, run_sweep
+from uw_arm_sim.experiment.sweep.spec import SweepSpec, arm_scenario_for, estimate_names
 from uw_arm_sim.model import linear_params
 from uw_arm_sim.model.arm_files import speed_bound
 
@@ -23,13 +25,13 @@ def test_a_sweep_at_the_scenarios_own_sea_is_the_scenarios_run() -> None:
     """current_speed = the scenario's 0.5 m/s along x changes nothing: each row is
     arm_loop.simulate of the scenario, number for number."""
     base = load_arm_scenario(CONFIG / "vertical_two_link.yaml")
-    spec = sweep.SweepSpec(grid={"current_speed": (0.5,)}, steps=300,
+    spec = SweepSpec(grid={"current_speed": (0.5,)}, steps=300,
                            scenario=str(CONFIG / "vertical_two_link.yaml"))
-    rows = sweep.run_sweep(spec)
-    names = sweep.estimate_names(base)
+    rows = run_sweep(spec)
+    names = estimate_names(base)
     assert len(names) == 16
     for row, mode in zip(rows, spec.modes, strict=True):
-        sc = sweep.arm_scenario_for({"current_speed": 0.5}, mode, base, steps=300)
+        sc = arm_scenario_for({"current_speed": 0.5}, mode, base, steps=300)
         assert sc.ocean == base.ocean  # 0.5 (cos 0, sin 0, 0): exact on any machine
         # V_f derived again from the sea against the scenario file's decimal of it: the
         # waves' cosh/sinh round apart by an ulp from one libm or CPU to another.
@@ -51,15 +53,15 @@ def test_runs_stepped_together_equal_runs_stepped_alone() -> None:
     arms of one geometry, stepped together): each row is its own run of
     arm_loop.simulate."""
     base = load_arm_scenario(CONFIG / "three_link.yaml")
-    spec = sweep.SweepSpec(grid={"K": (5.0, 10.0), "current_speed": (0.0, 1.0),
+    spec = SweepSpec(grid={"K": (5.0, 10.0), "current_speed": (0.0, 1.0),
                                  "drag_scale": (0.5, 1.0)}, steps=100,
                            modes=("adaptive_robust",), scenario=str(CONFIG / "three_link.yaml"))
-    assert len(sweep.batches(spec)) == 1
-    rows = sweep.run_sweep(spec)
-    names = sweep.estimate_names(base)
+    assert len(batches(spec)) == 1
+    rows = run_sweep(spec)
+    names = estimate_names(base)
     rms = set()
     for row, point in zip(rows, spec.points(), strict=True):
-        out = arm_loop.simulate(sweep.arm_scenario_for(point, "adaptive_robust", base, 100))
+        out = arm_loop.simulate(arm_scenario_for(point, "adaptive_robust", base, 100))
         sq = np.sum((out["ee"] - out["ee_d"]) ** 2, axis=-1)
         assert_allclose(row["rms_error_m"], np.sqrt(np.mean(sq)), rtol=1e-12)
         assert_allclose(row["final_error_m"], np.sqrt(sq[-1]), rtol=1e-12)
@@ -75,7 +77,7 @@ def test_a_batch_must_share_the_arms_geometry() -> None:
     """Runs whose true arms differ in added mass and drag are one batch (each copy steps
     its own true arm); an arm of another geometry is refused."""
     base = load_arm_scenario(CONFIG / "three_link.yaml")
-    other = sweep.arm_scenario_for({"drag_scale": 2.0, "added_mass_scale": 0.5},
+    other = arm_scenario_for({"drag_scale": 2.0, "added_mass_scale": 0.5},
                                    base.controller.mode, base)
     stacked = stack_arm_scenarios([base, other])
     assert stacked.true_arms == (base.description, other.description)
@@ -93,7 +95,7 @@ def test_arm_scenario_for_changes_the_true_arm_and_the_gains_not_the_laws_model(
     base = load_arm_scenario(CONFIG / "three_link.yaml")
     point = {"K": 7.0, "K_D": 30.0, "Gamma_scale": 2.0, "added_mass_scale": 1.5,
              "drag_scale": 0.5, "current_speed": 1.0, "current_direction": np.pi / 2}
-    sc = sweep.arm_scenario_for(point, "adaptive", base, steps=10)
+    sc = arm_scenario_for(point, "adaptive", base, steps=10)
     assert sc.controller.K == (7.0,) * 3 and sc.controller.K_D == (30.0,) * 3
     assert sc.controller.mode == "adaptive" and sc.run.steps == 10
     # The scales below are compared exactly: each is the one IEEE multiplication the code
@@ -129,7 +131,7 @@ def test_uwarm_sweep_of_a_three_link_arm_writes_its_estimates(
     captured = capsys.readouterr()
     assert "sweep of arm 'three_link': 4 runs" in captured.err
     rows = list(csv.DictReader((out / "sweep.csv").open()))
-    names = sweep.estimate_names(load_arm_scenario(CONFIG / "three_link.yaml"))
+    names = estimate_names(load_arm_scenario(CONFIG / "three_link.yaml"))
     assert len(rows) == 4 and {r["K"] for r in rows} == {"5.0", "10.0"}
     assert [c for c in rows[0] if c.startswith("a_hat_")] == [f"a_hat_{n}" for n in names]
     assert all(r["finite"] == "True" for r in rows)
@@ -146,10 +148,10 @@ def test_a_true_model_sweep_holds_each_runs_own_true_arm() -> None:
     """mode true_model over the true drag: each run's estimates are its own true arm's
     actual parameters (not the scenario's), and the paper case refuses the mode."""
     base = load_arm_scenario(CONFIG / "vertical_two_link.yaml")
-    spec = sweep.SweepSpec(grid={"drag_scale": (0.5, 2.0)}, steps=50, modes=("true_model",),
+    spec = SweepSpec(grid={"drag_scale": (0.5, 2.0)}, steps=50, modes=("true_model",),
                            scenario=str(CONFIG / "vertical_two_link.yaml"))
-    rows = sweep.run_sweep(spec)
-    names = sweep.estimate_names(base)
+    rows = run_sweep(spec)
+    names = estimate_names(base)
     for row in rows:
         assert row["finite"]
         assert_allclose([row[f"a_hat_{n}"] for n in names],
@@ -157,4 +159,4 @@ def test_a_true_model_sweep_holds_each_runs_own_true_arm() -> None:
     drag = [row["a_hat_link2.b"] for row in rows]  # 0.5 and 2 times the described b
     assert_allclose(drag[1], 4.0 * drag[0], rtol=1e-12)
     with pytest.raises(ValueError, match="true_model.*described arm"):
-        sweep.batches(sweep.SweepSpec(grid={"K": (5.0,)}, modes=("true_model",)))
+        batches(SweepSpec(grid={"K": (5.0,)}, modes=("true_model",)))

@@ -315,13 +315,33 @@ def setup_play(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from uw_arm_sim.experiment import sweep
+    """``uwarm sweep``: run the spec, write the table and the plots, print a summary."""
+    from uw_arm_sim.experiment.arm_scenario import ArmScenario
+    from uw_arm_sim.experiment.sweep.report import plot, summary, write_csv
+    from uw_arm_sim.experiment.sweep.run import run_sweep
+    from uw_arm_sim.experiment.sweep.spec import base_scenario, estimate_names, spec_from_args
+    from uw_arm_sim.graph.progress import Progress
 
-    return sweep.cmd(args)
+    spec = spec_from_args(args)
+    base = base_scenario(spec.scenario)
+    total = len(spec.points()) * len(spec.modes)
+    scheduler = "dask" if args.dask else args.scheduler
+    arm = f" of arm {base.description.name!r}" if isinstance(base, ArmScenario) else ""
+    print(f"sweep{arm}: {total} runs ({len(spec.points())} points x {len(spec.modes)} modes) "
+          f"over {', '.join(spec.names)}; scheduler {scheduler}", file=sys.stderr)
+    rows = run_sweep(spec, scheduler=scheduler, workers=args.workers,
+                     progress=Progress(total, "sweep"), base=base)
+    out = Path(args.out)
+    print(f"wrote {write_csv(rows, spec, out / 'sweep.csv', estimate_names(base))}")
+    if not args.no_plots:
+        for path in plot(rows, spec, out):
+            print(f"wrote {path}")
+    print(summary(rows, spec))
+    return 0
 
 
 def setup_sweep(parser: argparse.ArgumentParser) -> None:
-    from uw_arm_sim.experiment.sweep_parameters import DEFAULT_RANGES, PARAMETERS
+    from uw_arm_sim.experiment.sweep.parameters import DEFAULT_RANGES, PARAMETERS
 
     width = max(map(len, PARAMETERS))
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
@@ -389,7 +409,7 @@ def _labels(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    from uw_arm_sim.experiment.sweep import Progress
+    from uw_arm_sim.graph.progress import Progress
     from uw_arm_sim.viz.animation import animate
 
     bags = dict(zip(_labels(args), args.bags, strict=True))

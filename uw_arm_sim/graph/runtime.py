@@ -222,41 +222,6 @@ def fast_executor(context: Context | None = None) -> Executor:
     return EventsExecutor(context=context)
 
 
-class Progress:
-    """One progress line (sim time, steps, real-time factor), rewritten in place.
-
-    Only on a terminal: piped or logged output gets the logger's lines alone.
-    """
-
-    def __init__(self, logger: Any, steps: int, dt: float, period: float = 0.25) -> None:
-        self.logger, self.steps, self.dt, self.period = logger, steps, dt, period
-        self.enabled = sys.stderr.isatty()
-        self.started_at: float | None = None
-        self.shown_at = 0.0
-        self.shown = False
-
-    def update(self, k: int) -> None:
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if self.started_at is None:
-            self.started_at = now
-        if now - self.shown_at < self.period and k < self.steps:
-            return
-        self.shown_at = now
-        factor = k * self.dt / max(now - self.started_at, 1e-9)
-        sys.stderr.write(f"\r[{self.logger.name}] t = {k * self.dt:8.3f} s  step {k}/{self.steps}"
-                         f"  {factor:6.2f}x real time ")
-        sys.stderr.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-            self.shown = False
-
-
 class TopicErrors:
     """A node's errors about its inputs: at most one a second for each topic.
 

@@ -40,11 +40,11 @@ from uw_arm_sim.graph.params import (
     declare_dataclass,
     refuse_undeclared,
 )
+from uw_arm_sim.graph.progress import Progress
 from uw_arm_sim.graph.qos import graph_qos, latched_qos, matched
 from uw_arm_sim.graph.runtime import (
     EXIT_BAD_PARAMETER,  # noqa: F401 (one of the plant's exit statuses)
     WAIT_LOG_PERIOD_S,
-    Progress,
     TopicErrors,
     fast_executor,
     run_node,
@@ -204,7 +204,9 @@ class PlantNode(Node):
         self.pacer: Pacer | None = None
         self.done = False
         self.exit_status = EXIT_DONE
-        self.progress = Progress(self.get_logger(), self.run.steps, self.run.dt_ns / 1e9)
+        self.progress = Progress(self.run.steps, self.get_logger().name, unit="steps",
+                                 period=None, redraw=0.25, sim_dt=self.run.dt_ns / 1e9,
+                                 started=False)  # on a terminal only, from the first step
 
     def on_parameters_set(self, params: list) -> None:
         """The live parameters (the others are read-only), validated by their ranges."""
@@ -416,7 +418,7 @@ class PlantNode(Node):
         self.pub_points.publish(self.pack_points.pack(self.points))
         self.pub_actual.publish(self.pack_actual.pack(self.model.actual_parameters(q)))
         self.waiting_since = time.monotonic()
-        self.progress.update(self.k)
+        self.progress.reach(self.k)
 
     # -- faults -------------------------------------------------------------------------
 
