@@ -53,8 +53,8 @@ fi
 # installed ones (what the executables run, python -P)
 for where in "-c" "-P -c"; do
     # shellcheck disable=SC2086
-    "$VENV/bin/python" $where "from uw_arm_sim.model import kernels; \
-print(f'[test] kernels of {kernels.__file__} compiled or loaded in {kernels.warm_up():.1f} s')" \
+    "$VENV/bin/python" $where "from uw_arm_sim.model import kernels, warm_up; \
+print(f'[test] kernels of {kernels.__file__} compiled or loaded in {warm_up.every_kernel():.1f} s')" \
         >&2 || failed+=("kernels warm-up")
 done
 

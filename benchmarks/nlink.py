@@ -68,8 +68,8 @@ def main() -> int:
           f"law.step {paper_law:8.1f} us")
     startup = subprocess.run(
         [sys.executable, "-c", "import time; t = time.perf_counter(); "
-         "from uw_arm_sim.model import kernels; i = time.perf_counter() - t; "
-         "print(i, kernels.warm_up())"], capture_output=True, text=True, check=True,
+         "from uw_arm_sim.model import warm_up; i = time.perf_counter() - t; "
+         "print(i, warm_up.every_kernel())"], capture_output=True, text=True, check=True,
         cwd=Path(__file__).resolve().parent.parent).stdout.split()
     print(f"kernels' start-up in a fresh process: import {float(startup[0]):.2f} s, "
           f"load (or compile) {float(startup[1]):.2f} s")

@@ -119,9 +119,9 @@ def test_installed_modules_keep_their_sources_mtime() -> None:
 
 def test_compiled_kernels_are_cached_beside_their_module() -> None:
     """numba's cache of the kernels (cache=True) is where the next process finds it."""
-    from uw_arm_sim.model import kernels, paper_kernels
+    from uw_arm_sim.model import kernels, paper_kernels, warm_up
 
-    kernels.warm_up()  # compiles or loads every kernel, paper_kernels' too
+    warm_up.every_kernel()  # compiles or loads every kernel, paper_kernels' too
     for module in (kernels, paper_kernels):
         cache = Path(module.__file__).parent / "__pycache__"
         stem = Path(module.__file__).stem

@@ -17,20 +17,16 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from uw_arm_sim.model.arm import ArmModel
+from uw_arm_sim.model.jit import arg, jit
 
 Array = NDArray[np.float64]
 
 #: the upper triangle of a symmetric 6x6 matrix, as linear_params._UPPER
 _UPPER = np.array([(r, c) for r in range(6) for c in range(r, 6)], dtype=np.int64)
-
-#: IEEE arithmetic (error_model "numpy"): a diverging state gives inf and NaN, as numpy
-#: does, for the caller to see, instead of an exception that would end a whole batch
-jit: Any = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 
 
 class Packed(NamedTuple):
@@ -54,16 +50,6 @@ class Packed(NamedTuple):
     viscous: Array  #: (n,)
     coulomb_velocity: float
     friction_joints: NDArray[np.int64]  #: joints whose friction the regressor carries
-
-
-def arg(a: Any, dtype: Any = np.float64) -> Any:
-    """``a`` as the kernels take every array, so that one compiled version serves all
-    calls: C-contiguous and writable (a read-only array, e.g. a message's buffer or a
-    broadcast view, would be another numba type, compiled anew)."""
-    if isinstance(a, np.ndarray) and a.dtype == dtype and a.flags.c_contiguous \
-            and a.flags.writeable:
-        return a
-    return np.array(a, dtype=dtype, order="C")
 
 
 _CACHE: OrderedDict[int, tuple[ArmModel, Packed]] = OrderedDict()
@@ -758,8 +744,7 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, damp
 
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel as the wrappers call them, on a
-    one-link arm, and paper_kernels' on one paper arm; seconds taken. test.sh runs it
-    before the tests, so that no test (nor two processes at once) waits for the compiler."""
+    one-link arm; seconds taken (warm_up.every_kernel: paper_kernels' too)."""
     import time
 
     from uw_arm_sim.model.arm import ArmDescription, Link, model_from_description
@@ -779,7 +764,4 @@ def warm_up() -> float:
             np.ones(1), np.ones(1), np.zeros(1), np.ones((1, n_full)), np.zeros(1, dtype=np.int64),
             columns, 0, 1, n_full, pk,
             np.empty((1, 1)), np.empty((1, n_full)))
-    from uw_arm_sim.model import paper_kernels  # the paper arm's batched step (it imports jit)
-
-    paper_kernels.warm_up()
     return time.perf_counter() - start

@@ -24,7 +24,7 @@ from numba import types
 from numba.extending import intrinsic
 from numpy.typing import ArrayLike, NDArray
 
-from uw_arm_sim.model.kernels import arg, jit
+from uw_arm_sim.model.jit import arg, jit
 
 #: columns of the arm table: ArmParams' floats, then the base (bx, by, bz)
 ARM_COLUMNS = ("m1", "m2", "I1", "I2", "L1", "Lc1", "Lc2", "m_ad1", "m_ad2", "I_ad1",
