@@ -1,4 +1,4 @@
-"""Experiments: scenarios, the one-process reference loops, sweeps and figures.
+"""Experiments: scenarios, the one-process reference loops, sweeps (``sweep/``) and figures.
 
 The only layer that puts the arm, the ocean and the controller together outside the node
 graph: it may import ``uw_arm_sim.model``, ``.graph``, ``.bag``, ``uw_arm_controller``'s
