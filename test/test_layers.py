@@ -265,7 +265,6 @@ LONG_MODULES = frozenset({
 LONG_FUNCTIONS = frozenset({
     "uw_arm_sim/bag/bagio.py:bag_arrays",
     "uw_arm_sim/bag/integrity.py:scan",
-    "uw_arm_sim/bag/player.py:main",
     "uw_arm_sim/bag/recorder.py:Recorder.__init__",
     "uw_arm_sim/composed.py:main",
     "uw_arm_sim/model/arm.py:model_from_description",

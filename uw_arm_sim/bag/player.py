@@ -147,6 +147,56 @@ class Player(Node):
         return all(p.wait_for_all_acked(timeout) for p in pubs)
 
 
+def _check_times(rate: float, delay_s: float, wait_for_subscribers_s: float | None,
+                 wait_for_readers_s: float | None) -> None:
+    """ValueError naming the flag of a rate or a time that is not a number > 0 (>= 0)."""
+    from uw_arm_sim.graph.introspect import check_seconds
+
+    if not 0.0 < rate < float("inf"):
+        raise ValueError(f"--rate must be a number > 0, got {rate!r}")
+    check_seconds("--delay", delay_s, allow_zero=True)
+    check_seconds("--wait-for-subscribers", wait_for_subscribers_s)
+    check_seconds("--wait", wait_for_readers_s)
+
+
+def _wait_for_readers(node: Player, wait_for_subscribers_s: float | None,
+                      wait_for_readers_s: float | None) -> None:
+    """A reader on every played topic, or (else) one on any and discovery settled."""
+    if wait_for_subscribers_s is not None:
+        node.wait_for_subscribers(wait_for_subscribers_s)
+    elif wait_for_readers_s is not None:
+        read = node.wait_for_readers(wait_for_readers_s, log=node.get_logger())
+        node.get_logger().info(f"readers matched on {', '.join(read)}")
+
+
+def _play(node: Player, playback: BagPlayback, rate: float, loop: bool, clock: bool) -> int:
+    """The bag played once (or until Ctrl-C with ``loop``); the messages of the last pass."""
+    node.get_logger().info(
+        f"playing {playback.message_count} messages on {len(playback.topics)} "
+        f"topics from {playback.path} at rate {rate}{' with /clock' if clock else ''}"
+    )
+    while True:
+        count = node.play(rate)
+        if not loop:
+            return count
+
+
+def _finish(node: Player, count: int, ack_timeout_ms: int, keep_alive: bool) -> None:
+    """After the last message: the readers' acknowledgements, and with ``keep_alive``
+    the publishers kept until Ctrl-C."""
+    log = node.get_logger()
+    # ros2 bag play's --wait-for-all-acked: < 0 no wait, 0 no limit, else ms.
+    if ack_timeout_ms >= 0 and not node.wait_for_acks(
+        ack_timeout_ms / 1000 if ack_timeout_ms else -1.0
+    ):
+        log.warning(f"some readers did not acknowledge within {ack_timeout_ms} ms")
+    log.info(f"played {count} messages")
+    if keep_alive:  # late readers still get the latched topics (transient local)
+        log.info("keeping the publishers alive until Ctrl-C")
+        while node.context.ok():
+            time.sleep(0.1)
+
+
 def main(
     bag: str,
     selection: list[str] | None = None,
@@ -174,14 +224,9 @@ def main(
     """
     from rclpy.signals import SignalHandlerOptions
 
-    from uw_arm_sim.graph.introspect import check_seconds
     from uw_arm_sim.graph.runtime import install_sigterm
 
-    if not 0.0 < rate < float("inf"):
-        raise ValueError(f"--rate must be a number > 0, got {rate!r}")
-    check_seconds("--delay", delay_s, allow_zero=True)
-    check_seconds("--wait-for-subscribers", wait_for_subscribers_s)
-    check_seconds("--wait", wait_for_readers_s)
+    _check_times(rate, delay_s, wait_for_subscribers_s, wait_for_readers_s)
     with BagPlayback(bag, selection, clock=clock, allow_damaged=allow_damaged) as playback:
         if playback.damage:
             print(f"uwarm play: playing the intact messages only:\n{playback.damage}",
@@ -196,32 +241,11 @@ def main(
         node = None
         try:
             node = Player(playback, clock=clock, context=context)
-            log = node.get_logger()
-            if wait_for_subscribers_s is not None:
-                node.wait_for_subscribers(wait_for_subscribers_s)
-            elif wait_for_readers_s is not None:
-                read = node.wait_for_readers(wait_for_readers_s, log=log)
-                log.info(f"readers matched on {', '.join(read)}")
+            _wait_for_readers(node, wait_for_subscribers_s, wait_for_readers_s)
             if delay_s > 0.0:
                 time.sleep(delay_s)
-            log.info(
-                f"playing {playback.message_count} messages on {len(playback.topics)} "
-                f"topics from {playback.path} at rate {rate}{' with /clock' if clock else ''}"
-            )
-            while True:
-                count = node.play(rate)
-                if not loop:
-                    break
-            # ros2 bag play's --wait-for-all-acked: < 0 no wait, 0 no limit, else ms.
-            if ack_timeout_ms >= 0 and not node.wait_for_acks(
-                ack_timeout_ms / 1000 if ack_timeout_ms else -1.0
-            ):
-                log.warning(f"some readers did not acknowledge within {ack_timeout_ms} ms")
-            log.info(f"played {count} messages")
-            if keep_alive:  # late readers still get the latched topics (transient local)
-                log.info("keeping the publishers alive until Ctrl-C")
-                while context.ok():
-                    time.sleep(0.1)
+            count = _play(node, playback, rate, loop, clock)
+            _finish(node, count, ack_timeout_ms, keep_alive)
             return 0
         except KeyboardInterrupt:
             return 0
