@@ -125,7 +125,6 @@ def test_shutdown_says_nothing_when_every_reader_acknowledged():
 HUNG_SHUTDOWN = """
 import threading
 from uw_arm_sim.graph import runtime
-from uw_arm_sim.graph.progress import Progress
 runtime.SHUTDOWN_GRACE_S = 1.0
 runtime.install_sigterm()
 runtime.install_sigterm()  # once is enough: one watchdog
