@@ -163,7 +163,7 @@ def test_a_graph_run_with_the_viz_node_records_the_arm_where_pinocchio_puts_it(
     """The node graph with viz (as ./run.sh --viz starts it), all under /left (a namespace
     moves viz with its graph; test_run_sh runs it at the root): its recorder's bag holds
     /viz/markers whose joints are Pinocchio's at the step each is stamped with."""
-    from graph_harness import Graph
+    from uw_arm_sim.harness.lockstep import Graph
 
     launch("viz", "-p", "use_sim_time:=true", "-p", "rate:=50.0", "-r", "__ns:=/left",
            params=None)
