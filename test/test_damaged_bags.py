@@ -16,6 +16,7 @@ import re
 import shutil
 from collections.abc import Callable
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -31,8 +32,13 @@ TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.DESIRED_JOINT_STATES)
 
 
 def write_bag(path: Path) -> Path:
-    """STEPS steps of /clock, /joint_states and the desired ones, 50 steps a chunk."""
-    with bagio.BagWriter(path, flush_period_s=PER_CHUNK / 1000) as bag:
+    """STEPS steps of /clock, /joint_states and the desired ones, 50 steps a chunk.
+
+    The writer's wall clock stands still meanwhile, so its chunks are cut by log time
+    alone, however slowly a loaded machine writes them (else a flush on wall time
+    would cut more)."""
+    with mock.patch.object(bagio.time, "monotonic", return_value=0.0), \
+            bagio.BagWriter(path, flush_period_s=PER_CHUNK / 1000) as bag:
         for topic in TOPICS:
             bag.add_topic(topic, topics.GRAPH_TOPICS[topic])
         for k in range(STEPS):
