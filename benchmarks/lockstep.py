@@ -526,7 +526,7 @@ def main() -> int:
         results = {}
         pinned = {"UWARM_CPUS_PLANT": "0", "UWARM_CPUS_OCEAN": "0",
                   "UWARM_CPUS_CONTROLLER": "1", "UWARM_CPUS_RECORDER": "1",
-                  "UWARM_NICE_RECORDER": "19"}
+                  "UWARM_NICE_RECORDER": "-10"}
         # The recorder woken for every message (take_period_s 0) instead of taking in turns.
         each = ("take_period_s:=0.0",)
         # Fast DDS's defaults instead of the nodes' profile (uw_arm_sim.graph.middleware).

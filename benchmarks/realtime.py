@@ -1,6 +1,7 @@
 """The plant in real-time timing: lateness of its 1 kHz schedule, with the recorder on.
 
     .venv/bin/python benchmarks/realtime.py [--seconds 60] [--rate 1.0] [--runs 3]
+    .venv/bin/python benchmarks/realtime.py --neighbours 0 1 2 [--seconds 60] [--runs 3]
 
 Starts recorder, ocean, controller and plant (timing:=realtime) as processes on
 a private ROS domain, runs --seconds of sim time, and prints the plant's lateness
@@ -10,8 +11,10 @@ counted too), min/median/max over --runs runs of each configuration, in
 alternation: the defaults (the baseline) and the real-time options of
 uw_arm_sim.graph.realtime (the plant and the ocean on CPU 0, the plant's node thread
 at SCHED_FIFO 80 and its Fast DDS receive and event threads at SCHED_FIFO 1; the controller and the
-recorder on CPU 1, the controller's node thread at SCHED_FIFO 70, the recorder at nice 19;
-the cyclic GC off after start-up).
+recorder on CPU 1, the controller's node thread at SCHED_FIFO 70, its receive and event
+threads at SCHED_FIFO 1; the recorder at the normal priority, nice 0, the only copy of the
+run: it may lag and catch up, never fall a reader's depth behind; the cyclic GC off after
+start-up).
 The split balances the CPU each needs a step (benchmarks/lockstep.py: plant ~0.52 ms,
 ocean, controller and recorder ~0.36-0.38 ms each): three on one CPU would need more
 than its 1 ms a step.
@@ -26,10 +29,19 @@ hypervisor took from this machine (steal, /proc/stat), which no option here can 
 With --composed, the four nodes in one process (``composed``) run in the same
 alternation, with their own options (COMPOSED_OPTIONS).
 
-Each run is also checked for a stable loop: the plant finished every step (exit 0),
-and from the bag, the share of steps the controller answered, the steps under the
-brake, and the largest joint tracking error |q - qd| beside that of the lockstep
-reference (experiment.closed_loop.simulate, the same steps).
+Each run is also checked for a stable loop: the plant finished every step (exit 0; 4 when
+a joint passed max_joint_speed, the plant's own test of divergence), and from the bag, the
+share of steps the controller answered, the steps under the brake, and the largest joint
+tracking error |q - qd| beside that of the lockstep reference
+(experiment.closed_loop.simulate, the same steps); from the plant's report, the steps
+under the safe action because no command had answered a state within max_command_age
+steps, and those that held an older command within it; from the bag's metadata, the
+plant's messages the recorder lost (each of its four topics has one a step).
+
+With --neighbours N..., the real-time options run under N CPU-bound neighbours each (a
+busy loop per neighbour, a process of its own at the normal priority, unpinned, as
+``stress --cpu N`` runs them), beside the same with stale commands held as before
+(max_command_age 50, what the former 0.05 s command timeout allowed), in alternation.
 """
 from __future__ import annotations
 
@@ -55,13 +67,19 @@ LATENESS = re.compile(r"lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) 
                       r"(\d+) late steps \(([\d.]+) %\); (\d+) slots missed after overruns "
                       r"and skipped \(the schedule slipped \d+ ms\), ([\d.]+) % of slots late "
                       r"or missed")
+COMMANDS = re.compile(r"(\d+) steps under the safe action .*?, (\d+) held a command .*?, "
+                      r"(\d+) applied their own state's")
+#: the plant's topics, one message a step each: what the recorder must not lose
+PLANT_TOPICS = ("/joint_states", "/clock", "/plant/hydro_points", "/plant/actual_parameters")
+#: commands held as before this bound: 50 steps, the former command_timeout of 0.05 s
+HELD_AS_BEFORE = ("max_command_age:=50",)
 
 
 RT_OPTIONS = {"UWARM_CPUS_PLANT": "0", "UWARM_FIFO_PLANT": "80",
               "UWARM_FIFO_MIDDLEWARE_PLANT": "1",
               "UWARM_CPUS_OCEAN": "0", "UWARM_CPUS_CONTROLLER": "1",
-              "UWARM_FIFO_CONTROLLER": "70", "UWARM_CPUS_RECORDER": "1",
-              "UWARM_NICE_RECORDER": "19", "UWARM_GC": "off"}
+              "UWARM_FIFO_CONTROLLER": "70", "UWARM_FIFO_MIDDLEWARE_CONTROLLER": "1",
+              "UWARM_CPUS_RECORDER": "1", "UWARM_NICE_RECORDER": "-10", "UWARM_GC": "off"}
 #: composed's: every thread of its process on CPU 0 (CPU 1 left to the rest of the
 #: machine), its one node thread at the plant's SCHED_FIFO 80, the GC off
 COMPOSED_OPTIONS = {"UWARM_CPUS_COMPOSED": "0", "UWARM_FIFO_COMPOSED": "80", "UWARM_GC": "off"}
@@ -83,9 +101,10 @@ def stability(bag: Path) -> tuple[float, ...]:
     run = bagio.bag_arrays(bag)
     k = np.rint(run["t"] / 1e-3).astype(np.int64)
     lost = int(k[-1]) + 1 - k.size if k.size else 0
+    answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
+    lost = max(lost, int(answered.max(initial=0)) + 1 - k.size)
     if lost:  # the states must be every step's to be compared
         return (*[float("nan")] * 4, float(lost), float("nan"))
-    answered = np.rint(run["t_desired"] / 1e-3).astype(np.int64)
     error = np.max(np.abs(run["q"][answered] - run["qd"]))
     moving = np.any(run["dq"][:-1] != 0.0, axis=1)  # at rest, no torque is no brake
     braking = safe_torque(run["dq"][:-1], SupervisionParams())  # the plant's default brake
@@ -144,20 +163,55 @@ def delayed_loop(delay: int, steps: int) -> str:
     return f"max |q - qd| {error:.4f} rad"
 
 
+def lost_messages(bag: Path, steps: int) -> float:
+    """The plant's messages the bag lacks (PLANT_TOPICS, one a step each), from its
+    metadata; nan for a bag with no metadata (a recorder that did not close it)."""
+    from ruamel.yaml import YAML
+
+    try:
+        info = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
+    except OSError:
+        return float("nan")
+    counts = {e["topic_metadata"]["name"]: int(e["message_count"])
+              for e in info["rosbag2_bagfile_information"]["topics_with_message_count"]}
+    return float(sum(steps + 1 - counts.get(topic, 0) for topic in PLANT_TOPICS))
+
+
+def busy_neighbours(n: int) -> list[subprocess.Popen]:
+    """n CPU-bound processes, normal priority, unpinned (as ``stress --cpu n``)."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
 def run_once(seconds: float, rate: float, extra: dict[str, str],
-             recorder_params: tuple[str, ...] = (), composed: bool = False
-             ) -> tuple[float, ...]:
+             recorder_params: tuple[str, ...] = (), composed: bool = False,
+             plant_extra: tuple[str, ...] = (), neighbours: int = 0) -> tuple[float, ...]:
     """(p50, p99, max) lateness in ms, late steps and their share in %, missed slots and
     the share of slots late or missed in %, then :func:`stability`'s six, the plant's
-    exit status, and the steal over the run in %, of one run. ``recorder_params``: the
-    recorder's ("name:=value"); ``composed``: the four nodes in one process."""
+    exit status, and the steal over the run in %, then the steps under the safe action
+    and those that held an older command (% of steps, the plant's report) and the plant's
+    messages the recorder lost, of one run. ``recorder_params``, ``plant_extra``: the
+    recorder's and the plant's ("name:=value"); ``composed``: the four nodes in one
+    process; ``neighbours``: busy loops running meanwhile."""
+    busy = busy_neighbours(neighbours)
+    try:
+        return _run_once(seconds, rate, extra, recorder_params, composed, plant_extra)
+    finally:
+        for proc in busy:
+            proc.kill()
+            proc.wait()
+
+
+def _run_once(seconds: float, rate: float, extra: dict[str, str],
+              recorder_params: tuple[str, ...], composed: bool,
+              plant_extra: tuple[str, ...]) -> tuple[float, ...]:
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "97"),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", **extra}
     steps = round(seconds * 1000)
     common = ["--ros-args", "--params-file", str(PARAMS)]
-    # Safe action instead of a stop if the loop goes unstable when late.
+    # The plant's own max_joint_speed judges divergence (it stops the run, status 4).
     plant_params = ["-p", "plant:timing:=realtime", "-p", f"plant:real_time_factor:={rate}",
-                    "-p", f"plant:steps:={steps}", "-p", "plant:max_joint_speed:=1000.0"]
+                    "-p", f"plant:steps:={steps}",
+                    *[a for p in plant_extra for a in ("-p", f"plant:{p}")]]
     recorder_args = [a for p in recorder_params for a in ("-p", f"recorder:{p}")]
     before, start = steal_ticks(), time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
@@ -166,7 +220,7 @@ def run_once(seconds: float, rate: float, extra: dict[str, str],
             plant = subprocess.run(
                 [LIB / "composed", *common, "-p", bag_arg, *recorder_args, *plant_params],
                 env=env, capture_output=True, text=True, timeout=3 * seconds / rate + 120)
-            return _result(plant, Path(tmp) / "bag", before, start)
+            return _result(plant, Path(tmp) / "bag", before, start, steps)
         procs = [
             subprocess.Popen([LIB / "recorder", "--ros-args", "-p", bag_arg, *recorder_args],
                              env=env),
@@ -184,12 +238,12 @@ def run_once(seconds: float, rate: float, extra: dict[str, str],
         for proc in procs:
             proc.send_signal(signal.SIGINT)
         for proc in procs:
-            proc.wait(timeout=60)
-        return _result(plant, Path(tmp) / "bag", before, start)
+            proc.wait(timeout=120)
+        return _result(plant, Path(tmp) / "bag", before, start, steps)
 
 
 def _result(plant: subprocess.CompletedProcess, bag: Path, steal_before: int,
-            start: float) -> tuple[float, ...]:
+            start: float, steps: int) -> tuple[float, ...]:
     """run_once's figures from the plant's output and the bag."""
     found = LATENESS.search(plant.stderr)
     if not found:
@@ -197,9 +251,17 @@ def _result(plant: subprocess.CompletedProcess, bag: Path, steal_before: int,
         raise RuntimeError(f"the plant exited {plant.returncode} and printed no lateness")
     if plant.returncode != 0:  # diverged (4): an unstable loop, reported as such
         print(plant.stderr, file=sys.stderr)
+    for line in plant.stderr.splitlines():  # what the plant reported at the end
+        if any(word in line for word in ("lateness p50", "commands: ", "finished at")):
+            print(f"    plant: {line}", file=sys.stderr)
     steal = steal_pct(steal_ticks() - steal_before, time.monotonic() - start)
+    counted = COMMANDS.search(plant.stderr)
+    safe, held, fresh = (int(v) for v in counted.groups()) if counted else (0, 0, 0)
+    taken = max(1, safe + held + fresh)
+    # A diverged run stopped early: its bag is short by the steps not taken, not lost.
+    lost = lost_messages(bag, steps) if plant.returncode == 0 else float("nan")
     return (*(float(v) for v in found.groups()), *stability(bag), float(plant.returncode),
-            steal)
+            steal, 100 * safe / taken, 100 * held / taken, lost)
 
 
 def steal_ticks() -> int:
@@ -266,6 +328,45 @@ def ratio(runs: list[tuple[float, ...]], base: list[tuple[float, ...]], i: int) 
     return f"{above / below:.2f}" if below > 0 else "n/a (baseline 0)"
 
 
+def under_load(seconds: float, rate: float, runs: int, neighbours: list[int]) -> int:
+    """The real-time options under each count of busy neighbours, the bound on a
+    command's age beside commands held as before, in alternation; one table."""
+    variants = {"bound (max_command_age 2)": (), "held as before (50)": HELD_AS_BEFORE}
+    results: dict[tuple[int, str], list[tuple[float, ...]]] = {
+        (n, v): [] for n in neighbours for v in variants}
+    for _ in range(runs):
+        for n in neighbours:
+            for name, plant_extra in variants.items():
+                results[n, name].append(run_once(seconds, rate, RT_OPTIONS,
+                                                 plant_extra=plant_extra, neighbours=n))
+    steps = round(seconds * 1000)
+    print(f"real-time plant at {rate:g}x, {steps} steps of 1 ms, recorder on, the real-time "
+          f"options, {runs} runs each (min / median / max); load average after: "
+          + ", ".join(f"{v:.1f}" for v in os.getloadavg()))
+    print("| neighbours | commands | finished (not diverged) | slots late or missed % | "
+          "steps under the safe action % | held 1-2 steps % | messages lost | "
+          "max abs(q - qd) rad | steal % |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (n, name), rs in results.items():
+        finished = sum(1 for r in rs if r[13] == 0)
+        print(f"| {n} | {name} | {finished} of {len(rs)} | {spread(rs, 6)} | "
+              f"{spread(rs, 15)} | {spread(rs, 16)} | {spread(rs, 17)} | {spread(rs, 9)} | "
+              f"{spread(rs, 14)} |")
+    print(f"lockstep reference, same steps: max abs(q - qd) {reference_error(steps):.3f} rad")
+    from uw_arm_sim.experiment.delay_margin import spectral_radii
+    from uw_arm_sim.experiment.scenario import Scenario
+
+    worst = spectral_radii(Scenario(), range(6)).max(axis=0)
+    print("the paper loop linearized along its reference, every command d steps late: "
+          "largest spectral radius " + ", ".join(f"d={d}: {r:.4f}" for d, r in
+                                                  enumerate(worst)))
+    for delay in range(6):
+        print(f"  the reference loop, every command {delay} steps late, 3,000 steps: "
+              f"{delayed_loop(delay, 3000)}")
+    print("  options: " + ", ".join(f"{k}={v}" for k, v in RT_OPTIONS.items()))
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="sim time to run")
@@ -280,12 +381,17 @@ def main() -> int:
     parser.add_argument("--composed", action="store_true",
                         help="also run the four nodes in one process (composed) with its "
                         "real-time options (COMPOSED_OPTIONS)")
+    parser.add_argument("--neighbours", type=int, nargs="+", metavar="N",
+                        help="instead: the real-time options (and, beside them, stale "
+                        "commands held as before) under N busy-loop neighbours, each N given")
     parser.add_argument("--bare-loop", nargs=2, metavar=("STEPS", "PERIOD_S"),
                         help=argparse.SUPPRESS)  # the baseline's own process
     args = parser.parse_args()
     if args.bare_loop:
         print(json.dumps(bare_loop(int(args.bare_loop[0]), float(args.bare_loop[1]))))
         return 0
+    if args.neighbours:
+        return under_load(args.seconds, args.rate, args.runs, args.neighbours)
     configs = {"defaults (baseline)": ({}, (), False),
                "real-time options": (RT_OPTIONS, (), False)}
     if args.recorder_per_message:

@@ -79,10 +79,12 @@ def test_a_stalled_realtime_plant_takes_one_step_with_the_fresh_command(context,
         executor.add_node(node)
 
     def answered(k: int) -> bool:
-        """The controller and both ocean topics have answered step k (step 0's answers
-        are taken in lockstep, before the schedule starts)."""
+        """The controller (its command and the desired state that says which state it
+        answered) and both ocean topics have answered step k (step 0's answers are taken
+        in lockstep, before the schedule starts)."""
         return plant.commands_since_loss == k and all(
-            n == k + 1 for n in plant.ocean_answers.values())
+            n == k + 1 for n in plant.ocean_answers.values()) and (
+            plant.answers.newest is not None and plant.answers.newest[1] == k)
 
     try:
         # The schedule starts once step 0 is answered: step 1 is taken then.

@@ -1,13 +1,16 @@
 """Real-time timing and live parameter changes on the running graph (issue: ROS tooling)."""
 from __future__ import annotations
 
+import re
+import signal
 import subprocess
 
 import numpy as np
 import pytest
-from graph_harness import interrupt
+from graph_harness import interrupt, signal_group
 from rclpy.parameter import Parameter
 
+from uw_arm_controller import law
 from uw_arm_sim.bag import bagio
 from uw_arm_sim.graph import convert, topics
 from uw_arm_sim.plant.node import EXIT_DONE
@@ -33,7 +36,7 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     # cores keep up with even when loaded (benchmarks/realtime.py measures 1 kHz).
     plant = launch("plant", "-p", "plant:timing:=realtime", "-p", "plant:steps:=600",
                    "-p", "plant:real_time_factor:=0.1", "-p", "plant:min_subscriptions:=2",
-                   "-p", "plant:command_timeout:=0.1", stderr=subprocess.PIPE, text=True)
+                   "-p", "plant:max_command_age:=10", stderr=subprocess.PIPE, text=True)
     probe.spin_until(lambda: probe.latest_ns >= 200_000_000)
     controller.kill()
     _, log = plant.communicate(timeout=60)
@@ -63,7 +66,7 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     last_run = braked[breaks[-1] + 1:] if breaks.size else braked
     assert last_run.size > 10 and last_run[-1] == len(applied) - 1
     assert run["t"][1 + last_run[0]] >= 0.2
-    # Before it, the last command was held (command_timeout is ten steps of wall time).
+    # Before it, the last command was held (max_command_age: for ten steps).
     held = applied[last_run[0] - 2:last_run[0]]
     assert tuple(held[-1]) in sent and np.array_equal(held[0], held[-1])
     # The controller's stampless topics are logged at the state each message answered
@@ -74,6 +77,40 @@ def test_realtime_plant_holds_the_last_command_and_brakes_on_a_stale_one(launch,
     for topic in (topics.EFFORT_COMMANDS, topics.ESTIMATES):
         logged = [t for t, _ in recorded[topic]]
         assert len(logged) - len(answered) in (0, 1) and logged[:len(answered)] == answered
+
+
+def test_a_controller_that_stops_answering_at_1khz_puts_the_plant_under_the_brake_counted(
+        launch, probe, tmp_path):
+    """Real time at 1 kHz, the paper law: the controller is stopped (SIGSTOP) for 0.4 s
+    mid-run and goes on. Its commands are not held past max_command_age (2 steps): the
+    plant brakes, counts each braked step (the bag's effort shows the same steps), does
+    not diverge, and the recorder loses nothing."""
+    bag = tmp_path / "bag"
+    recorder = launch("recorder", "-p", f"recorder:bag_path:={bag}", params=None)
+    ocean = launch("ocean", "-p", "ocean:min_subscriptions:=2")
+    controller = launch("controller", "-p", "controller:min_subscriptions:=2")
+    plant = launch("plant", "-p", "plant:timing:=realtime", "-p", "plant:steps:=3000",
+                   "-p", "plant:min_subscriptions:=2", stderr=subprocess.PIPE, text=True)
+    probe.spin_until(lambda: probe.latest_ns >= 1_000_000_000)
+    signal_group(controller, signal.SIGSTOP)
+    stopped_at = probe.latest_ns
+    probe.spin_until(lambda: probe.latest_ns >= stopped_at + 400_000_000)
+    signal_group(controller, signal.SIGCONT)
+    _, log = plant.communicate(timeout=120)
+    assert plant.returncode == EXIT_DONE, log  # 4 had it diverged
+    assert interrupt(ocean, controller, recorder) == [0, 0, 0]
+    (safe,) = re.findall(r"commands: (\d+) steps under the safe action", log)
+
+    run = bagio.bag_arrays(bag)
+    assert len(run["t"]) == 3001  # every state recorded
+    braked = np.all(run["effort"][1:] == -BRAKE_GAIN * run["dq"][:-1], axis=1)
+    assert int(safe) == np.count_nonzero(braked)
+    # The stop is one run of braked steps (the plant takes fewer steps than the 400 ms's
+    # slots when it is itself late, so only a part of them is asked for).
+    runs = np.split(np.flatnonzero(braked), np.flatnonzero(np.diff(np.flatnonzero(braked)) != 1)
+                    + 1)
+    assert max(len(r) for r in runs) >= 100
+    assert np.max(np.abs(run["q"] - law.desired_trajectory(run["t"])[0])) < 1.0
 
 
 def test_live_parameter_change_takes_effect_next_step_and_is_recorded(launch, probe,

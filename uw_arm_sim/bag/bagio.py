@@ -32,7 +32,7 @@ from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
 from uw_arm_sim.bag import integrity
-from uw_arm_sim.graph import convert, topics
+from uw_arm_sim.graph import cdr, convert, topics
 
 #: The message definitions the graph uses are those of ROS 2 Jazzy.
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -245,20 +245,8 @@ def _chunks_with_crc(storage: Any) -> None:
     storage.close_chunk = close_chunk_with_crc
 
 
-_STAMP = {True: struct.Struct("<iI"), False: struct.Struct(">iI")}
-
-
-def cdr_stamp_ns(data: bytes | memoryview) -> int:
-    """Stamp of a CDR message that starts with a builtin_interfaces/Time.
-
-    That is rosgraph_msgs/Clock and every message whose first field is a
-    std_msgs/Header (sensor_msgs/JointState): the Time sits right after the
-    4-byte encapsulation header, whose low bit of byte 1 gives the endianness.
-    """
-    if len(data) < 12:
-        raise ValueError(f"CDR message of {len(data)} bytes is too short for a stamp")
-    sec, nanosec = _STAMP[bool(data[1] & 1)].unpack_from(data, 4)
-    return sec * 1_000_000_000 + nanosec
+#: the stamp of a CDR message that starts with a builtin_interfaces/Time
+cdr_stamp_ns = cdr.stamp_ns
 
 
 def read_bag(path: str | Path, allow_damaged: bool = False

@@ -31,7 +31,7 @@ PLANT_PARAMETERS = ("arm_description", "min_subscriptions", "ack_timeout", "inpu
                     "joint_stops")
 #: uw_arm_sim.plant.supervision.SupervisionParams's fields
 SUPERVISION_PARAMETERS = ("timing", "real_time_factor", "peer_timeout", "start_timeout",
-                          "command_timeout", "safe_action", "brake_gain", "on_peer_loss",
+                          "max_command_age", "safe_action", "brake_gain", "on_peer_loss",
                           "safe_duration", "max_joint_speed", "max_torque", "max_fluid_speed")
 
 #: The runs of the paper's experiment, in the order run.sh runs them.

@@ -32,6 +32,21 @@ Array = NDArray[np.float64]
 HEADER = b"\x00\x01\x00\x00"
 _U32 = struct.Struct("<I")
 _TIME = struct.Struct("<iI")
+#: a Time's two fields by the encapsulation's endianness (byte 1's low bit set: little)
+_TIME_BY_ENDIAN = {True: _TIME, False: struct.Struct(">iI")}
+
+
+def stamp_ns(data: bytes | memoryview) -> int:
+    """Stamp (ns) of a CDR message that starts with a builtin_interfaces/Time.
+
+    That is rosgraph_msgs/Clock and every message whose first field is a
+    std_msgs/Header (sensor_msgs/JointState): the Time sits right after the
+    4-byte encapsulation header, whose low bit of byte 1 gives the endianness.
+    """
+    if len(data) < 12:
+        raise ValueError(f"CDR message of {len(data)} bytes is too short for a stamp")
+    sec, nanosec = _TIME_BY_ENDIAN[bool(data[1] & 1)].unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 @dataclass(frozen=True)

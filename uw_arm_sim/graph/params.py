@@ -50,10 +50,11 @@ Declared = tuple[str, Any, ParameterDescriptor]
 #: descriptor's range (the dataclass still decides: ranges are inclusive, so 0 of a
 #: positive one passes rclpy and the dataclass refuses it, naming it).
 POSITIVE = ("dt", "eps", "real_time_factor", "peer_timeout", "start_timeout",
-            "command_timeout", "max_joint_speed", "max_torque", "max_fluid_speed",
+            "max_joint_speed", "max_torque", "max_fluid_speed",
             "wave_length", "depth", "g", "gamma_inertial", "gamma_drag", "gamma_friction")
 NON_NEGATIVE = ("brake_gain", "safe_duration", "wave_amplitude", "current_time_constant",
-                "current_sigma", "current_max_speed", "fluid_speed_bound", "steps")
+                "current_sigma", "current_max_speed", "fluid_speed_bound", "steps",
+                "max_command_age")
 
 
 def field_docs(cls: type) -> dict[str, str]:

@@ -13,9 +13,11 @@ Per step k it publishes /clock, /joint_states, /plant/hydro_points and
 /plant/actual_parameters. In ``lockstep`` timing it then waits for
 /arm/effort_commands and both ocean topics of step k before it steps; in
 ``realtime`` timing, once step 0 is answered, it steps on a wall-clock schedule,
-holding the last command as ros2_control does (an overrun skips the slots missed).
-A peer that stops answering, a stale command, and a diverging state each end in the
-configured safe action (msg_defs/CONTRACT.md).
+holding the last command as ros2_control does (an overrun skips the slots missed) while
+it answered a state at most ``max_command_age`` steps before (it reads the stamps of
+/controller/desired_joint_states for that, uw_arm_sim.plant.staleness). A peer that
+stops answering, a stale command, and a diverging state each end in the configured safe
+action (msg_defs/CONTRACT.md).
 """
 from __future__ import annotations
 
@@ -59,6 +61,7 @@ from uw_arm_sim.model.describe import arm_table
 from uw_arm_sim.model.limits import VelocityWatch
 from uw_arm_sim.plant.model import DescribedPlant, PaperPlant
 from uw_arm_sim.plant.pacing import Pacer
+from uw_arm_sim.plant.staleness import AgeCounts, Answers
 from uw_arm_sim.plant.supervision import SupervisionParams, answer_timeout, safe_torque
 
 INPUTS = (topics.EFFORT_COMMANDS, topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY)
@@ -169,6 +172,10 @@ class PlantNode(Node):
                 qos, raw=True)
             for topic in INPUTS
         }
+        #: real time: the states the commands answered, from the desired states' stamps
+        self.sub_desired = self.create_subscription(
+            JointState, topics.relative(topics.DESIRED_JOINT_STATES), self.on_desired, qos,
+            raw=True) if self.realtime_answers() else None
         self.pack_joints = cdr.JointStatePacker(self.joint_names)
         self.pack_actual = cdr.vector_packer(self.actual_label)
 
@@ -193,7 +200,10 @@ class PlantNode(Node):
         self.held = {topics.EFFORT_COMMANDS: np.zeros(n),
                      topics.OCEAN_CURRENT: np.zeros(self.points.shape),
                      topics.OCEAN_WAVE_VELOCITY: np.zeros(self.points.shape)}
-        self.command_at_k = -np.inf  # the step the plant was at when the last command came
+        self.answers = Answers()  # real time: the newest command and the state it answered
+        #: None until the first command: whether the controller stamps its answers
+        self.stamped: bool | None = None
+        self.ages = AgeCounts(self.sup.max_command_age)
         self.started = False
         self.waiting_since = 0.0  # monotonic s, when step k was published
         #: the inputs missing when a peer was lost (empty: none lost)
@@ -248,6 +258,10 @@ class PlantNode(Node):
             return
         if min(s.get_publisher_count() for s in self.subs.values()) < 1:
             return
+        desired = self.sub_desired
+        if desired is not None and desired.get_publisher_count() < self.count_publishers(
+                desired.topic_name):  # its stamps from the first answer on
+            return
         self.started = True
         desc = self.model.description
         arm = f"arm {desc.name!r} ({self.n} joints, {self.points.shape[0]} hydro points)" \
@@ -299,8 +313,8 @@ class PlantNode(Node):
         if self.pacer is not None or self.lost:
             self.held[topic] = value
             if topic == topics.EFFORT_COMMANDS:
-                self.command_at_k = self.k
                 self.commands_since_loss += 1
+                self.take_command(value)
             return
         if step is not None and step != self.k:
             if step > self.k:  # the ocean cannot answer a step not yet published
@@ -312,6 +326,33 @@ class PlantNode(Node):
         self.inputs[topic] = value
         if len(self.inputs) == len(INPUTS):
             self.step_lockstep()
+
+    def realtime_answers(self) -> bool:
+        """Real-time timing with peers that answer (not a re-simulation's queue)."""
+        return self.sup.timing == "realtime" and self.input_mode == "answer"
+
+    def take_command(self, tau: np.ndarray) -> None:
+        """A real-time command: paired with its desired state's stamp, or (a controller
+        that sends none, decided at its first command) taken as answering state k."""
+        if self.stamped is None:
+            self.stamped = self.sub_desired is not None and \
+                self.sub_desired.get_publisher_count() > 0
+        self.answers.command(tau)
+        if not self.stamped:
+            self.answers.state_answered(self.k)
+
+    def on_desired(self, data: bytes) -> None:
+        """The stamp of a desired state: the state the command sent with it answered."""
+        if self.done or not self.started or self.stamped is False:
+            return
+        try:
+            j, rest = divmod(cdr.stamp_ns(data), self.run.dt_ns)
+            if rest or not 0 <= j <= self.k:
+                raise ValueError(f"stamp of no published state (step {j}, {rest} ns after)")
+        except ValueError as err:
+            self.input_error(topics.DESIRED_JOINT_STATES, f"dropped message: {err}")
+            return
+        self.answers.state_answered(j)
 
     def checked_input(self, topic: str, data: bytes) -> np.ndarray:
         """The input as an array; ValueError naming what is wrong with it."""
@@ -351,9 +392,10 @@ class PlantNode(Node):
         u_fluid = self.inputs[topics.OCEAN_CURRENT] + self.inputs[topics.OCEAN_WAVE_VELOCITY]
         self.held.update(self.inputs)
         self.inputs.clear()
-        self.command_at_k = self.k
+        if self.realtime_answers():  # step 0: its command starts the pairing
+            self.take_command(tau)
         self.integrate(tau, u_fluid)
-        if self.sup.timing == "realtime" and self.input_mode == "answer" and not self.done:
+        if self.realtime_answers() and not self.done:
             # The wall-clock schedule starts once step 0 is answered (a peer's start-up
             # is no part of it): step k, just published, is on time, k + 1 due a period on.
             self.pacer = Pacer(self.period, time.monotonic() - self.k * self.period)
@@ -364,13 +406,13 @@ class PlantNode(Node):
             # Answers still in flight from before are let through for a few steps.
             self.lockstep_from = self.k + RESUME_SETTLE_STEPS
         u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
-        # Aged by the schedule's slots taken, not by the wall clock: after a stall of the
-        # plant itself, the last command still answers the last published state.
-        stale = (self.k - self.command_at_k) * self.period > self.sup.command_timeout
-        if self.lost or stale:
-            tau = safe_torque(self.x[self.n:], self.sup)
+        # Aged in steps from the state the command answered, not by the wall clock: after
+        # a stall of the plant itself, the last command still answers the last state.
+        newest = self.answers.newest
+        if not self.lost and self.ages.record(self.k, newest) and newest is not None:
+            tau = newest[0]
         else:
-            tau = self.held[topics.EFFORT_COMMANDS]
+            tau = safe_torque(self.x[self.n:], self.sup)
         self.integrate(tau, u_fluid)
         if self.lockstep_from is not None and self.k >= self.lockstep_from and not self.done:
             self.get_logger().info(f"peers back: lockstep again from step {self.k}")
@@ -465,6 +507,7 @@ class PlantNode(Node):
                 f"{s['missed']} slots missed after overruns and skipped (the schedule "
                 f"slipped {s['missed'] * self.period * 1e3:.0f} ms), "
                 f"{s['late_or_missed_pct']:.3f} % of slots late or missed")
+            self.get_logger().info(f"commands: {self.ages.report()}")
 
     def wait_for_acks(self) -> None:
         """Hold the last messages until every reader has them (reliable QoS)."""

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from uw_arm_sim.plant.staleness import MAX_COMMAND_AGE
+
 TIMINGS = ("lockstep", "realtime")
 SAFE_ACTIONS = ("zero_torque", "brake")
 ON_PEER_LOSS = ("stop", "resume")
@@ -24,9 +26,9 @@ class SupervisionParams:
     #: still be matching the plant's writer then, and Fast DDS resends a lost discovery
     #: message only a second later
     start_timeout: float = 10.0
-    #: s of the schedule (steps taken x their period) with no new command, after which
-    #: the safe action applies (realtime)
-    command_timeout: float = 0.05
+    #: steps: the most a command may be applied after the state it answered (realtime);
+    #: past it the step takes the safe action (the paper law's delay margin: CONTRACT.md)
+    max_command_age: int = MAX_COMMAND_AGE
     safe_action: str = "brake"  #: "zero_torque" or "brake" (tau = -brake_gain dq)
     brake_gain: float = 20.0  #: N m s/rad
     #: "stop" after safe_duration, or "resume" when a lost controller returns
@@ -41,11 +43,15 @@ class SupervisionParams:
                               ("on_peer_loss", ON_PEER_LOSS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        for name in ("real_time_factor", "peer_timeout", "start_timeout", "command_timeout",
-                     "max_joint_speed", "max_torque", "max_fluid_speed"):
+        for name in ("real_time_factor", "peer_timeout", "start_timeout", "max_joint_speed",
+                     "max_torque", "max_fluid_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and positive, got {value!r}")
+        if isinstance(self.max_command_age, bool) or not isinstance(self.max_command_age, int) \
+                or self.max_command_age < 0:
+            raise ValueError(f"max_command_age must be a whole number of steps >= 0, got "
+                             f"{self.max_command_age!r}")
         for name in ("brake_gain", "safe_duration"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
