@@ -405,6 +405,9 @@ class PlantNode(Node):
         if self.lost and self.lockstep_from is None and self.peers_back():
             # Answers still in flight from before are let through for a few steps.
             self.lockstep_from = self.k + RESUME_SETTLE_STEPS
+        if self.k >= self.run.steps:  # the slot after the last step: no step, none counted
+            self.finish(EXIT_DONE, f"finished at step {self.k}")
+            return
         u_fluid = self.held[topics.OCEAN_CURRENT] + self.held[topics.OCEAN_WAVE_VELOCITY]
         # Aged in steps from the state the command answered, not by the wall clock: after
         # a stall of the plant itself, the last command still answers the last state.
