@@ -29,8 +29,10 @@
 # and only a run that completed replaces bags/<scenario>/<mode> (the old one is kept
 # as bags/<scenario>.previous/<mode>). A run that diverged or stopped early keeps its
 # bag as bags/<scenario>.failed/<mode>, says which run stopped, at which step and why,
-# and makes the exit status 1; the figures and table of such an attempt (which mark
-# the step) go to figures/<scenario>.failed/, leaving figures/<scenario>/ as it was
+# and makes the exit status 1. So does a run whose bag is incomplete (a topic short of
+# what was published, a message the middleware reported lost: the recorder's verdict),
+# naming the topics and counts; its table says "incomplete" for its errors. The figures
+# and table of such an attempt (which mark the step) go to figures/<scenario>.failed/, leaving figures/<scenario>/ as it was
 # (figures that replace it keep the old ones as figures/<scenario>.previous/). An
 # interrupted run's bag is kept as bags/<scenario>.interrupted/<mode>.
 #
@@ -236,7 +238,14 @@ for mode in "${modes[@]}"; do
     stop "$recorder" || recorder_rc=$?
     wait "$tailer" 2>/dev/null || true
     tailer=""
+    # Every node ended well: is the bag whole? (the recorder's verdict, python -m
+    # uw_arm_sim.bag.integrity: a topic short of what was published, a message lost)
+    bag_why=""
     if [ "$plant_rc" -eq 0 ] && [ "$peers_rc" -eq 0 ] && [ "$recorder_rc" -eq 0 ]; then
+        bag_why=$(python -P -m uw_arm_sim.bag.integrity "$new" 2>&1) || true
+    fi
+    if [ "$plant_rc" -eq 0 ] && [ "$peers_rc" -eq 0 ] && [ "$recorder_rc" -eq 0 ] \
+            && [ -z "$bag_why" ]; then
         kept=""
         if [ -e "$bag_dir" ]; then
             keep "$bag_dir" "bags/$scenario.previous/$sub$mode"
@@ -245,6 +254,13 @@ for mode in "${modes[@]}"; do
         keep "$new" "$bag_dir"
         echo "[run] $mode: completed; bag $bag_dir$kept" >&2
         plot_bags+=("$bag_dir")
+    elif [ -n "$bag_why" ]; then
+        failed=1
+        failed_bag="bags/$scenario.failed/$sub$mode"
+        if [ -d "$new" ]; then keep "$new" "$failed_bag"; fi
+        echo "[run] FAILED: $scenario / $mode: its bag is $bag_why" >&2
+        echo "[run] its bag: $failed_bag; $(previous_note "$bag_dir")" >&2
+        plot_bags+=("$failed_bag")
     else
         failed=1
         # The plant's own words: "diverged in the step from k to k+1: ...", "stopped at ..."
@@ -270,8 +286,10 @@ if [ "$failed" -eq 0 ]; then out="$figures.new"; else out="$figures.failed"; fi
 rm -rf "$out"
 plot_rc=0
 # plot's lines name the files it wrote in $out; said once they are where they stay
-uwarm plot "${plot_bags[@]}" --label "${modes[@]}" "${stopped[@]}" --out "$out" \
-    > "$logs/plot.out" || plot_rc=$?
+allow=()  # a failed attempt's bags are plotted as they are (marked, their lost steps shaded)
+if [ "$failed" -eq 1 ]; then allow=(--allow-damaged); fi
+uwarm plot "${plot_bags[@]}" --label "${modes[@]}" "${stopped[@]}" "${allow[@]}" \
+    --out "$out" > "$logs/plot.out" || plot_rc=$?
 if [ "$plot_rc" -ne 0 ]; then
     cat "$logs/plot.out"
     echo "[run] uwarm plot failed (exit status $plot_rc); $(previous_note "$figures")" >&2
@@ -296,7 +314,7 @@ if [ "$failed" -eq 0 ]; then
     echo "[run] figures in $figures/$kept" >&2
 else
     cat "$logs/plot.out"
-    echo "[run] FAILED: a run stopped early (above); its figures are in $out/;" \
-        "$(previous_note "$figures")" >&2
+    echo "[run] FAILED: a run stopped early or its bag is incomplete (above); its figures" \
+        "are in $out/; $(previous_note "$figures")" >&2
 fi
 exit "$failed"

@@ -57,7 +57,7 @@ setup(
     version="0.1.0",
     packages=find_packages(include=["uw_ocean_env*", "uw_arm_sim*", "uw_arm_controller*"]),
     # the Fast DDS profile the nodes load (uw_arm_sim.graph.middleware)
-    package_data={"uw_arm_sim.graph": ["fastdds_profile.xml"]},
+    package_data={"uw_arm_sim.graph": ["fastdds_profile.xml", "fastdds_localhost_udp.xml"]},
     data_files=[(dest, files) for dest, files in data_files if files],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -12,12 +12,13 @@ Prints:
    (voluntary + involuntary context switches: python, the node's own; dds.shm, Fast
    DDS's shared-memory receiver; dds.ev, its event thread); also on Fast DDS's defaults
    (UWARM_FASTDDS_PROFILE=off, without the nodes' profile: the baseline of
-   uw_arm_sim/graph/fastdds_profile.xml), over UDPv4 alone (SUBNET discovery with
-   FASTDDS_BUILTIN_TRANSPORTS=UDPv4: no shared memory), with the recorder woken for every message
-   (take_period_s 0, as before it took in turns), without the recorder, and with the
-   processes pinned (plant and ocean on CPU 0, controller and recorder on CPU 1, the
-   recorder at nice 19: uw_arm_sim.graph.realtime's options); and the four nodes in one
-   process (``composed``, one executor, recorder on), with its CPU a step;
+   uw_arm_sim/graph/fastdds_profile.xml), on shared memory (UWARM_FASTDDS_TRANSPORT=shm:
+   rmw_fastrtps's transports; the nodes' own are UDPv4 alone), with the recorder woken
+   for every message (take_period_s 0, as before it took in turns), without the
+   recorder, and with the processes pinned (plant and ocean on CPU 0, controller and
+   recorder on CPU 1, the recorder at nice 19: uw_arm_sim.graph.realtime's options);
+   and the four nodes in one process (``composed``, one executor, recorder on), with
+   its CPU a step;
 2. round trips per second of a bare ping-pong between two rclpy processes (the
    nodes' executor, Float64MultiArray of 2 doubles), with the graph's QoS
    (uw_arm_sim.graph.qos.graph_qos) and with rclpy's default QoS; rounds per second
@@ -531,12 +532,12 @@ def main() -> int:
         each = ("take_period_s:=0.0",)
         # Fast DDS's defaults instead of the nodes' profile (uw_arm_sim.graph.middleware).
         defaults = {middleware.SWITCH: "off"}
-        # UDPv4 alone, no shared memory: Fast DDS takes the variable under SUBNET discovery
-        # (under LOCALHOST rmw_fastrtps sets the transports itself). docs/faults.md.
-        udp = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+        # rmw_fastrtps's shared memory and UDPv4, the transports before the nodes took
+        # UDPv4 alone (uw_arm_sim.graph.middleware, docs/faults.md)
+        shm = {middleware.TRANSPORT: "shm"}
         configs = [("with recorder", True, {}, None, ()),
                    ("on Fast DDS's defaults", True, defaults, None, ()),
-                   ("over UDPv4 alone", True, udp, None, ()),
+                   ("on shared memory", True, shm, None, ()),
                    ("recorder woken per message", True, {}, None, each),
                    ("without recorder", False, {}, None, ()),
                    ("with recorder, pinned", True, pinned, None, ())]

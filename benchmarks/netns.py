@@ -8,10 +8,10 @@ each in a namespace of its own, veth pairs to a bridge in a fourth, addresses
 the recorder, the steps per wall second (the plant's "peers matched" to
 "finished"):
 
-- on one host, as the graph normally runs (LOCALHOST discovery: rmw_fastrtps's
-  shared memory and UDPv4, the processes' data over shared memory);
-- on one host over UDPv4 alone (SUBNET discovery, under which Fast DDS takes
-  ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``; under LOCALHOST it is ignored);
+- on one host on rmw_fastrtps's shared memory and UDPv4 (LOCALHOST discovery,
+  ``UWARM_FASTDDS_TRANSPORT=shm``; the processes' data over shared memory);
+- on one host as the graph normally runs (LOCALHOST discovery, the nodes' transport:
+  UDPv4 alone, uw_arm_sim.graph.middleware);
 - across the namespaces, discovery by SUBNET multicast, UDPv4 over the veths;
 - across the namespaces, LOCALHOST with ROS_STATIC_PEERS (unicast discovery; shared
   memory between plant and recorder only, who share a namespace, test/test_netns.py);
@@ -68,10 +68,9 @@ def main() -> int:
             tmp = Path(tmpdir)
             d = args.domain
             variants = {
-                "one host, shared memory + UDP (default)": dict(env=bench_env(d)),
-                "one host, UDPv4 only (SUBNET discovery)": dict(
-                    env=bench_env(d, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
-                                  FASTDDS_BUILTIN_TRANSPORTS="UDPv4")),
+                "one host, shared memory + UDP (UWARM_FASTDDS_TRANSPORT=shm)": dict(
+                    env=bench_env(d, UWARM_FASTDDS_TRANSPORT="shm")),
+                "one host, UDPv4 alone (the nodes' default)": dict(env=bench_env(d)),
                 "3 namespaces, SUBNET multicast discovery": dict(
                     env=discovery_env(bench_env(d), net, "subnet"), prefix=net.exec_prefix),
                 "3 namespaces, LOCALHOST + ROS_STATIC_PEERS": dict(

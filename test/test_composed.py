@@ -24,7 +24,7 @@ from graph_harness import (
 from test_clean_ends import assert_clean
 
 from uw_arm_sim.bag import bagio
-from uw_arm_sim.bag.recorder import SHORT_SLACK
+from uw_arm_sim.bag.integrity import SHORT_SLACK
 from uw_arm_sim.graph import topics
 
 pytestmark = pytest.mark.process

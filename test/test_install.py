@@ -86,11 +86,12 @@ def test_console_script_installed(name: str) -> None:
     assert os.access(path, os.X_OK), f"{path} is not executable"
 
 
-def test_fastdds_profile_installed_beside_its_module() -> None:
-    """The nodes of an install load the profile next to the installed middleware module."""
+@pytest.mark.parametrize("name", ["fastdds_profile.xml", "fastdds_localhost_udp.xml"])
+def test_fastdds_profile_installed_beside_its_module(name: str) -> None:
+    """The nodes of an install load the profiles next to the installed middleware module."""
     purelib = Path(sysconfig.get_paths()["purelib"])
-    installed = purelib / "uw_arm_sim" / "graph" / "fastdds_profile.xml"
-    tree = Path(__file__).resolve().parents[1] / "uw_arm_sim" / "graph" / "fastdds_profile.xml"
+    installed = purelib / "uw_arm_sim" / "graph" / name
+    tree = Path(__file__).resolve().parents[1] / "uw_arm_sim" / "graph" / name
     assert installed.is_file(), installed
     assert installed.read_bytes() == tree.read_bytes()
 

@@ -20,6 +20,7 @@ import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from graph_harness import Graph, thread_stats
@@ -32,10 +33,11 @@ PING, ECHO = "/uw_arm_test/ping", "/uw_arm_test/echo"
 
 
 def test_the_project_profile_is_chosen_unless_the_user_chose():
-    env: dict[str, str] = {}
+    env: dict[str, str] = {middleware.RANGE: "SUBNET"}
     assert "project's" in middleware.choose_profile(env)
-    assert env == {"FASTRTPS_DEFAULT_PROFILES_FILE": str(middleware.PROFILE)}
-    assert middleware.PROFILE.is_file()
+    assert env == {"FASTRTPS_DEFAULT_PROFILES_FILE": str(middleware.PROFILE),
+                   middleware.RANGE: "SUBNET", middleware.BUILTIN: "UDPv4"}
+    assert middleware.PROFILE.is_file() and middleware.UDP_PROFILE.is_file()
     for name in middleware.PROFILE_VARIABLES:
         mine = {name: "/home/me/my_profile.xml"}
         assert "/home/me/my_profile.xml" in middleware.choose_profile(mine)
@@ -43,6 +45,34 @@ def test_the_project_profile_is_chosen_unless_the_user_chose():
     off = {middleware.SWITCH: "off"}
     assert "defaults" in middleware.choose_profile(off)
     assert off == {middleware.SWITCH: "off"}, "off sets no profile"
+
+
+def test_the_transport_is_udpv4_alone_unless_the_user_chose():
+    """Under LOCALHOST rmw_fastrtps adds shared memory whatever a profile says, so the
+    process takes the localhost-over-UDPv4 profile and the range under which rmw leaves
+    it alone; under SUBNET (or no range) Fast DDS's own variable. The user's transports,
+    static peers, other ranges and UWARM_FASTDDS_TRANSPORT=shm are left alone."""
+    local = {middleware.RANGE: "LOCALHOST"}
+    assert "UDPv4 alone" in middleware.choose_profile(local)
+    assert local == {middleware.RANGE: "SYSTEM_DEFAULT",
+                     "FASTRTPS_DEFAULT_PROFILES_FILE": str(middleware.UDP_PROFILE)}
+    unset: dict[str, str] = {}
+    middleware.choose_profile(unset)
+    assert unset[middleware.BUILTIN] == "UDPv4" and middleware.RANGE not in unset
+    kept = [{middleware.RANGE: "LOCALHOST", middleware.TRANSPORT: "shm"},
+            {middleware.RANGE: "LOCALHOST", middleware.BUILTIN: "SHM"},
+            {middleware.RANGE: "LOCALHOST", middleware.PEERS: "10.0.0.2"},
+            {middleware.RANGE: "OFF"}]
+    for env in kept:
+        given = dict(env)
+        middleware.choose_profile(env)
+        assert env == given | {"FASTRTPS_DEFAULT_PROFILES_FILE": str(middleware.PROFILE)}
+    with pytest.raises(ValueError, match="UWARM_FASTDDS_TRANSPORT='tcp': expected udp or shm"):
+        middleware.choose_profile({middleware.TRANSPORT: "tcp"})
+    # The UDP profile sets the writers as the other one does
+    writer = middleware.PROFILE.read_text()
+    writer = writer[writer.index("<data_writer"):writer.index("</data_writer>")]
+    assert writer in middleware.UDP_PROFILE.read_text()
 
 
 def test_replaced_shm_ports_names_a_port_mapped_from_a_removed_file_made_again(tmp_path):
@@ -78,13 +108,24 @@ def test_replaced_shm_ports_names_a_port_mapped_from_a_removed_file_made_again(t
 
 @pytest.mark.process
 def test_every_node_of_the_graph_loads_the_profile_and_says_so(tmp_path, ros_env):
+    """... the localhost-over-UDPv4 one under LOCALHOST discovery (the tests'): no
+    process of the graph maps a shared-memory file of Fast DDS's, and the test's own
+    process (rmw's shared memory and UDPv4) still hears them."""
     env = {k: v for k, v in ros_env.items() if k not in middleware.PROFILE_VARIABLES}
+    assert env[middleware.RANGE] == "LOCALHOST"
     with Graph(tmp_path / "bag", "adaptive_robust", env, steps=20) as graph:
+        graph.procs["plant"].wait(timeout=120)
+        maps = {node: Path(f"/proc/{graph.procs[node].pid}/maps").read_text()
+                for node in graph.nodes if node != "plant"}  # still running
         status = graph.finish(timeout=120)
         assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail(40)
         for node in graph.nodes:
-            assert re.search(r"middleware profile: the project's \S+/fastdds_profile\.xml",
-                             graph.log(node)), f"{node}:\n{graph.log(node)}"
+            assert re.search(r"middleware profile: the project's \S+/fastdds_localhost_udp"
+                             r"\.xml \(localhost discovery, UDPv4 alone", graph.log(node)), \
+                f"{node}:\n{graph.log(node)}"
+        for node, text in maps.items():
+            assert middleware.shm_mappings(text) == [], node
+            assert "libfastrtps" in text, node  # the maps of the node's own process
 
 
 def writer_figures(env: dict[str, str], profile: bool) -> tuple[float, list[float], str]:

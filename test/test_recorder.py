@@ -356,6 +356,7 @@ def test_controller_topics_take_the_stamp_of_the_state_they_answer(context, tmp_
         ],
     )
     answered = [0, 1, 3, 4, 7]  # states 2, 5 and 6 were not answered
+    recorder.timing = "realtime"  # as a real-time plant answers the recorder's ask
 
     def clock(k: int) -> bytes:
         return serialize_message(Clock(clock=convert.stamp_from_ns(t_ns(k), Time)))

@@ -7,8 +7,9 @@ the run is left, found by a token in their environment); no further run starts; 
 bag being recorded is closed (it passes ``pymcap-cli doctor`` and holds the run up to
 the stop, equal to the one-process reference) and kept apart, the previous good bag
 untouched. A run made to diverge makes run.sh exit 1 and say which run stopped, where
-and why; a completed run replaces the old bag, which is kept. Bad input is refused with
-one line and exit status 2 before any node starts.
+and why; so does a run whose bag lost messages, naming the topics; a completed run
+replaces the old bag, which is kept. Bad input is refused with one line and exit status
+2 before any node starts.
 """
 from __future__ import annotations
 
@@ -38,7 +39,8 @@ from mcap.exceptions import McapError
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
-from uw_arm_sim.bag import bagio
+from uw_arm_sim.bag import bagio, integrity
+from uw_arm_sim.bag import recorder as recorder_module
 from uw_arm_sim.graph import convert, topics
 
 pytestmark = pytest.mark.process
@@ -345,6 +347,44 @@ def test_a_run_made_to_diverge_is_a_failure_with_its_step_and_reason(tmp_path, r
             assert f"stopped at step {steps - 1}" in row, row
         # The earlier good bag stays; the failed attempt's figures are apart.
         assert digest(out.bag("")) == previous
+        assert (out.figures("failed") / "fig3_tracking_error.png").is_file()
+        assert not out.figures().exists()
+    finally:
+        kill_leftovers(run, token)
+        out.remove()
+
+
+def test_a_run_whose_bag_lost_messages_is_a_failure_naming_the_topics(tmp_path, ros_env):
+    """Every node exits 0, but the recorder took no /ocean/current message after the
+    150th (a fault made on purpose: recorder.DROP_VARIABLE, as a writer lost on the way
+    leaves a bag): run.sh exits 1 naming the topic and its counts, keeps the bag as
+    .failed, the table says "incomplete" for its errors, and uwarm plot refuses the bag."""
+    out = Outputs(tmp_path, _short(300))
+    previous = old_bag(out.bag(""))
+    env = {**ros_env, "UWARM_MODES": "adaptive_robust",
+           recorder_module.DROP_VARIABLE: f"{topics.OCEAN_CURRENT}:150"}
+    run, token, log = start_scenario(out, env, tmp_path)
+    try:
+        rc = run.wait(timeout=400)
+        text = log.read_text()
+        assert rc == 1, text
+        assert processes_with(token) == {}
+        assert "Traceback" not in text
+        line = next(x for x in text.splitlines()
+                    if x.startswith(f"[run] FAILED: {out.name} / adaptive_robust: "))
+        assert f"its bag is incomplete: {topics.OCEAN_CURRENT} 150 of 301 messages" in line, \
+            line
+        bag = out.bag("failed")
+        assert topic_counts(bag)[topics.OCEAN_CURRENT] == 150
+        assert topic_counts(bag)[topics.JOINT_STATES] == 301
+        row = next(x for x in text.splitlines() if x.startswith("adaptive_robust "))
+        assert row.split()[1:4] == ["301", "incomplete", "-"], row
+        plotted = subprocess.run([sys.executable, "-m", "uw_arm_sim.cli", "plot", str(bag),
+                                  "--out", str(tmp_path / "fig")], capture_output=True,
+                                 text=True, env=ros_env)
+        assert plotted.returncode == 1 and "150 of 301" in plotted.stderr, plotted.stderr
+        assert integrity.check_bag(bag).incomplete is not None
+        assert digest(out.bag("")) == previous  # the earlier good bag stays
         assert (out.figures("failed") / "fig3_tracking_error.png").is_file()
         assert not out.figures().exists()
     finally:

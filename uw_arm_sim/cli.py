@@ -30,8 +30,9 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-ALLOW_DAMAGED_HELP = ("read a damaged bag's intact messages (default: refuse it, naming the "
-                      "damage; `uwarm repair` keeps them in a readable copy)")
+ALLOW_DAMAGED_HELP = ("read a damaged bag's intact messages, or an incomplete recording's "
+                      "(default: refuse it, naming the damage or the topics short; `uwarm "
+                      "repair` keeps a damaged bag's in a readable copy)")
 
 
 def setup_info(parser: argparse.ArgumentParser) -> None:
@@ -51,8 +52,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise ValueError(f"--stopped names {', '.join(unknown)}, not a run label "
                          f"({', '.join(labels)})")
     for label, arrays in runs.items():
-        if "damage" in arrays:
-            print(f"uwarm plot: {label}: {arrays['damage']}", file=sys.stderr)
+        if "incomplete" in arrays and not args.allow_damaged:
+            raise ValueError(f"{arrays['incomplete']}; pass --allow-damaged to plot it")
+        for key in ("damage", "incomplete"):
+            if key in arrays:
+                print(f"uwarm plot: {label}: {arrays[key]}", file=sys.stderr)
     for path in figures(runs, args.out, stopped=stopped):
         print(f"wrote {path}")
     print(summary_table(runs, stopped=stopped))

@@ -215,6 +215,12 @@ class BagWriter:
         if bio is not None:
             bio.flush()
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """One entry of metadata.yaml's custom_data, written at close."""
+        if self._writer is None:
+            raise RuntimeError(f"bag {self.path} is not open")
+        self._writer.set_custom_data(key, value)
+
     def close(self) -> None:
         """Finish the MCAP file and write metadata.yaml; idempotent."""
         writer, self._writer = self._writer, None
@@ -349,7 +355,9 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
 
     A damaged bag raises integrity.DamagedBagError unless ``allow_damaged``; then the
     intact steps are read, ``missing_steps`` (m, 2) holds the inclusive step ranges lost
-    and ``damage`` the report's text.
+    and ``damage`` the report's text. A bag whose recorder found it incomplete (messages
+    lost on the way: a failed run) is read, ``incomplete`` (0-d) naming the topics short
+    with their counts.
     """
     report = integrity.require_intact(path, allow_damaged)
     msgs = {topic: [m for _, m in items]
@@ -360,6 +368,8 @@ def bag_arrays(path: str | Path, allow_damaged: bool = False) -> dict[str, np.nd
         out["missing_steps"] = np.array(report.missing_steps(), dtype=np.int64).reshape(-1, 2)
         out["damage"] = np.array(report.describe() if report.damaged else
                                  f"{report.bag} was repaired; it lost:\n{report.repair_note}")
+    if report.incomplete is not None:
+        out["incomplete"] = np.array(report.incomplete_line())
     first_states = msgs.get(topics.JOINT_STATES) or msgs.get(topics.DESIRED_JOINT_STATES) or []
     n = _joint_count(first_states)
     joints = list(first_states[0].name) if first_states and len(first_states[0].name) else None
@@ -443,12 +453,19 @@ def bag_info(path: str | Path, allow_damaged: bool = False) -> dict[str, Any]:
     """What ``ros2 bag info`` reports, as a dict (times in ns of the bag's clock).
 
     A damaged bag raises integrity.DamagedBagError; with ``allow_damaged`` the dict
-    describes the intact messages and ``damage`` holds the report's text.
+    describes the intact messages and ``damage`` holds the report's text. For an
+    incomplete recording (integrity.BagReport.incomplete) ``incomplete`` names the topics
+    short, with their counts.
     """
     path = Path(path)
     report = integrity.require_intact(path, allow_damaged)
-    if report.damaged:
-        return _damaged_info(path, report)
+    info = _damaged_info(path, report) if report.damaged else _sound_info(path)
+    if report.incomplete is not None:
+        info["incomplete"] = report.incomplete_line()
+    return info
+
+
+def _sound_info(path: Path) -> dict[str, Any]:
     meta = {}
     if (path / "metadata.yaml").is_file():
         doc = YAML(typ="safe").load((path / "metadata.yaml").read_text())
@@ -542,6 +559,8 @@ def format_bag_info(info: dict[str, Any]) -> str:
         )
     if not info["topics"]:
         lines.append("Topic information:")
+    if info.get("incomplete"):
+        lines.append(f"INCOMPLETE: {info['incomplete']}")
     if info.get("damage"):
         lines.append("DAMAGED (the counts above are the intact messages only):")
         lines += [f"  {line}" for line in info["damage"].splitlines()]

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from ruamel.yaml import YAML
 from ruamel.yaml.error import YAMLError
+
+from uw_arm_sim.graph import topics
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
@@ -40,6 +42,25 @@ _FOOTER = struct.Struct("<QQI")
 REPAIR_NOTE = "uwarm_repair_dropped"
 #: ... and of the step ranges it lost, "a-b,c-d" (inclusive)
 REPAIR_STEPS = "uwarm_repair_missing_steps"
+
+#: metadata.yaml custom_data keys of the recorder's verdict at close: "complete" or
+#: "incomplete: <topics and counts>"; per graph topic "held/published"; the messages the
+#: middleware reported lost; the plant's timing it judged by
+VERDICT = "uwarm_recorder_verdict"
+HELD = "uwarm_recorder_held_of_published"
+LOST = "uwarm_recorder_lost"
+TIMING = "uwarm_recorder_timing"
+#: messages a graph topic may lack against the longest (the step a stop cut off, a
+#: controller's command whose desired state did not follow) and still be whole
+SHORT_SLACK = 2
+#: The graph topics each node publishes together, one of each per step or answer
+#: (CONTRACT.md, Lockstep order): one of a group short of the others lost messages on the
+#: way, in either timing.
+PUBLISHED_TOGETHER = (
+    (topics.CLOCK, topics.JOINT_STATES, topics.HYDRO_POINTS, topics.ACTUAL_PARAMETERS),
+    (topics.EFFORT_COMMANDS, topics.ESTIMATES, topics.DESIRED_JOINT_STATES),
+    (topics.OCEAN_CURRENT, topics.OCEAN_WAVE_VELOCITY),
+)
 
 #: The hint every damage message ends with.
 REPAIR_HINT = "run `uwarm repair {bag}` to keep every intact message in a readable copy, " \
@@ -450,6 +471,77 @@ def intact_messages(sc: Scan) -> Iterator[tuple[Channel, int, bytes]]:
         yield channel, entry[2], raw[at:at + n] if at >= 0 else message_bytes(sc, entry)
 
 
+# -- the recorder's verdict: is every message that was published in the bag? ------------
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What a recording holds of what was published, per graph topic."""
+
+    held: dict[str, int]  #: messages in the bag (/clock: as the recorder took them)
+    published: dict[str, int]  #: what the recorder knows was published (at least)
+    lost: dict[str, int]  #: messages the middleware reported lost
+    timing: str  #: the plant's, "lockstep" or "realtime"; "" if unknown (lockstep's rule)
+
+    def short(self) -> dict[str, int]:
+        """topic -> held, of the topics more than SHORT_SLACK short of their published."""
+        return {t: n for t, n in self.held.items() if n < self.published[t] - SHORT_SLACK}
+
+    @property
+    def complete(self) -> bool:
+        return not self.short() and not any(self.lost.values())
+
+    def describe(self) -> str:
+        """"complete", or "incomplete: " and each short or lost topic with its counts."""
+        if self.complete:
+            return "complete"
+        parts = [f"{t} {n:,} of {self.published[t]:,}" for t, n in self.short().items()]
+        parts += [f"{t} {n:,} lost (the middleware reported)" for t, n in self.lost.items()
+                  if n]
+        return "incomplete: " + ", ".join(parts)
+
+    def custom_data(self) -> dict[str, str]:
+        """The metadata.yaml custom_data entries that keep this verdict with the bag."""
+        return {VERDICT: self.describe(), TIMING: self.timing or "unknown",
+                HELD: ", ".join(f"{t} {n}/{self.published[t]}" for t, n in self.held.items()),
+                LOST: ", ".join(f"{t} {n}" for t, n in self.lost.items() if n)}
+
+
+def judge(held: Mapping[str, int], lost: Mapping[str, int], timing: str | None) -> Verdict:
+    """The verdict on a recording of the graph topics ``held`` (topic -> messages; the
+    topics with none are left out), ``lost`` the messages the middleware reported lost.
+
+    What was published, per topic: at least as many as each topic published with it
+    (PUBLISHED_TOGETHER) holds; in lockstep (``timing`` "lockstep", or unknown: the
+    plant's default) one a step on every topic, so as many as the longest holds. In real
+    time a peer answers the steps it keeps up with, so only its own topics are compared.
+    Any message the middleware reported lost makes the recording incomplete, in either.
+    """
+    counts = {t: n for t, n in held.items() if t in topics.GRAPH_TOPICS and n > 0}
+    published = dict(counts)
+    groups = [[t for t in group if t in counts] for group in PUBLISHED_TOGETHER]
+    if timing in (None, "", "lockstep"):
+        groups = [list(counts)]
+    for group in groups:
+        most = max((published[t] for t in group), default=0)
+        published.update(dict.fromkeys(group, most))
+    return Verdict(counts, published, {t: n for t, n in lost.items() if n},
+                   timing or "")
+
+
+def parse_counts(text: str) -> dict[str, tuple[int, int]]:
+    """"topic held/published, ..." -> topic -> (held, published)."""
+    out = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        topic, _, counts = part.rpartition(" ")
+        held, _, published = counts.partition("/")
+        try:
+            out[topic] = (int(held), int(published or held))
+        except ValueError:
+            continue
+    return out
+
+
 # -- the bag: file and metadata.yaml -----------------------------------------------------
 
 
@@ -488,6 +580,10 @@ class BagReport:
     start_ns: int | None = None
     repair_note: str | None = None  #: what an earlier ``uwarm repair`` dropped
     repaired_steps: list[tuple[int, int]] = field(default_factory=list)  #: and its steps
+    #: the recorder's verdict when it was "incomplete: ..." (metadata.yaml custom_data)
+    incomplete: str | None = None
+    #: topic -> (held, published), as the recorder counted them
+    held_of_published: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     @property
     def file_damaged(self) -> bool:
@@ -496,6 +592,19 @@ class BagReport:
     @property
     def damaged(self) -> bool:
         return bool(self.damage or self.metadata_problems)
+
+    @property
+    def refused(self) -> bool:
+        """Damaged, or a recording the recorder found incomplete: not a whole run."""
+        return self.damaged or self.incomplete is not None
+
+    def incomplete_line(self) -> str:
+        """One line: the bag is an incomplete recording, with the topics and counts."""
+        return f"{self.bag}: {self.incomplete_text()}"
+
+    def incomplete_text(self) -> str:
+        return (f"{self.incomplete} messages held of those published: a failed run "
+                "(messages lost on the way; docs/faults.md)")
 
     def missing_steps(self) -> list[tuple[int, int]]:
         """Step ranges lost on any topic (merged)."""
@@ -510,8 +619,12 @@ class BagReport:
         return merged
 
     def describe(self) -> str:
+        if not self.damaged:
+            return self.incomplete_line()
         name = self.mcap if self.mcap is not None else self.bag
         lines = [f"{name}: damaged bag"]
+        if self.incomplete is not None:
+            lines.append(f"  {self.incomplete_line()}")
         lines += [f"  {d.describe()}" for d in self.damage]
         lines += [f"  metadata.yaml: {p}" for p in self.metadata_problems]
         lost = [loss for loss in self.losses if loss.missing_steps or loss.after_step is not None
@@ -658,13 +771,19 @@ def check_bag(path: str | Path) -> BagReport:
                              and "message_count is" not in p]
         problems += meta_problems
     losses, step, start = _losses(sc, meta_counts if sc.damaged else {})
-    note, noted = None, []
+    note, noted, incomplete, counted = None, [], None, {}
     if Path(path).is_dir() and info is not None:
         custom = info.get("custom_data")
-        if isinstance(custom, dict) and custom.get(REPAIR_NOTE):
+        custom = custom if isinstance(custom, dict) else {}
+        if custom.get(REPAIR_NOTE):
             note = str(custom[REPAIR_NOTE])
             noted = parse_steps(str(custom.get(REPAIR_STEPS) or ""))
-    return BagReport(bag, mcap, sc.damage, problems, losses, sc, step, start, note, noted)
+        verdict = str(custom.get(VERDICT) or "")
+        if verdict.startswith("incomplete"):
+            incomplete = verdict
+        counted = parse_counts(str(custom.get(HELD) or ""))
+    return BagReport(bag, mcap, sc.damage, problems, losses, sc, step, start, note, noted,
+                     incomplete, counted)
 
 
 def format_steps(ranges: list[tuple[int, int]]) -> str:
@@ -683,8 +802,34 @@ def parse_steps(text: str) -> list[tuple[int, int]]:
 
 
 def require_intact(path: str | Path, allow_damaged: bool = False) -> BagReport:
-    """:func:`check_bag`, raising :class:`DamagedBagError` on damage unless allowed."""
+    """:func:`check_bag`, raising :class:`DamagedBagError` on damage unless allowed (an
+    incomplete recording is read, its report saying so: ``uwarm plot`` refuses it)."""
     report = check_bag(path)
     if report.damaged and not allow_damaged:
         raise DamagedBagError(report)
     return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m uw_arm_sim.bag.integrity BAG``: nothing and 0 for a whole bag; else
+    what is wrong (damage; an incomplete recording, in one line naming no path) and 1.
+    run.sh's check of a run."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m uw_arm_sim.bag.integrity BAG", file=sys.stderr)
+        return 2
+    try:
+        report = check_bag(args[0])
+    except (OSError, ValueError) as err:
+        print(err)
+        return 1
+    if not report.refused:
+        return 0
+    print(report.incomplete_text() if not report.damaged else report.describe())
+    return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -22,6 +22,12 @@ lost on the way comes again only at the writer's next heartbeat: up to 3 s
 later with Fast DDS's defaults, a user's own node's; 0.1 s on the nodes' profile),
 then closes the bag, so every message the publishers sent is in it.
 
+At close it writes its verdict into the bag's metadata.yaml (custom_data,
+integrity.judge): per graph topic what it holds of what was published, the messages the
+middleware reported lost, the plant's timing (asked of the node that publishes /clock);
+a topic short of what was published, or any loss, makes the bag incomplete: a failed run
+(docs/faults.md).
+
 While recording it takes messages in turns ``take_period_s`` apart: it sleeps, then
 takes everything that came meanwhile. Fast DDS goes on delivering into the readers'
 histories in between (their depth holds seconds of steps), so nothing is lost, and the
@@ -32,6 +38,7 @@ whole graph CPU (benchmarks/lockstep.py). 0 takes each message as it comes.
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import time
@@ -41,6 +48,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
@@ -48,6 +56,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from uw_arm_sim.bag import integrity
 from uw_arm_sim.bag.bagio import BagWriter, cdr_stamp_ns, offered_qos
 from uw_arm_sim.graph import cdr, middleware, realtime, teardown, topics
 from uw_arm_sim.graph.params import Declared, asks_for_help, refusal, refuse_undeclared
@@ -64,12 +73,16 @@ from uw_arm_sim.graph.sim_clock import StepClock
 
 #: s: stop requests this close to the first one are the same request (one Ctrl-C).
 SAME_STOP_S = 0.5
-#: messages a graph topic may lack against the longest at the end (the step a stop cut
-#: off, a controller's command whose desired state did not follow) before close warns
-SHORT_SLACK = 2
 #: s between looks for a shared-memory port Fast DDS made again under the recorder
 #: (middleware.replaced_shm_ports: one read of /proc/self/maps, 2-4 ms of CPU here)
 PORT_CHECK_S = 1.0
+
+#: A fault to make on purpose, for the tests of a failed run: "TOPIC:N", the recorder
+#: takes no message of TOPIC after its N-th, as a writer lost on the way leaves a bag
+DROP_VARIABLE = "UWARM_RECORDER_DROP"
+
+#: s between asks for the plant's timing parameter, until one is answered
+TIMING_ASK_S = 0.5
 
 #: The plant's topics, and those its peers answer it on (CONTRACT.md, Lockstep order).
 PLANT_TOPICS = (topics.CLOCK, topics.JOINT_STATES, topics.HYDRO_POINTS,
@@ -180,6 +193,10 @@ class Recorder(Node):
         self.lost: dict[str, int] = {}  #: topic -> messages the middleware reported lost
         #: shared-memory ports made again under this recorder (check_ports)
         self.replaced_ports: list[str] = []
+        #: the plant's timing ("lockstep", "realtime"), asked of it once it is matched
+        self.timing: str | None = None
+        self.timing_client: Any = None
+        self.timing_asked: Any = None  # the pending answer
         self.stop_requested = False
         self.stop_requested_at = 0.0  # monotonic s of the first request_stop
         self.abort_drain = False
@@ -221,6 +238,8 @@ class Recorder(Node):
         self.flush_timer = self.create_timer(self.bag.flush_period_s / 2, self.bag.flush_if_due)
         self.port_timer = self.create_timer(PORT_CHECK_S, self.check_ports,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.timing_timer = self.create_timer(TIMING_ASK_S, self.ask_timing,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.bag.path}")
 
     def _subscribe(self, topic: str) -> Any:
@@ -243,6 +262,34 @@ class Recorder(Node):
         self.get_logger().warning(f"{topic}: the middleware reports messages lost "
                                   f"({self.lost[topic]} so far)", throttle_duration_sec=1.0)
 
+    def ask_timing(self) -> None:
+        """Ask the node that publishes /clock (the plant) for its ``timing`` parameter:
+        the verdict at close judges a lockstep run's counts by its steps."""
+        if self.timing is not None:
+            self.timing_timer.cancel()
+            return
+        if self.timing_client is None:
+            writers = self.get_publishers_info_by_topic(topics.relative(topics.CLOCK))
+            if not writers:
+                return
+            node = writers[0]
+            self.timing_client = self.create_client(
+                GetParameters, f"{node.node_namespace.rstrip('/')}/{node.node_name}"
+                "/get_parameters")
+        if self.timing_asked is not None and not self.timing_asked.done():
+            return
+        if not self.timing_client.service_is_ready():
+            return
+
+        def answered(future: Any) -> None:
+            values = future.result().values if future.result() is not None else []
+            if values and values[0].type == ParameterType.PARAMETER_STRING:
+                self.timing = values[0].string_value
+
+        self.timing_asked = self.timing_client.call_async(
+            GetParameters.Request(names=["timing"]))
+        self.timing_asked.add_done_callback(answered)
+
     def check_ports(self) -> None:
         """Warn, once a port, of a shared-memory port made again under this recorder: the
         writers that moved to the new file reach no reader here from then on."""
@@ -263,6 +310,22 @@ class Recorder(Node):
                 setattr(self, p.name, p.value)
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
+        take = self._taker(topic)
+        wanted, _, after = os.environ.get(DROP_VARIABLE, "").rpartition(":")
+        if wanted != topic or not after.isdigit():
+            return take
+        seen = [0]
+
+        def dropping(data: bytes) -> None:  # the fault DROP_VARIABLE asks for
+            seen[0] += 1
+            if seen[0] <= int(after):
+                take(data)
+
+        self.get_logger().warning(f"{DROP_VARIABLE}: dropping every {topic} message after "
+                                  f"the {after}-th, on purpose")
+        return dropping
+
+    def _taker(self, topic: str) -> Callable[[bytes], None]:
         if topic == topics.CLOCK:
             return self.on_clock
         if topic == topics.DESIRED_JOINT_STATES:
@@ -436,7 +499,8 @@ class Recorder(Node):
                 own.shutdown()
 
     def close(self) -> None:
-        """Close the bag (idempotent) and log what it holds."""
+        """Close the bag (idempotent) with the verdict on it (metadata.yaml custom_data,
+        integrity.judge: what it holds of what was published), and log both."""
         if not self.bag.is_open:
             return
         # Messages whose time never came (the run was cut): the latest time known.
@@ -446,18 +510,21 @@ class Recorder(Node):
             while queue:
                 self.bag.write(topic, base[-1] if base else 0, queue.popleft())
                 orphans += 1
+        verdict = self.verdict()
+        for key, value in verdict.custom_data().items():
+            self.bag.set_custom_data(key, value)
         self.bag.close()
         counts = ", ".join(f"{t} {n}" for t, n in self.bag.counts.items())
         total = sum(self.bag.counts.values())
         self.get_logger().info(f"closed {self.bag.path}: {total} messages ({counts})")
-        short = self.short_topics()
-        if short:
-            self.get_logger().warning(
-                f"topics short of the run's {max(self.graph_counts().values())} steps: "
-                + ", ".join(f"{t} {n}" for t, n in short.items())
-                + " (in lockstep every topic has one a step: a writer's messages were lost on "
-                "the way, or it stopped early; in real time a peer that falls behind answers "
-                "fewer)")
+        if verdict.short():
+            self.get_logger().error(
+                f"the bag is incomplete, a failed run: topics short of what was published "
+                f"({verdict.timing or 'timing unknown, judged as lockstep'}): "
+                + ", ".join(f"{t} {n} of {verdict.published[t]}"
+                            for t, n in verdict.short().items())
+                + " (in lockstep every topic has one a step; in real time each of a node's "
+                "topics as many as the others: a writer's messages were lost on the way)")
             self.check_ports()
             if self.replaced_ports:
                 self.get_logger().warning(
@@ -465,9 +532,9 @@ class Recorder(Node):
                     + ", ".join(self.replaced_ports) + " made again under this recorder "
                     "(docs/faults.md)")
         if self.lost:
-            self.get_logger().warning(
-                "messages the middleware reported lost, never recorded: "
-                + ", ".join(f"{t} {n}" for t, n in self.lost.items()))
+            self.get_logger().error(
+                "the bag is incomplete, a failed run: messages the middleware reported lost, "
+                "never recorded: " + ", ".join(f"{t} {n}" for t, n in self.lost.items()))
         if self.unannounced:
             self.get_logger().warning(
                 f"{self.unannounced} messages were still in the readers after the drain, "
@@ -482,12 +549,15 @@ class Recorder(Node):
         counts[topics.CLOCK] = len(self.clock_ns)
         return counts
 
+    def verdict(self) -> integrity.Verdict:
+        """What the bag holds of what was published (integrity.judge), by the plant's
+        timing (lockstep's rule if it never answered)."""
+        return integrity.judge(self.graph_counts(), self.lost, self.timing)
+
     def short_topics(self) -> dict[str, int]:
-        """The graph topics with messages, but more than SHORT_SLACK fewer than the
-        longest (a cut-off last step may lack that many); /clock may be the short one."""
-        counts = self.graph_counts()
-        steps = max(counts.values())
-        return {t: n for t, n in counts.items() if 0 < n < steps - SHORT_SLACK}
+        """The graph topics with messages, but more than SHORT_SLACK fewer than what was
+        published (in lockstep the longest; a cut-off last step may lack that many)."""
+        return self.verdict().short()
 
     def drain_and_close(self, executor: Executor | None = None) -> None:
         """Take what is still in flight, then close the bag."""

@@ -289,11 +289,13 @@ def _final(arrays: Mapping[str, np.ndarray], key: str, name: str) -> str:
 
 def _error_cells(label: str, arrays: Mapping[str, np.ndarray],
                  stopped: Mapping[str, str]) -> list[str]:
-    """steps, RMS and max (mm) cells of a run; a run that stopped early or diverged shows
-    that in place of its errors."""
+    """steps, RMS and max (mm) cells of a run; a run that stopped early, diverged or
+    whose bag is incomplete (bagio.bag_arrays) shows that in place of its errors."""
     steps, rms, peak = _errors(arrays)
     if label in stopped:
         return [str(steps), f"stopped at step {max(steps - 1, 0)}", "-"]
+    if "incomplete" in arrays:  # messages lost on the way: no error of it is the run's
+        return [str(steps), "incomplete", "-"]
     if not (math.isfinite(rms) and math.isfinite(peak)):
         return [str(steps), "diverged", "-"]
     lost = sum(b - a + 1 for a, b in missing_steps(arrays))
@@ -308,6 +310,8 @@ def _notes(runs: Mapping[str, Mapping[str, np.ndarray]], stopped: Mapping[str, s
     for label, arrays in runs.items():
         if label in stopped:
             lines.append(f"{label}: {stopped[label]}")
+        if "incomplete" in arrays:
+            lines.append(f"{label}: {arrays['incomplete']}")
         ranges = missing_steps(arrays)
         if ranges:
             lines.append(f"{label}: steps {_steps_text(ranges)} missing (damaged bag); the "
