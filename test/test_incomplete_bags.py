@@ -113,6 +113,9 @@ def test_info_marks_an_incomplete_bag_and_plot_refuses_it_unless_allowed(tmp_pat
     out = capsys.readouterr().out
     (line,) = [x for x in out.splitlines() if x.startswith("INCOMPLETE: ")]
     assert statement in line and str(bag) in line
+    (counted,) = [x for x in out.splitlines() if x.startswith("Held/published: ")]
+    assert f"{topics.DESIRED_JOINT_STATES} 120/200" in counted and \
+        f"{topics.CLOCK} 200/200" in counted, counted
 
     assert cli.main(["plot", str(bag), "--out", str(tmp_path / "fig")]) == 1
     err = capsys.readouterr().err
@@ -139,3 +142,26 @@ def test_a_whole_run_is_not_marked(tmp_path, capsys):
     assert cli.main(["info", str(bag)]) == 0
     assert "INCOMPLETE" not in capsys.readouterr().out
     assert "incomplete" not in bagio.bag_arrays(bag)
+
+
+@pytest.mark.process
+def test_a_real_time_runs_bag_says_what_it_holds_of_what_was_published(tmp_path, ros_env):
+    """The recorder asks the plant its timing and keeps, per topic, held/published: a
+    real-time run's controller answers the states it keeps up with, and its bag is whole
+    when each of its topics holds as many as the others."""
+    from graph_harness import Graph
+
+    graph = Graph(tmp_path / "bag", "baseline", ros_env, 300,
+                  plant_params=["timing:=realtime", "real_time_factor:=0.5"])
+    with graph:
+        status = graph.finish(timeout=120)
+    assert status == dict.fromkeys(graph.nodes, 0), graph.logs_tail()
+    report = integrity.check_bag(graph.bag)
+    custom = integrity.read_metadata(graph.bag)[0]["custom_data"]
+    assert custom[integrity.TIMING] == "realtime"
+    assert custom[integrity.VERDICT] == "complete", graph.logs_tail()
+    counts = report.held_of_published
+    assert set(counts) == set(topics.GRAPH_TOPICS)
+    assert counts[topics.JOINT_STATES] == (301, 301)
+    answers = counts[topics.EFFORT_COMMANDS]
+    assert 0 < answers[0] <= 301 and answers[0] == answers[1], counts

@@ -133,6 +133,9 @@ def writer_figures(env: dict[str, str], profile: bool) -> tuple[float, list[floa
     acknowledgement in s, both processes' stderr) of one run of the writer and its echo."""
     env = {k: v for k, v in env.items() if k not in middleware.PROFILE_VARIABLES}
     env[middleware.SWITCH] = "on" if profile else "off"
+    # rmw's transports on both sides (Fast DDS's defaults run on them): what is compared
+    # is the writers' settings alone, not UDPv4 against shared memory
+    env[middleware.TRANSPORT] = "shm"
     me = [sys.executable, __file__]
     echo = subprocess.Popen([*me, "echo"], env=env, stderr=subprocess.PIPE, text=True)
     try:

@@ -455,11 +455,13 @@ def bag_info(path: str | Path, allow_damaged: bool = False) -> dict[str, Any]:
     A damaged bag raises integrity.DamagedBagError; with ``allow_damaged`` the dict
     describes the intact messages and ``damage`` holds the report's text. For an
     incomplete recording (integrity.BagReport.incomplete) ``incomplete`` names the topics
-    short, with their counts.
+    short, with their counts; ``held_of_published`` is the recorder's count at close,
+    topic -> (held, published), where it left one.
     """
     path = Path(path)
     report = integrity.require_intact(path, allow_damaged)
     info = _damaged_info(path, report) if report.damaged else _sound_info(path)
+    info["held_of_published"] = report.held_of_published
     if report.incomplete is not None:
         info["incomplete"] = report.incomplete_line()
     return info
@@ -559,6 +561,10 @@ def format_bag_info(info: dict[str, Any]) -> str:
         )
     if not info["topics"]:
         lines.append("Topic information:")
+    if info.get("held_of_published"):  # the recorder's count at close
+        lines.append("Held/published:    " + ", ".join(
+            f"{t} {held}/{published}" for t, (held, published)
+            in info["held_of_published"].items()))
     if info.get("incomplete"):
         lines.append(f"INCOMPLETE: {info['incomplete']}")
     if info.get("damage"):
