@@ -159,12 +159,20 @@ def free_port() -> int:
 
 
 @pytest.mark.process
-def test_uwarm_live_serves_the_running_graph(tmp_path, ros_env):
+def test_uwarm_live_serves_the_running_graph(tmp_path, ros_env, context):
     """``uwarm live`` beside a running graph: a client gets its joint states and scene,
-    the joints where Pinocchio puts the arm at the state's stamp, and the bag's values."""
+    the joints where Pinocchio puts the arm at the state's stamp, and the bag's values.
+
+    The graph starts once live's reader of /joint_states is seen on the domain: lockstep
+    waits for no viewer, and a short run could end before a slow discovery matched it."""
     import subprocess
     import sys
 
+    from graph_harness import spin_until
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from uw_arm_sim.graph import topics
     from uw_arm_sim.harness.lockstep import Graph
     from uw_arm_sim.harness.processes import Processes
 
@@ -176,6 +184,15 @@ def test_uwarm_live_serves_the_running_graph(tmp_path, ros_env):
     try:
         while "serving the running graph" not in (line := server.stderr.readline()):
             assert line, "uwarm live ended"
+        watcher = Node("live_watcher", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(watcher)
+        try:  # uwarm live's reader of /joint_states
+            spin_until(executor, lambda: watcher.count_subscribers(topics.JOINT_STATES) >= 1,
+                       deadline_s=60.0)
+        finally:
+            executor.shutdown()
+            watcher.destroy_node()
         graph = Graph(tmp_path / "bag", "adaptive_robust", ros_env, steps=2500)
         joints, scenes = [], []
         with graph, connect(f"ws://{live.HOST}:{port}",
