@@ -11,6 +11,12 @@ in markdown (docs/tracking.md holds today's), then the random arms' medians and 
 
     .venv/bin/python benchmarks/tracking.py [--ends 3,30] [--arms 40 | --seeds 0,6,13]
                                             [--jobs 1] [--shipped four_link,alpha5,...]
+                                            [--check]
+
+--check ends with status 1 and names the arms that miss a target of issue 23: no mode
+diverged; adaptive_robust within TRUE_MODEL_BOUND of true_model and at most 1 of the
+baseline at the first end time; its prediction error at most PREDICTION_BOUND and its
+estimates within ESTIMATE_BOUND of the true parameters' size at the last.
 """
 from __future__ import annotations
 
@@ -34,6 +40,25 @@ from uw_arm_sim.model.sea import OceanParams  # noqa: E402
 from uw_arm_sim.plant.supervision import SupervisionParams  # noqa: E402
 
 SHIPPED = ("four_link", "alpha5", "three_link", "vertical_two_link", "paper_arm")
+TRUE_MODEL_BOUND = 2.0  #: issue 23.1: AR RMS over true_model's
+PREDICTION_BOUND = 0.5  #: issue 23.2: the prediction error over the nominal model's
+ESTIMATE_BOUND = 10.0  #: bounded estimates: max |theta^_j| over max |theta_j|
+
+
+def misses(r: Tracking) -> list[str]:
+    """The targets of issue 23 that adaptive_robust misses on one arm (--check)."""
+    ar, b, t = (r.modes.index(m) for m in ("adaptive_robust", "baseline", "true_model"))
+    out = [f"{m} diverged at step {d}" for m, d in zip(r.modes, r.diverged, strict=True)
+           if d is not None]
+    if not r.rms[0, ar] <= TRUE_MODEL_BOUND * r.rms[0, t]:
+        out.append(f"AR/T {r.rms[0, ar] / r.rms[0, t]:.2f} at {r.ends[0]:g} s")
+    if not r.rms[0, ar] <= r.rms[0, b]:
+        out.append(f"AR/B {r.rms[0, ar] / r.rms[0, b]:.3f} at {r.ends[0]:g} s")
+    if not r.prediction[-1, ar] <= PREDICTION_BOUND:
+        out.append(f"prediction error {r.prediction[-1, ar]:.3f} at {r.ends[-1]:g} s")
+    if not r.estimate_size[ar] <= ESTIMATE_BOUND:
+        out.append(f"estimate size {r.estimate_size[ar]:.3g}")
+    return out
 
 
 def scenario(name: str) -> ArmScenario:
@@ -77,6 +102,8 @@ def main() -> int:
     parser.add_argument("--shipped", default=",".join(SHIPPED),
                         help="shipped arm scenarios, comma-separated ('' for none)")
     parser.add_argument("--jobs", type=int, default=1, help="processes in parallel")
+    parser.add_argument("--check", action="store_true",
+                        help="status 1 if an arm misses a target of issue 23 (named)")
     args = parser.parse_args()
     ends = tuple(float(v) for v in args.ends.split(","))
     seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else range(args.arms)
@@ -107,7 +134,13 @@ def main() -> int:
               f"{int(np.sum(ar / t > 2.0))}); prediction error median {np.median(pe):.3f} "
               f"(max {np.max(pe):.3f}); runs with a diverged mode: {bad}")
     print(f"\n{len(names)} arms in {time.perf_counter() - start:.0f} s")
-    return 0
+    if not args.check:
+        return 0
+    missed = [(label, m) for label, r in results if (m := misses(r))]
+    for label, m in missed:
+        print(f"{label}: misses {'; '.join(m)}")
+    print(f"issue 23's targets: {len(results) - len(missed)} of {len(results)} arms meet all")
+    return 1 if missed else 0
 
 
 if __name__ == "__main__":

@@ -28,6 +28,12 @@ from uw_arm_sim.plant.supervision import SupervisionParams
 #: run, at most this on the shipped default-gain arms and the random arms' median, and
 #: above 1 on none.
 RATIO = 0.85
+#: Issue 23.1: adaptive_robust's RMS over the default 3 s run at most this times
+#: true_model's (the same law on the arm's actual parameters, the same loop budget).
+TRUE_MODEL_BOUND = 2.0
+#: Issue 23.2: the torque prediction error of the estimates at most this of the nominal
+#: model's (over the last period of qd).
+PREDICTION_BOUND = 0.5
 
 
 def fastest_rate(desc: arm.ArmDescription, p: nlink.NLinkControllerParams) -> float:
@@ -111,15 +117,19 @@ def ratio(r, i: int = 0) -> float:
 
 
 def test_the_issues_four_link_arm_tracks_and_learns_and_the_old_gains_diverged():
-    """Issue 23.1, 23.2 on four_link: adaptive_robust within 10 mm RMS (measured 1.16),
-    at most RATIO of the baseline's (measured 0.77), true_model the floor of all."""
+    """Issue 23.1, 23.2 on four_link: adaptive_robust within 10 mm RMS (measured 0.17),
+    at most RATIO of the baseline's (measured 0.12) and TRUE_MODEL_BOUND of true_model's
+    (measured 0.32: the composite update learns the water's forces too, which the true
+    model leaves to the robust term), its prediction error at most PREDICTION_BOUND
+    (measured 0.49); true_model below the baseline."""
     r = modes_of(load_description("four_link"))
     assert r.diverged == (None,) * 4, r.diverged
     rms = dict(zip(r.modes, r.rms[0], strict=True))
     assert rms["adaptive_robust"] <= 10e-3
     assert ratio(r) <= RATIO
-    assert rms["true_model"] < min(rms["adaptive_robust"], rms["adaptive"], rms["baseline"])
-    assert r.prediction[0, r.modes.index("adaptive_robust")] < 1.0
+    assert rms["adaptive_robust"] <= TRUE_MODEL_BOUND * rms["true_model"]
+    assert rms["true_model"] < rms["baseline"]
+    assert r.prediction[0, r.modes.index("adaptive_robust")] <= PREDICTION_BOUND
     old = nlink.nlink_controller({"K": [10.0] * 4, "K_D": [50.0] * 4, "gamma_inertial": 0.5,
                                   "gamma_drag": 50.0, "gamma_friction": 1.0, "eps": 0.01},
                                  load_description("four_link"), OceanParams())
@@ -139,17 +149,30 @@ def test_the_shipped_four_link_scenario_is_the_default_gains():
                     sc.controller.gamma_inertial * scale, rtol=1e-15)
 
 
-@pytest.mark.parametrize("seed", [0, 6, 13])
+#: the worst arm for issue 23.1 (benchmarks/tracking.py, docs/tracking.md)
+NOT_WITHIN_TWICE = pytest.mark.xfail(strict=True, reason=(
+    "issue 23.1 not met on random arm 18: adaptive_robust 1.44 mm RMS over 3 s against "
+    "true_model's 0.121 (12 times); its first 0.3 s, before the estimates have seen the "
+    "motion, sets it"))
+
+
+@pytest.mark.parametrize("seed", [13, 17, 29, pytest.param(18, marks=NOT_WITHIN_TWICE)])
 def test_seeded_random_arms_learn_on_default_gains(seed):
-    """Three of the 40 arms (6, 4 and 6 links; horizontal lumped twice, vertical strip): no
-    mode diverges, the adaptation beats the baseline by RATIO (measured 0.50, 0.79, 0.71),
-    true_model is the floor, and the estimates (in their box) stay within 10 times the
-    true parameters' size (measured 0.7, 1.2, 0.8)."""
-    r = modes_of(random_arm(seed))
-    assert r.diverged == (None,) * 4, r.diverged
+    """Four of the 40 arms over the default 3 s (6, 5, 6 and 6 links: vertical, mixed
+    twice, horizontal): the vertical one, the weakest learner of the gradient law (17),
+    the one whose H^ diverged it at 26 s (29), the worst against true_model (18). No mode
+    diverges; adaptive_robust at most RATIO of the baseline (measured 0.04, 0.41, 0.052,
+    0.06) and TRUE_MODEL_BOUND of true_model (measured 0.4, 1.91, 1.01; 12 on 18,
+    expected to fail); the prediction error at most PREDICTION_BOUND (measured 0.08,
+    0.17, 0.094, 0.09); the estimates (in their box) within 10 times the true
+    parameters' size (measured 1.1, 1.1, 1.0, 1.2)."""
+    modes = ("adaptive_robust", "baseline", "true_model")
+    r = modes_of(random_arm(seed), modes=modes)
+    assert r.diverged == (None,) * 3, r.diverged
     assert ratio(r) <= RATIO
-    assert r.rms[0, r.modes.index("true_model")] < r.rms[0, r.modes.index("adaptive_robust")]
-    assert np.all(r.estimate_size[:2] < 10.0), r.estimate_size
+    assert r.prediction[0, 0] <= PREDICTION_BOUND
+    assert r.estimate_size[0] < 10.0, r.estimate_size
+    assert r.rms[0, 0] <= TRUE_MODEL_BOUND * r.rms[0, r.modes.index("true_model")]
 
 
 @pytest.mark.slow

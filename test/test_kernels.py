@@ -1,8 +1,8 @@
 """The compiled n-link core (uw_arm_sim.model.kernels) equals its numpy reference.
 
 dynamics.step vs dynamics.reference_step, linear_params.full_regressor vs
-reference_full_regressor, nlink.robust_bound and nlink.control vs their reference_
-versions: to 1e-12 of the size of what is compared, for the shipped arms and random 3-D
+reference_full_regressor, nlink.robust_bound, nlink.control and nlink.refine vs their
+reference_ versions: to 1e-12 of the size of what is compared, for the shipped arms and random 3-D
 arms (lumped and strip, friction, a cos-scaled added mass, 1 to 6 links), one arm and
 batches (with per-arm gains), and every mode of the law.
 """
@@ -164,6 +164,33 @@ def test_law_equals_the_numpy_reference(name, model, mode):
                          nlink.reference_control(t, s["q"], s["dq"], theta, model, st, pb),
                          strict=True):
         close(got, want, f"{name} {mode} batch")
+
+
+@pytest.mark.parametrize("name,model", CASES, ids=IDS)
+def test_refine_equals_the_numpy_reference(name, model):
+    """The composite update, the box and the inertia projection, with the band tight
+    enough that the random estimates leave it."""
+    st = linear_params.structure(model)
+    n_params = len(st.names)
+    rng = np.random.default_rng(7)
+    b = 4
+    s = states(model, (b,), seed=8)
+    nominal = linear_params.parameters(s["q"][0], model, st, dry=True)
+    p = dataclasses.replace(law_params(model, "adaptive"), prediction_gain=0.05,
+                            inertia_ratio_min=0.8, inertia_ratio_max=1.5,
+                            theta_min=tuple(nominal - 3.0), theta_max=tuple(nominal + 3.0))
+    theta = nominal + rng.uniform(-1.0, 1.0, (b, n_params))
+    theta_next = theta + rng.uniform(-0.1, 0.1, (b, n_params))
+    for previous in (None, (s["du"], s["tau"])):
+        got = nlink.refine(theta, theta_next, s["q"], s["dq"], previous, 1e-3, model, st, p)
+        for i in range(b):
+            want = nlink.reference_refine(
+                theta[i], theta_next[i], s["q"][i], s["dq"][i],
+                None if previous is None else (previous[0][i], previous[1][i]), 1e-3, model,
+                st, p)
+            close(got[i], want, f"{name} refine {i}")
+        if previous is not None:  # the prediction part moved them
+            assert not np.allclose(got, np.clip(theta_next, nominal - 3.0, nominal + 3.0))
 
 
 def test_a_model_is_packed_once_and_a_new_model_anew():

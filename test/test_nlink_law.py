@@ -252,3 +252,80 @@ def test_controller_params_refuse_bad_values():
                          (dict(fluid_speed_bound=-1.0), "fluid_speed_bound")):
         with pytest.raises(ValueError, match=word):
             nlink.NLinkControllerParams(**{**good, **change})
+
+
+def _gamma_distance(theta: np.ndarray, target: np.ndarray, gamma: np.ndarray) -> float:
+    """|theta - target| in the metric Gamma^-1 (the parameter part of the V of (17))."""
+    return float(np.sum((theta - target) ** 2 / gamma))
+
+
+def test_the_composite_update_moves_toward_the_torque_and_never_past_it():
+    """Where the last step's torque is the arm's own (tau = W theta, no water), each
+    composite step lowers the prediction error |e~| and the distance to theta in the
+    metric Gamma^-1 (the normalized step does not overshoot, whatever kappa)."""
+    desc = load_description("four_link")
+    model = arm.model_from_description(desc)
+    st = linear_params.structure(model)
+    p = dataclasses.replace(nlink.nlink_controller({}, desc, OceanParams()), mode="adaptive",
+                            inertia_ratio_min=0.0, inertia_ratio_max=np.inf)
+    gamma = nlink.gains(st, p)
+    rng = np.random.default_rng(3)
+    q, dq, dq_prev = rng.uniform(-1.0, 1.0, (3, 4))
+    truth = linear_params.parameters(q, model, st)
+    w = linear_params.regressor(q, dq, dq, (dq - dq_prev) / 1e-3, model, st)
+    previous = (dq_prev, w @ truth)
+    theta = np.clip(linear_params.parameters(q, model, st, dry=True), p.theta_min, p.theta_max)
+    for kappa in (p.prediction_gain, 1e3 * p.prediction_gain):
+        pk = dataclasses.replace(p, prediction_gain=kappa)
+        before = theta
+        for _ in range(5):
+            after = nlink.refine(before, before, q, dq, previous, 1e-3, model, st, pk)
+            assert np.linalg.norm(w @ after - previous[1]) < np.linalg.norm(
+                w @ before - previous[1])
+            assert _gamma_distance(after, truth, gamma) <= _gamma_distance(
+                before, truth, gamma) * (1 + 1e-12)
+            before = after
+
+
+def test_the_inertia_projection_puts_h_hat_in_its_band_and_nearer_the_arm():
+    """Estimates whose H^ leaves the band (indefinite, or many times H*) are put in it
+    by the steps at one q, each step no farther from the arm's parameters in the
+    metric Gamma^-1 (the band holds the arm: a projection on a convex set that holds
+    it); the estimates that do not make H (weights, drag, friction) do not move."""
+    desc = load_description("four_link")
+    model = arm.model_from_description(desc)
+    st = linear_params.structure(model)
+    p = dataclasses.replace(nlink.nlink_controller({}, desc, OceanParams()), mode="adaptive",
+                            theta_min=(), theta_max=())
+    gamma = nlink.gains(st, p)
+    rng = np.random.default_rng(4)
+    q, dq = rng.uniform(-1.0, 1.0, (2, 4))
+    truth = linear_params.parameters(q, model, st)
+    nominal = linear_params.parameters(q, model, st, dry=True)
+    inertial = (np.arange(len(truth)) < st.n_base) & (st.columns % 25 < 21)
+    h0 = nlink.nominal_inertia(q, model)
+
+    def ratios(theta: np.ndarray) -> np.ndarray:
+        h_hat = h0 + nlink._inertia_of(np.where(inertial, theta - nominal, 0.0), q, model, st)
+        return np.linalg.eigvals(np.linalg.solve(h0, h_hat)).real
+
+    assert_allclose(np.sort(ratios(truth)), np.sort(np.linalg.eigvals(np.linalg.solve(
+        h0, dynamics.inertia(q, model))).real), rtol=1e-9)  # H of the estimates is H*
+    assert np.all(ratios(truth) >= p.inertia_ratio_min)
+    assert np.all(ratios(truth) <= p.inertia_ratio_max)
+    for sign in (-1.0, 1.0):  # H^ indefinite; H^ far above H*
+        theta = nominal + np.where(inertial, sign * 8.0 * np.abs(truth - nominal)
+                                   + rng.normal(size=truth.shape) * np.abs(nominal), 0.0)
+        r = ratios(theta)
+        assert np.min(r) < p.inertia_ratio_min or np.max(r) > p.inertia_ratio_max
+        for _ in range(100):
+            after = nlink.refine(theta, theta, q, dq, None, 1e-3, model, st, p)
+            assert _gamma_distance(after, truth, gamma) <= _gamma_distance(
+                theta, truth, gamma) * (1 + 1e-12)
+            theta = after
+        # on the band to 1e-4 of its edges: each pass puts one eigenvalue on its edge,
+        # two active edges converge as alternating projections do (2e-7 at 100 steps)
+        r = ratios(theta)
+        assert np.min(r) >= p.inertia_ratio_min * (1 - 1e-4)
+        assert np.max(r) <= p.inertia_ratio_max * (1 + 1e-4)
+        assert_allclose(theta[~inertial], nominal[~inertial], rtol=0, atol=0)

@@ -28,9 +28,9 @@ class PaperLaw:
         """The estimates the law runs on: a_hat (the paper case has no true_model)."""
         return a_hat
 
-    def step(self, a_hat: Array, t: float, q: Array, dq: Array,
-             dt: float) -> tuple[Array, Array]:
-        """(tau_k, a^_{k+1})."""
+    def step(self, a_hat: Array, t: float, q: Array, dq: Array, dt: float,
+             previous: tuple[Array, Array] | None = None) -> tuple[Array, Array]:
+        """(tau_k, a^_{k+1}); the paper's update (23) has no use for ``previous``."""
         return law.step(a_hat, t, q, dq, dt, self.params)
 
     def desired(self, t: float) -> tuple[Array, Array]:
@@ -52,10 +52,12 @@ class NLinkLaw:
         true_model (the controller's arm is the plant's), else a_hat."""
         return nlink.held_estimates(a_hat, q, self.model, self.structure, self.params)
 
-    def step(self, a_hat: Array, t: float, q: Array, dq: Array,
-             dt: float) -> tuple[Array, Array]:
-        """(tau_k, theta^_{k+1})."""
-        return nlink.step(a_hat, t, q, dq, dt, self.model, self.structure, self.params)
+    def step(self, a_hat: Array, t: float, q: Array, dq: Array, dt: float,
+             previous: tuple[Array, Array] | None = None) -> tuple[Array, Array]:
+        """(tau_k, theta^_{k+1}); ``previous`` = (dq_{k-1}, tau_{k-1}), the last step's
+        joint speeds and applied torque (nlink.step's composite update)."""
+        return nlink.step(a_hat, t, q, dq, dt, self.model, self.structure, self.params,
+                          previous)
 
     def desired(self, t: float) -> tuple[Array, Array]:
         """(qd, dqd) at t."""

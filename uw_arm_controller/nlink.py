@@ -13,6 +13,7 @@ diagonal Gamma with one gain per parameter (its group's gain times its scale).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,6 +49,13 @@ class NLinkControllerParams:
     #: per estimated parameter, the box the update is projected on; () is unbounded
     theta_min: tuple[float, ...] = ()
     theta_max: tuple[float, ...] = ()
+    #: kappa, s^2: the weight of the torque-prediction error in the composite update
+    #: (:func:`refine`); 0 is the gradient on s alone (23)
+    prediction_gain: float = 0.0
+    #: the band [min, max] that every eigenvalue of H0(q)^-1 H^(q) is held in (the
+    #: inertia projection of :func:`refine`); 0 and inf: none
+    inertia_ratio_min: float = 0.0
+    inertia_ratio_max: float = np.inf
     eps: float = 0.01  #: boundary layer of the robust term (28), rad/s
     fluid_speed_bound: float = 0.0  #: V_f, m/s: the largest fluid speed at the arm
     mode: str = "adaptive_robust"
@@ -70,7 +78,7 @@ class NLinkControllerParams:
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all((value > 0.0) & np.isfinite(value)):
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("K_D", "damping_rate"):
+        for name in ("K_D", "damping_rate", "prediction_gain"):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if not np.all((value >= 0.0) & np.isfinite(value)):
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -85,6 +93,12 @@ class NLinkControllerParams:
         for name in ("amplitude", "omega", "q0"):
             if not np.all(np.isfinite(np.asarray(getattr(self, name), dtype=np.float64))):
                 raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+        r_min = np.asarray(self.inertia_ratio_min, dtype=np.float64)
+        r_max = np.asarray(self.inertia_ratio_max, dtype=np.float64)
+        if not np.all((r_min >= 0.0) & (r_min < 1.0) & (r_max > 1.0)):
+            raise ValueError(f"inertia_ratio_min must be in [0, 1) and inertia_ratio_max "
+                             f"above 1 (the nominal H0 inside the band), got "
+                             f"{self.inertia_ratio_min!r}, {self.inertia_ratio_max!r}")
         lo = np.asarray(self.theta_min, dtype=np.float64)
         hi = np.asarray(self.theta_max, dtype=np.float64)
         if lo.shape != hi.shape or np.any(np.isnan(lo)) or np.any(np.isnan(hi)) \
@@ -302,15 +316,203 @@ def reference_control(t: ArrayLike, q: ArrayLike, dq: ArrayLike, theta_hat: Arra
 
 
 def step(theta_hat: ArrayLike, t: ArrayLike, q: ArrayLike, dq: ArrayLike, dt: float,
-         model: ArmModel, st: Structure, p: NLinkControllerParams) -> tuple[Array, Array]:
-    """(tau_k, theta^_{k+1}): the command at step k and the forward-Euler update, projected
-    on the box [theta_min, theta_max] where one is given (Gamma diagonal: the projection
-    does not raise the V of (17))."""
+         model: ArmModel, st: Structure, p: NLinkControllerParams,
+         previous: tuple[ArrayLike, ArrayLike] | None = None) -> tuple[Array, Array]:
+    """(tau_k, theta^_{k+1}): the command at step k and the forward-Euler update of (23),
+    then :func:`refine` where the law has a prediction gain or an inertia band: with
+    ``previous`` = (dq_{k-1}, tau_{k-1}), the last step's joint speeds and applied torque,
+    the composite update's prediction part. Projected on the box [theta_min, theta_max]
+    where one is given (Gamma diagonal: the projection does not raise the V of (17))."""
     tau, d_theta = control(t, q, dq, theta_hat, model, st, p)
     theta_next = np.asarray(theta_hat, dtype=np.float64) + dt * d_theta
+    if _refines(p):
+        return tau, refine(theta_hat, theta_next, q, dq, previous, dt, model, st, p)
     if np.shape(p.theta_min)[-1:] == (0,):
         return tau, theta_next
     return tau, np.clip(theta_next, p.theta_min, p.theta_max)
+
+
+def _refines(p: NLinkControllerParams) -> bool:
+    return bool(np.any(np.asarray(p.prediction_gain) > 0.0)
+                or np.any(np.asarray(p.inertia_ratio_min) > 0.0)
+                or np.any(np.asarray(p.inertia_ratio_max) < np.inf))
+
+
+def refine(theta_hat: ArrayLike, theta_next: ArrayLike, q: ArrayLike, dq: ArrayLike,
+           previous: tuple[ArrayLike, ArrayLike] | None, dt: float, model: ArmModel,
+           st: Structure, p: NLinkControllerParams) -> Array:
+    """theta^_{k+1} from (23)'s Euler step theta_next, in the adaptive modes:
+
+    1. the composite update's prediction part (with ``previous``, and kappa > 0):
+       theta_next - Gamma W~^T (I / kappa + W~ Gamma W~^T)^-1 e~, with W = Y(q, dq, dq,
+       ddq), ddq = (dq - dq_{k-1}) / dt the mean acceleration of the last step under
+       its applied tau_{k-1}, e = W theta^ - tau_{k-1} the error of the estimates'
+       torque prediction, and W~ = L^-1 W, e~ = L^-1 e with H0(q) = L L^T. This is the
+       normalized (projection) form of the gradient on |e~|^2: in the metric Gamma^-1
+       it moves theta^ toward the set where W theta^ = tau_{k-1}, by at most all the
+       way, whatever kappa (it never overshoots);
+    2. the box [theta_min, theta_max] (a clip);
+    3. the inertia projection: where an eigenvalue of H0(q)^-1 H^(q) leaves
+       [inertia_ratio_min, inertia_ratio_max], the inertial estimates' departure from
+       the nominal theta^(0) (whose H is H0) is shrunk by the largest factor that puts
+       it back on the band's edge. The band is convex in theta^ and holds the nominal
+       and the arm (H0 <= H* within the band); the box alone does not bound H^ as a
+       whole.
+
+    Compiled (:func:`uw_arm_sim.model.kernels.refine`): the equations of
+    :func:`reference_refine`, one arm at a time.
+    """
+    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
+    theta_hat = np.asarray(theta_hat, dtype=np.float64)
+    theta_next = np.asarray(theta_next, dtype=np.float64)
+    n, n_params = model.dof, len(st.names)
+    batch = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], theta_hat.shape[:-1],
+                                theta_next.shape[:-1])
+    fixed = _refine_params(model, st, p, batch)
+    batch = fixed.batch
+
+    def flat(a: ArrayLike, shape: tuple[int, ...]) -> Array:
+        return kernels.arg(np.broadcast_to(np.asarray(a, dtype=np.float64), batch + shape)
+                           ).reshape((-1,) + shape)
+
+    dq_prev, tau_prev = (dq, np.zeros(n)) if previous is None else previous
+    out = np.empty(batch + (n_params,))
+    kernels.refine(flat(q, (n,)), flat(dq, (n,)), flat(dq_prev, (n,)), flat(tau_prev, (n,)),
+                   flat(theta_hat, (n_params,)), flat(theta_next, (n_params,)), fixed.gamma,
+                   fixed.prediction_gain, float(dt),
+                   fixed.has_prev if previous is not None else fixed.no_prev, fixed.lo,
+                   fixed.hi, fixed.ratio_min, fixed.ratio_max, _nominal(model, st),
+                   _columns(st), st.n_base, int(st.fold.shape[1]), kernels.packed(model),
+                   out.reshape(-1, n_params))
+    # the modes that hold their estimates hold them (true_model's are the arm's, unboxed)
+    return np.where(fixed.adapt, out, theta_next)
+
+
+@dataclass(frozen=True)
+class _RefineParams:
+    """What :func:`refine` passes the kernel from the law's parameters, flat per arm."""
+
+    batch: tuple[int, ...]
+    adapt: Array  #: batch + (1,): the adaptive modes
+    gamma: Array
+    prediction_gain: Array
+    has_prev: NDArray[np.int64]
+    no_prev: NDArray[np.int64]
+    lo: Array
+    hi: Array
+    ratio_min: Array
+    ratio_max: Array
+
+
+_REFINE: dict[tuple[int, int, tuple[int, ...]],
+              tuple[Structure, NLinkControllerParams, _RefineParams]] = {}
+
+
+def _refine_params(model: ArmModel, st: Structure, p: NLinkControllerParams,
+                   batch: tuple[int, ...]) -> _RefineParams:
+    """The kernel's parameter arrays for ``p`` on a batch of states (prepared once)."""
+    key = (id(p), id(st), batch)
+    hit = _REFINE.get(key)
+    if hit is not None and hit[0] is st and hit[1] is p:
+        return hit[2]
+    n_params = len(st.names)
+    mode = np.asarray(p.mode)
+    adapt = (mode == "adaptive_robust") | (mode == "adaptive")
+    gamma = gains(st, p)
+    box = np.shape(p.theta_min)[-1:] != (0,)
+    width = n_params if box else 0
+    batch = np.broadcast_shapes(batch, gamma.shape[:-1], mode.shape,
+                                np.shape(p.prediction_gain), np.shape(p.inertia_ratio_min),
+                                np.shape(p.inertia_ratio_max),
+                                np.shape(p.theta_min)[:-1], np.shape(p.theta_max)[:-1])
+
+    def flat(a: ArrayLike, shape: tuple[int, ...], dtype: Any = np.float64) -> Any:
+        return kernels.arg(np.broadcast_to(np.asarray(a, dtype=dtype), batch + shape)
+                           ).reshape((math.prod(batch),) + shape)  # shape may hold a 0
+
+    out = _RefineParams(
+        batch, np.broadcast_to(adapt, batch)[..., None], flat(gamma, (n_params,)),
+        flat(np.where(adapt, p.prediction_gain, 0.0), ()), flat(1, (), np.int64),
+        flat(0, (), np.int64), flat(p.theta_min if box else np.zeros(0), (width,)),
+        flat(p.theta_max if box else np.zeros(0), (width,)),
+        flat(np.where(adapt, p.inertia_ratio_min, 0.0), ()),
+        flat(np.where(adapt, p.inertia_ratio_max, np.inf), ()))
+    if len(_REFINE) >= 64:
+        _REFINE.clear()
+    _REFINE[key] = (st, p, out)
+    return out
+
+
+def reference_refine(theta_hat: ArrayLike, theta_next: ArrayLike, q: ArrayLike,
+                     dq: ArrayLike, previous: tuple[ArrayLike, ArrayLike] | None, dt: float,
+                     model: ArmModel, st: Structure, p: NLinkControllerParams) -> Array:
+    """:func:`refine` in numpy, for one arm (q (n,)): the reference the kernel compiles."""
+    q, dq = np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64)
+    theta_hat = np.asarray(theta_hat, dtype=np.float64)
+    out = np.asarray(theta_next, dtype=np.float64).copy()
+    if str(p.mode) not in ("adaptive_robust", "adaptive"):
+        return out
+    h0 = nominal_inertia(q, model)
+    low = np.linalg.cholesky(h0)
+    gamma = gains(st, p)
+    if previous is not None and p.prediction_gain > 0.0:
+        ddq = (dq - np.asarray(previous[0], dtype=np.float64)) / dt
+        w = reference_regressor(q, dq, dq, ddq, model, st)
+        e = np.linalg.solve(low, w @ theta_hat - np.asarray(previous[1], dtype=np.float64))
+        w = np.linalg.solve(low, w)
+        gram = np.eye(model.dof) / p.prediction_gain + (w * gamma) @ w.T
+        out = out - gamma * (w.T @ np.linalg.solve(gram, e))
+    box = (p.theta_min, p.theta_max) if len(p.theta_min) else (-np.inf, np.inf)
+    out = np.clip(out, *box)
+    if p.inertia_ratio_min <= 0.0 and p.inertia_ratio_max == np.inf:
+        return out
+    nominal = _nominal(model, st)
+    inertial = (np.arange(len(out)) < st.n_base) & (st.columns % 25 < 21)
+    for _ in range(kernels.INERTIA_PASSES):
+        d_h = _inertia_of(np.where(inertial, out - nominal, 0.0), q, model, st)
+        a = np.linalg.solve(low, np.linalg.solve(low, d_h).T)
+        lam, vec = np.linalg.eigh(0.5 * (a + a.T))
+        below, above = p.inertia_ratio_min - 1.0 - lam[0], 1.0 + lam[-1] - p.inertia_ratio_max
+        if max(below, above) <= kernels.BAND_TOLERANCE:
+            break
+        k, target = (0, p.inertia_ratio_min - 1.0) if below >= above else (
+            -1, p.inertia_ratio_max - 1.0)
+        # u^T dH u = lam_k, linear in theta^: gradient u^T Y(q, 0, 0, u) (H u'')
+        u = np.linalg.solve(low.T, vec[:, k])
+        zero = np.zeros(model.dof)
+        grad = np.where(inertial, u @ reference_regressor(q, zero, zero, u, model, st), 0.0)
+        out = np.clip(out + gamma * grad * (target - lam[k]) / np.sum(gamma * grad**2), *box)
+    return out
+
+
+def _inertia_of(theta: Array, q: Array, model: ArmModel, st: Structure) -> Array:
+    """H(q) of the inertial estimates theta (the others ignored), (n, n): Y's inertia
+    columns are J^T E_p J, so H is the composite inertia of the links' sum_p theta_p E_p."""
+    full = np.zeros(st.fold.shape[1])
+    full[st.columns[:st.n_base]] = theta[:st.n_base]
+    n = model.dof
+    body = np.zeros((n, 6, 6))
+    for link in range(n):
+        for entry, (r, c) in enumerate(linear_params.UPPER):
+            body[link, r, c] = body[link, c, r] = full[link * 25 + entry]
+    bodies = dataclasses.replace(model, rigid_inertia=body,
+                                 added_inertia=np.zeros_like(model.added_inertia))
+    return dyn.inertia(q, bodies)
+
+
+_NOMINAL: dict[int, tuple[Structure, ArmModel, Array]] = {}
+
+
+def _nominal(model: ArmModel, st: Structure) -> Array:
+    """theta^(0): the nominal (dry) estimates, whose H is H0 (computed once per arm)."""
+    hit = _NOMINAL.get(id(st))
+    if hit is not None and hit[0] is st and hit[1] is model:
+        return hit[2]
+    out = kernels.arg(linear_params.parameters(np.zeros(model.dof), model, st, dry=True))
+    if len(_NOMINAL) >= 64:
+        _NOMINAL.clear()
+    _NOMINAL[id(st)] = (st, model, out)
+    return out
 
 
 #: The sampled loop's budget: dt times the fastest rate (1/s) that the velocity feedback
@@ -335,11 +537,16 @@ DRAG_OVERSHOOT = 2.0
 #: reaches, in units of their difference: a half keeps an inertia estimate above half the
 #: dry one (the added mass only adds), where H^ K de stays damping.
 BOX_REACH = 0.5
+#: The composite update's prediction gain kappa, times the adaptation's fastest frequency
+#: squared: kappa eig(H0^-1 W Gamma W^T) up to this, so that the normalized step moves
+#: the estimates nearly all the way to the last step's torque (1/(1 + 1/100)).
+PREDICTION_WEIGHT = 100.0
 #: Samples per period of the desired trajectory where H*, rho and Y are evaluated (and
 #: as many seeded states around it, SPREAD).
 TRAJECTORY_SAMPLES = 32
 GAIN_FIELDS = ("K", "K_D", "damping_rate", "gamma_inertial", "gamma_drag", "gamma_friction",
-               "gamma_scale", "theta_min", "theta_max", "eps")
+               "gamma_scale", "theta_min", "theta_max", "prediction_gain", "inertia_ratio_min",
+               "inertia_ratio_max", "eps")
 GROUPS = ("gamma_inertial", "gamma_drag", "gamma_friction")
 
 
@@ -460,6 +667,7 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
     h0_inv_y = np.linalg.solve(nominal_inertia(q_s, model), y)
     peak = np.max(np.einsum("sip,sip->sp", y, h0_inv_y), axis=0)
     live = peak > 1e-20
+    composite = False  # the composite update and the inertia band, with a derived Gamma
     if "gamma_scale" in given or any(name in given for name in GROUPS):
         scale = np.asarray(given.get("gamma_scale", ()), dtype=np.float64)
         check_scale(st, scale)
@@ -469,6 +677,11 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
         out["gamma_scale"] = tuple(float(v) for v in scale)
         if "theta_min" not in given and "theta_max" not in given:
             out["theta_min"], out["theta_max"] = _estimate_box(model, st, q_s)
+        # the inertia band: H0 <= H* <= mu H0 at the states, and BOX_REACH beyond
+        mu = _fastest(nominal_inertia(q_s, model), dyn.inertia(q_s, model))
+        out["inertia_ratio_min"] = 1.0 - BOX_REACH
+        out["inertia_ratio_max"] = (1.0 + BOX_REACH) * max(mu, 1.0)
+        composite = True
     n_fric = len(st.names) - st.n_base - st.n_drag
     group_of = np.repeat(np.arange(3), (st.n_base, st.n_drag, n_fric))
     derived = np.array([name not in given for name in GROUPS])[group_of]
@@ -478,6 +691,8 @@ def default_gains(model: ArmModel, st: Structure, dt: float, amplitude: tuple[fl
     w_a = ADAPT_RATE * _fastest(h, np.diag(k_d) + lam * h0)
     for name in GROUPS:
         out[name] = w_a**2 / excitation if excitation > 1e-300 else 1.0
+    if composite:
+        out["prediction_gain"] = PREDICTION_WEIGHT / w_a**2
     out.update({name: value for name, value in given.items() if name in GAIN_FIELDS})
     return out
 
@@ -518,6 +733,11 @@ def format_gains(model: ArmModel, st: Structure, p: NLinkControllerParams, dt: f
     bounded = len(p.theta_min) > 0 and bool(np.any(np.isfinite(p.theta_min)))
     lines.append("  estimates projected on [theta_min, theta_max]" if bounded
                  else "  estimates unbounded (no theta_min, theta_max)")
+    lines.append(f"  composite update: prediction_gain = {p.prediction_gain:.4g} s^2"
+                 if p.prediction_gain > 0.0 else "  no composite update (prediction_gain 0)")
+    lines.append(f"  H^ held in [{p.inertia_ratio_min:.4g}, {p.inertia_ratio_max:.4g}] H0 "
+                 f"(eig(H0^-1 H^))" if _refines(dataclasses.replace(p, prediction_gain=0.0))
+                 else "  no inertia band")
     if per_parameter:
         box_lo = p.theta_min if bounded else (-np.inf,) * len(st.names)
         box_hi = p.theta_max if bounded else (np.inf,) * len(st.names)
@@ -540,7 +760,8 @@ def nlink_controller(values: dict[str, Any], desc: ArmDescription,
     if float(kwargs.get("fluid_speed_bound", 0.0)) <= 0.0:
         kwargs["fluid_speed_bound"] = speed_bound(desc, ocean)
     for name in ("damping_rate", "gamma_inertial", "gamma_drag", "gamma_friction", "eps",
-                 "omega", "fluid_speed_bound"):
+                 "omega", "fluid_speed_bound", "prediction_gain", "inertia_ratio_min",
+                 "inertia_ratio_max"):
         if name in kwargs:
             kwargs[name] = float(kwargs[name])
     if any(name not in kwargs for name in GAIN_FIELDS):

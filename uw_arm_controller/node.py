@@ -106,6 +106,8 @@ class ControllerNode(Node):
         self.create_subscription(String, topics.relative(topics.ARM_DESCRIPTION),
                                  self.on_arm_description, latched_qos())
         self.a_hat = a_hat0
+        #: (dq_{k-1}, tau_{k-1}): the last step's joint speeds and applied torque
+        self.previous: tuple[np.ndarray, np.ndarray] | None = None
         # /joint_states is read from the start (ros2 topic info shows the reader), and
         # answered once the answers reach the plant (and a recorder): what comes before
         # is held until then. Serialized in and out (uw_arm_sim.graph.cdr).
@@ -158,9 +160,10 @@ class ControllerNode(Node):
         self.step_clock.set(t_ns)
         t = t_ns / 1e9
         self.a_hat = self.law.held(self.a_hat, q)
-        tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt)
+        tau, a_next = self.law.step(self.a_hat, t, q, dq, self.dt, self.previous)
         # what the joints can apply, the estimates held while a joint saturates
         tau, a_next = hold_when_saturated(tau, self.a_hat, a_next, self.effort_bounds)
+        self.previous = (dq, tau)
         self.pub_effort.publish(self.pack_effort.pack(tau))  # what the plant waits for
         qd, dqd = self.law.desired(t)
         self.pub_estimates.publish(self.pack_estimates.pack(self.a_hat))

@@ -67,6 +67,7 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
     stops = limits.position_bounds(sc.description) \
         if sc.joint_stops or sc.description.joint_stops else None
     truth = _true_parameters(sc, st)
+    previous = None  # (dq_{k-1}, tau_{k-1}): the last step, for the composite update
     for k in range(sc.run.steps + 1):
         t = (k * sc.run.dt_ns) / 1e9
         q, dq = x[..., :n], x[..., n:]
@@ -74,14 +75,14 @@ def steps(sc: ArmScenario, x0: Array | None = None) -> Iterator[ArmStep]:
         current = ocean.uniform_current(points, currents.value())
         wave = ocean.wave_velocity(points, t, sc.ocean)
         theta = truth(q, theta)
-        tau, theta_next = nlink.step(theta, t, q, dq, dt, model, st, ctrl)
+        tau, theta_next = nlink.step(theta, t, q, dq, dt, model, st, ctrl, previous)
         # the joints apply what their effort limits allow; the estimates hold meanwhile
         tau, theta_next = limits.hold_when_saturated(tau, theta, theta_next, bounds)
         yield ArmStep(k, t, x, theta, effort, tau, points, current, wave)
         if k < sc.run.steps:
             x = limits.stop_at_limits(dynamics.step(x, tau, current + wave, dt, model, arms),
                                       stops)
-            effort, theta = tau, theta_next
+            effort, theta, previous = tau, theta_next, (dq, tau)
             currents.advance(dt)
 
 

@@ -25,7 +25,7 @@ from uw_arm_sim.model.arm import ArmModel
 
 Array = NDArray[np.float64]
 
-#: the upper triangle of a symmetric 6x6 matrix, as linear_params._UPPER
+#: the upper triangle of a symmetric 6x6 matrix, as linear_params.UPPER
 _UPPER = np.array([(r, c) for r in range(6) for c in range(r, 6)], dtype=np.int64)
 
 #: IEEE arithmetic (error_model "numpy"): a diverging state gives inf and NaN, as numpy
@@ -756,6 +756,226 @@ def control(t: Any, q: Any, dq: Any, theta_hat: Any, k_gain: Any, k_d: Any, damp
             d_theta[b, m] = -gamma[b, m] * acc
 
 
+# -- the composite update and the inertia projection (uw_arm_controller.nlink.refine) --
+
+
+@jit
+def _cholesky(a: Any, low: Any) -> bool:
+    """low, lower-triangular, with low low^T = a (n, n); False if a is not positive
+    definite (a NaN included)."""
+    n = a.shape[0]
+    for i in range(n):
+        for j in range(n):
+            low[i, j] = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            acc = a[i, j]
+            for k in range(j):
+                acc -= low[i, k] * low[j, k]
+            if i == j:
+                if not acc > 0.0:
+                    return False
+                low[i, i] = np.sqrt(acc)
+            else:
+                low[i, j] = acc / low[j, j]
+    return True
+
+
+@jit
+def _lower_solve_rows(low: Any, a: Any) -> None:
+    """a <- low^-1 a, in place, for a (n, m)."""
+    n = a.shape[0]
+    for i in range(n):
+        for c in range(a.shape[1]):
+            acc = a[i, c]
+            for k in range(i):
+                acc -= low[i, k] * a[k, c]
+            a[i, c] = acc / low[i, i]
+
+
+@jit
+def refine(q: Any, dq: Any, dq_prev: Any, tau_prev: Any, theta: Any, theta_next: Any,
+           gamma: Any, prediction_gain: Any, dt: float, has_prev: Any, lo: Any, hi: Any,
+           ratio_min: Any, ratio_max: Any, theta0: Any, columns: Any, n_base: int,
+           n_full: int, pk: Any, out: Any) -> None:
+    """theta^_{k+1} of each of B arms from the gradient step theta_next (nlink.refine):
+    the composite update's prediction part, the box, the inertia projection. q, dq,
+    dq_prev, tau_prev (B, n); theta, theta_next, gamma, out (B, n_params);
+    prediction_gain, has_prev, ratio_min, ratio_max (B,); lo, hi (B, n_params) or (B, 0);
+    theta0 the nominal estimates (n_params,)."""
+    n = q.shape[1]
+    n_params = columns.shape[0]
+    y_full = np.empty((n, n_full))
+    w = np.empty((n, n_params))
+    e = np.empty(n)
+    z = np.empty(n)
+    ddq = np.empty(n)
+    gram = np.empty((n, n))
+    rot = np.empty((n, 3, 3))
+    org = np.empty((n, 3))
+    screw = np.empty((n, 6))
+    inertia = np.empty((n, 6, 6))
+    added = np.empty((n, 6, 6))
+    scale = np.empty(n)
+    dscale = np.empty((n, n))
+    no_added = np.zeros((n, 6, 6))
+    h0 = np.empty((n, n))
+    low = np.empty((n, n))
+    body = np.empty((n, 6, 6))
+    world = np.empty((n, 6, 6))
+    x_inv = np.empty((6, 6))
+    tmp = np.empty((6, 6))
+    d_h = np.empty((n, n))
+    for b in range(q.shape[0]):
+        for m in range(n_params):
+            out[b, m] = theta_next[b, m]
+        bounded = ratio_min[b] > 0.0 or ratio_max[b] < np.inf
+        predict = has_prev[b] != 0 and prediction_gain[b] > 0.0
+        if predict or bounded:  # H0 = L L^T at q
+            _frames(q[b], pk, no_added, rot, org, screw, inertia, added, scale, dscale)
+            _composite_inertia(screw, inertia, h0)
+            if not _cholesky(h0, low):
+                continue
+        if predict:
+            # W = Y(q, dq, dq, ddq), e = W theta^ - tau_{k-1}; both through L^-1
+            for i in range(n):
+                ddq[i] = (dq[b, i] - dq_prev[b, i]) / dt
+            _regressor_one(q[b], dq[b], dq[b], ddq, pk, y_full)
+            for i in range(n):
+                acc = 0.0
+                for m in range(n_params):
+                    w[i, m] = y_full[i, columns[m]]
+                    acc += w[i, m] * theta[b, m]
+                e[i] = acc - tau_prev[b, i]
+            _lower_solve_rows(low, w)
+            for i in range(n):
+                acc = e[i]
+                for k in range(i):
+                    acc -= low[i, k] * e[k]
+                e[i] = acc / low[i, i]
+            for i in range(n):  # I / kappa + W~ Gamma W~^T
+                for j in range(n):
+                    acc = 0.0
+                    for m in range(n_params):
+                        acc += w[i, m] * gamma[b, m] * w[j, m]
+                    gram[i, j] = acc + (1.0 / prediction_gain[b] if i == j else 0.0)
+            _solve(gram, e, z)
+            for m in range(n_params):
+                acc = 0.0
+                for i in range(n):
+                    acc += w[i, m] * z[i]
+                out[b, m] -= gamma[b, m] * acc
+        _clip(out[b], lo[b], hi[b])
+        if not bounded:
+            continue
+        for _ in range(INERTIA_PASSES):  # alternating projections: band, box
+            if not _inertia_projection(out[b], gamma[b], ratio_min[b], ratio_max[b], theta0,
+                                       columns, n_base, q[b], rot, org, screw, low, body,
+                                       world, x_inv, tmp, d_h):
+                break
+            _clip(out[b], lo[b], hi[b])
+
+
+#: passes of the inertia projection and the box per step (each pass puts the most
+#: violated eigenvalue on the band's edge)
+INERTIA_PASSES = 3
+#: how far past the band's edge an eigenvalue of H0^-1 H^ is taken as on it (rounding)
+BAND_TOLERANCE = 1e-12
+
+
+@jit
+def _clip(theta: Any, lo: Any, hi: Any) -> None:
+    """theta on the box [lo, hi] (none if lo is empty), in place."""
+    if lo.shape[0] == 0:
+        return
+    for m in range(theta.shape[0]):
+        theta[m] = min(max(theta[m], lo[m]), hi[m])
+
+
+@jit
+def _inertia_projection(theta: Any, gamma: Any, ratio_min: float, ratio_max: float,
+                        theta0: Any, columns: Any, n_base: int, q: Any, rot: Any, org: Any,
+                        screw: Any, low: Any, body: Any, world: Any, x_inv: Any, tmp: Any,
+                        d_h: Any) -> bool:
+    """One pass of nlink.refine's inertia projection at q, in place; False if every
+    eigenvalue of H0^-1 H^ is in [ratio_min, ratio_max] (nothing done). The frames and
+    L (H0 = L L^T) are q's."""
+    n = q.shape[0]
+    # dH = H(theta^ - theta0): the inertial base parameters' entries, per link
+    for i in range(n):
+        for r in range(6):
+            for c in range(6):
+                body[i, r, c] = 0.0
+    for m in range(n_base):
+        col = columns[m]
+        link, entry = col // 25, col % 25
+        if entry < 21:
+            r, c = _UPPER[entry, 0], _UPPER[entry, 1]
+            body[link, r, c] = theta[m] - theta0[m]
+            body[link, c, r] = theta[m] - theta0[m]
+    for i in range(n):  # X^-T dM X^-1, as _frames
+        _motion_to_body(rot[i], org[i], x_inv)
+        for r in range(6):
+            for c in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += body[i, r, k] * x_inv[k, c]
+                tmp[r, c] = acc
+        for r in range(6):
+            for c in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += x_inv[k, r] * tmp[k, c]
+                world[i, r, c] = acc
+    _composite_inertia(screw, world, d_h)
+    # A = L^-1 dH L^-T: H0^-1 H^ has the eigenvalues 1 + eig(A)
+    _lower_solve_rows(low, d_h)
+    a = d_h.T.copy()
+    _lower_solve_rows(low, a)
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(a[i, j]):
+                return False
+    lam, vec = np.linalg.eigh(0.5 * (a + a.T))
+    below, above = ratio_min - 1.0 - lam[0], 1.0 + lam[n - 1] - ratio_max
+    if max(below, above) <= BAND_TOLERANCE:
+        return False
+    k, target = (0, ratio_min - 1.0) if below >= above else (n - 1, ratio_max - 1.0)
+    # u = L^-T v: u^T dH u = v^T A v = lam_k, linear in theta^: with a_i = X_i^-1 J_i u
+    # link i's motion per u in its axes, u^T H u = sum_i a_i^T M_i a_i, so the gradient
+    # on entry (r, c) of M_i is a_ir a_ic, twice off the diagonal
+    u = vec[:, k].copy()
+    for i in range(n - 1, -1, -1):
+        acc = u[i]
+        for j in range(i + 1, n):
+            acc -= low[j, i] * u[j]
+        u[i] = acc / low[i, i]
+    motion = np.zeros(6)
+    per_u = np.empty((n, 6))
+    for i in range(n):
+        for c in range(6):
+            motion[c] += screw[i, c] * u[i]
+        _motion_to_body(rot[i], org[i], x_inv)
+        _matvec6(x_inv, motion, per_u[i])
+    grad = np.zeros(n_base)
+    norm = 0.0
+    for m in range(n_base):
+        col = columns[m]
+        link, entry = col // 25, col % 25
+        if entry < 21:
+            r, c = _UPPER[entry, 0], _UPPER[entry, 1]
+            grad[m] = per_u[link, r] * per_u[link, c] * (1.0 if r == c else 2.0)
+            norm += gamma[m] * grad[m] * grad[m]
+    if not norm > 0.0:
+        return False
+    # the projection in the metric Gamma^-1 on the half-space u^T H^ u - u^T H0 u >= or
+    # <= target, which holds the band
+    step = (target - lam[k]) / norm
+    for m in range(n_base):
+        theta[m] += gamma[m] * grad[m] * step
+    return True
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) every kernel as the wrappers call them, on a
     one-link arm, and paper_kernels' on one paper arm; seconds taken. test.sh runs it
@@ -779,6 +999,10 @@ def warm_up() -> float:
             np.ones(1), np.ones(1), np.zeros(1), np.ones((1, n_full)), np.zeros(1, dtype=np.int64),
             columns, 0, 1, n_full, pk,
             np.empty((1, 1)), np.empty((1, n_full)))
+    vec, prm = np.zeros((1, 1)), np.zeros((1, n_full))
+    refine(vec, vec, vec, vec, prm, prm, np.ones((1, n_full)), np.ones(1), 1e-3,
+           np.ones(1, dtype=np.int64), np.zeros((1, 0)), np.zeros((1, 0)), np.full(1, 0.5),
+           np.full(1, 2.0), np.zeros(n_full), columns, 0, n_full, pk, np.empty((1, n_full)))
     from uw_arm_sim.model import paper_kernels  # the paper arm's batched step (it imports jit)
 
     paper_kernels.warm_up()

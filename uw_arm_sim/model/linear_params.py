@@ -36,15 +36,15 @@ from uw_arm_sim.model.arm import ArmModel, cross3
 
 Array = NDArray[np.float64]
 
-_UPPER = [(r, c) for r in range(6) for c in range(r, 6)]
-_INERTIA_NAMES = [f"M{r}{c}" for r, c in _UPPER]
+UPPER = [(r, c) for r in range(6) for c in range(r, 6)]
+_INERTIA_NAMES = [f"M{r}{c}" for r, c in UPPER]
 _WEIGHT_NAMES = ["w", "wcx", "wcy", "wcz"]
 
 
 def _basis() -> Array:
     """The 21 symmetric 6x6 basis matrices E_p, (21, 6, 6)."""
     out = np.zeros((21, 6, 6))
-    for p, (r, c) in enumerate(_UPPER):
+    for p, (r, c) in enumerate(UPPER):
         out[p, r, c] = out[p, c, r] = 1.0
     return out
 
@@ -171,7 +171,7 @@ def full_parameters(q: ArrayLike, model: ArmModel, dry: bool = False) -> Array:
     m_body = model.rigid_inertia + (0.0 if dry else scale[..., None, None]
                                     * model.added_inertia)
     m_body = np.broadcast_to(m_body, batch + (n, 6, 6))
-    rows, cols = zip(*_UPPER, strict=True)
+    rows, cols = zip(*UPPER, strict=True)
     inertia = m_body[..., list(rows), list(cols)]  # (..., n, 21)
     weight = np.concatenate((model.mass[:, None], model.mass[:, None] * model.centroid),
                             axis=1) if dry else model.weight
